@@ -1,0 +1,410 @@
+"""Robot and stair profiles: TOML files in degrees and millimetres, loaded once
+into frozen, typed dataclasses in SI.
+
+Every numeric field declares its file unit (the suffix of its TOML key, e.g.
+``l_f_mm``) and its allowed range in file units. The loader converts to SI once
+and refuses a missing field, a wrong type, a non-finite or out-of-range value
+and an unknown key with one :class:`ProfileError` naming the file, the field,
+the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from shared.units import TO_SI
+
+
+from shared.errors import UserError
+
+
+class ProfileError(UserError, ValueError):
+    """A profile that cannot be used; the message says where and why."""
+
+
+def spec(unit: str, lo: float, hi: float, doc: str) -> Any:
+    """A numeric profile field: its file unit, its allowed range (file units), its meaning."""
+    if unit not in TO_SI:
+        raise KeyError(unit)
+    return field(metadata={"unit": unit, "lo": lo, "hi": hi, "doc": doc})
+
+
+def text(doc: str) -> Any:
+    return field(metadata={"doc": doc})
+
+
+# ---------------------------------------------------------------- robot profile
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Table 1 of the paper; the flipper pivots are coaxial with the main axles."""
+
+    l_f: float = spec("mm", 1, 2000, "front flipper: axle-to-tip-pulley distance (flat length)")
+    l_m: float = spec("mm", 1, 3000, "main track: front-to-rear axle distance (flat length)")
+    l_r: float = spec("mm", 1, 2000, "rear flipper: axle-to-tip-pulley distance (flat length)")
+    r_f: float = spec("mm", 1, 500, "front flipper tip pulley radius (incl. grousers)")
+    r_m: float = spec("mm", 1, 500, "main track pulley radius (incl. grousers)")
+    r_r: float = spec("mm", 1, 500, "rear flipper tip pulley radius (incl. grousers)")
+    width: float = spec("mm", 50, 3000, "overall robot width (not in Table 1)")
+    tread: float = spec("mm", 50, 3000, "distance between left and right track centrelines")
+
+
+@dataclass(frozen=True)
+class Masses:
+    m_f: float = spec("kg", 0.01, 500, "front flipper pair")
+    m_m: float = spec("kg", 0.1, 2000, "main body with main tracks")
+    m_r: float = spec("kg", 0.01, 500, "rear flipper pair")
+
+
+@dataclass(frozen=True)
+class Centroids:
+    """Part centroids in each part's own frame: origin at its pivot (the body
+    origin for the main track), x along the part toward its tip, y up (geometry.md)."""
+
+    x_f: float = spec("mm", -2000, 2000, "front flipper centroid, along the flipper")
+    y_f: float = spec("mm", -500, 500, "front flipper centroid, normal to the flipper")
+    x_m: float = spec("mm", -2000, 2000, "main body centroid, forward of the body origin")
+    y_m: float = spec("mm", -500, 500, "main body centroid, above the axle line")
+    x_r: float = spec("mm", -2000, 2000, "rear flipper centroid, along the flipper")
+    y_r: float = spec("mm", -500, 500, "rear flipper centroid, normal to the flipper")
+
+
+@dataclass(frozen=True)
+class FreeFallMargin:
+    """One point of h(θs): the free-fall margin used at that inclination (paper §6.2)."""
+
+    incline: float = spec("deg", 0, 89, "stair inclination of this point")
+    h: float = spec("mm", 0, 1000, "free-fall height margin h at that inclination")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Controller parameters of the paper's §6.2, plus the gains it leaves open."""
+
+    mu: float = spec("1", 0.05, 5, "grouser-stair friction coefficient μ used by eq. (3)")
+    delta: float = spec("deg", 0, 45, "rear flipper clearance margin δ, eqs. (4), (16)")
+    free_fall_margin: tuple[FreeFallMargin, ...] = text(
+        "h per inclination, linearly interpolated and clamped at the ends"
+    )
+    h_max: float = spec("mm", 0, 1000, "largest acceptable free-fall height h_max")
+    theta_de: float = spec("deg", -90, 0, "rear flipper target in descend-ready, eq. (17)")
+    e_p: float = spec("deg", 0, 20, "pitch detection error e_p, eqs. (9), (20), (26), (29)")
+    ascend_speed: float = spec("mm_s", 1, 2000, "main track speed climbing up (forward)")
+    descend_speed: float = spec("mm_s", -2000, -1, "main track speed climbing down (backward)")
+    folded_start: float = spec("deg", -180, 180, "both flippers folded inward at start")
+    k_phi: float = spec("1", 0, 50, "heading gain k_φ of eq. (6), (rad/s) per rad")
+    k_p_descend: float = spec("1", 0, 50, "proportional gain K_p of eq. (18), rad per rad")
+    k_i_descend: float = spec("1", 0, 50, "integral gain K_I of eq. (18), rad per rad·s")
+    incline_min: float = spec("deg", 0, 89, "smallest stair inclination the method is used on")
+    incline_max: float = spec("deg", 0, 89, "largest stair inclination the method is used on")
+
+
+@dataclass(frozen=True)
+class FlipperLimits:
+    angle_min: float = spec("deg", -180, 180, "lowest flipper angle (0 = straight out)")
+    angle_max: float = spec("deg", -180, 180, "highest flipper angle (folded inward ~165°)")
+    max_rate: float = spec("deg_s", 0.1, 1000, "largest flipper joint speed")
+    max_torque: float = spec("nm", 0.1, 10000, "largest flipper joint torque (per pair)")
+    tracking_error_limit: float = spec("deg", 0.1, 180, "|reference − measured| that holds")
+    tracking_error_time: float = spec("s", 0, 60, "how long the error may persist first")
+
+
+@dataclass(frozen=True)
+class Tracks:
+    max_speed: float = spec("mm_s", 1, 5000, "largest main track belt speed")
+    max_yaw_rate: float = spec("deg_s", 0, 360, "largest commanded yaw rate")
+
+
+@dataclass(frozen=True)
+class Imu:
+    """MPU-9250-class defaults (datasheet noise densities; biases after start-up calibration)."""
+
+    rate: float = spec("hz", 1, 5000, "IMU output rate")
+    accel_noise_density: float = spec("ug_rthz", 0, 100000, "accelerometer white noise")
+    accel_bias: float = spec("mg", 0, 1000, "accelerometer constant bias, 1σ per axis")
+    accel_bias_walk: float = spec("ug_rthz", 0, 100000, "accelerometer bias random walk per √s")
+    gyro_noise_density: float = spec("dps_rthz", 0, 10, "gyroscope white noise")
+    gyro_bias: float = spec("dps", 0, 100, "gyroscope constant bias, 1σ per axis")
+    gyro_bias_walk: float = spec("dps_rthz", 0, 10, "gyroscope bias random walk per √s")
+
+
+@dataclass(frozen=True)
+class Encoders:
+    rate: float = spec("hz", 1, 5000, "encoder sampling rate")
+    track_resolution: float = spec("mm", 0.001, 100, "belt travel per encoder count")
+    flipper_resolution: float = spec("deg", 0.0001, 10, "flipper angle per encoder count")
+    track_slip: float = spec("pct", 0, 50, "extra belt slip on each track, 1σ")
+
+
+@dataclass(frozen=True)
+class Supervisor:
+    control_rate: float = spec("hz", 1, 2000, "agent control loop rate")
+    heartbeat_timeout: float = spec("s", 0.05, 60, "operator heartbeat loss that holds")
+    stale_imu_periods: int = spec("count", 1, 100, "sensor data older than this many IMU periods is stale")
+    pitch_limit: float = spec("deg", 1, 90, "|pitch| beyond this (debounced) holds")
+    roll_limit: float = spec("deg", 1, 90, "|roll| beyond this (debounced) holds")
+    attitude_debounce: float = spec("s", 0, 10, "how long an attitude limit must be exceeded")
+    level_tolerance: float = spec("deg", 0.1, 30, "|pitch|, |roll| below this count as level (pre-arm)")
+    auto_disarm: float = spec("s", 1, 3600, "armed but not started for this long disarms")
+    deadman_timeout: float = spec("s", 0.05, 10, "manual setpoints older than this are ignored")
+
+
+@dataclass(frozen=True)
+class FailureLimits:
+    """Ground-truth failure detection thresholds (the simulator's judge, paper §3.3)."""
+
+    slip_window: float = spec("s", 0.1, 60, "window over which progress is judged")
+    slip_min_progress: float = spec("pct", 0, 100, "progress below this share of belt travel is slipping")
+    backward_pitch_limit: float = spec("deg", 1, 180, "pitch beyond this is a backward fall")
+    slide_back_distance: float = spec("mm", 1, 5000, "sliding back this far downhill while driven up")
+    heading_limit: float = spec("deg", 1, 90, "|heading error| beyond this is a direction error")
+    lateral_margin: float = spec("mm", 0, 3000, "closer than this to a stair side wall is a direction error")
+    shock_limit: float = spec("g", 0.1, 100, "20 ms mean body acceleration above this is excessive shock")
+
+
+@dataclass(frozen=True)
+class SimParams:
+    physics_rate: float = spec("hz", 100, 20000, "physics step rate; an integer multiple of the IMU rate")
+    belt_friction: float = spec("1", 0.01, 10, "friction factor of the belts (contact μ = product)")
+    flipper_servo_gain: float = spec("1", 0.1, 1000, "position servo gain, (rad/s) per rad")
+    yaw_slip: float = spec("pct", 0, 100, "skid-steer yaw rate disturbance, 1σ")
+    heading_drift: float = spec("deg_s", 0, 45, "random-walk yaw disturbance on the slope, per √s")
+
+
+@dataclass(frozen=True)
+class RobotProfile:
+    name: str = text("profile name")
+    geometry: Geometry = text("Table 1 lengths and radii")
+    masses: Masses = text("Table 1 masses")
+    centroids: Centroids = text("Table 1 centroids")
+    controller: Controller = text("paper §6.2 parameters")
+    flippers: FlipperLimits = text("flipper joint limits")
+    tracks: Tracks = text("main track limits")
+    imu: Imu = text("IMU model and rate")
+    encoders: Encoders = text("encoder model and rate")
+    supervisor: Supervisor = text("safety supervisor")
+    failures: FailureLimits = text("ground-truth failure detection")
+    sim: SimParams = text("simulator parameters")
+
+    def free_fall_margin_at(self, incline_rad: float) -> float:
+        """h (m) for a stair inclination, linear between the profile's points, clamped."""
+        pts = sorted(self.controller.free_fall_margin, key=lambda p: p.incline)
+        if incline_rad <= pts[0].incline:
+            return pts[0].h
+        for a, b in zip(pts, pts[1:]):
+            if incline_rad <= b.incline:
+                s = (incline_rad - a.incline) / (b.incline - a.incline)
+                return a.h + s * (b.h - a.h)
+        return pts[-1].h
+
+
+# ---------------------------------------------------------------- stair profile
+
+
+@dataclass(frozen=True)
+class StairProfile:
+    """A straight flight: lower floor, n steps of equal pitch, upper floor (paper §2.2)."""
+
+    name: str = text("profile name")
+    incline: float = spec("deg", 1, 80, "inclination θs of the line through the step edges")
+    pitch: float = spec("mm", 10, 3000, "distance p between adjacent step edges")
+    steps: int = spec("count", 1, 200, "number of steps n (edge n is the upper floor's edge)")
+    width: float = spec("mm", 100, 10000, "clear width between the side walls")
+    riser: Literal["vertical", "open"] = text("vertical risers or open (no riser plate)")
+    tread_friction: float = spec("1", 0.01, 5, "friction μ of treads and floors")
+    nosing_friction: float = spec("1", 0.01, 10, "effective friction at step nosings (grousers hook)")
+
+
+# ---------------------------------------------------------------- loader
+
+
+def _fail(file: str, path: str, value: Any, allowed: str) -> ProfileError:
+    return ProfileError(f"{file}: field '{path}' = {value!r} is not allowed; expected {allowed}")
+
+
+def _build(cls: type, data: Any, file: str, prefix: str) -> Any:
+    if not isinstance(data, dict):
+        return _fail(file, prefix or "<top>", data, f"a table of {cls.__name__} fields")
+    hints = typing.get_type_hints(cls)
+    values: dict[str, Any] = {}
+    expected_keys: dict[str, dataclasses.Field] = {}
+    for f in dataclasses.fields(cls):
+        unit = f.metadata.get("unit")
+        key = f"{f.name}_{unit}" if unit and unit not in ("1", "count") else f.name
+        expected_keys[key] = f
+    for key in data:
+        if key not in expected_keys:
+            allowed = ", ".join(sorted(expected_keys))
+            raise ProfileError(
+                f"{file}: unknown field '{prefix}{key}'; allowed fields here: {allowed}"
+            )
+    for key, f in expected_keys.items():
+        path = f"{prefix}{key}"
+        if key not in data:
+            raise ProfileError(f"{file}: missing field '{path}' ({f.metadata.get('doc', '')})")
+        values[f.name] = _convert(hints[f.name], f, data[key], file, path)
+    return cls(**values)
+
+
+def _convert(tp: Any, f: dataclasses.Field, raw: Any, file: str, path: str) -> Any:
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        out = _build(tp, raw, file, path + ".")
+        if isinstance(out, ProfileError):
+            raise out
+        return out
+    if origin is tuple:
+        (item_tp, _ellipsis) = typing.get_args(tp)
+        if not isinstance(raw, list) or not raw:
+            raise _fail(file, path, raw, f"a non-empty array of {item_tp.__name__} tables")
+        return tuple(_convert(item_tp, f, r, file, f"{path}[{i}]") for i, r in enumerate(raw))
+    if origin is Literal:
+        choices = typing.get_args(tp)
+        if raw not in choices:
+            raise _fail(file, path, raw, "one of " + ", ".join(repr(c) for c in choices))
+        return raw
+    if tp is str:
+        if not isinstance(raw, str) or not raw:
+            raise _fail(file, path, raw, "a non-empty string")
+        return raw
+    if tp is bool:
+        if not isinstance(raw, bool):
+            raise _fail(file, path, raw, "true or false")
+        return raw
+    lo, hi, unit = f.metadata["lo"], f.metadata["hi"], f.metadata["unit"]
+    if tp is int:
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise _fail(file, path, raw, f"a whole number from {lo} to {hi}")
+        if not lo <= raw <= hi:
+            raise _fail(file, path, raw, f"a whole number from {lo} to {hi}")
+        return raw
+    if tp is float:
+        unit_txt = "" if unit == "1" else f" {unit.replace('_', '/')}"
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise _fail(file, path, raw, f"a number from {lo} to {hi}{unit_txt}")
+        if not math.isfinite(raw):
+            raise _fail(file, path, raw, f"a finite number from {lo} to {hi}{unit_txt}")
+        if not lo <= raw <= hi:
+            raise _fail(file, path, raw, f"a number from {lo} to {hi}{unit_txt}")
+        return float(raw) * TO_SI[unit]
+    raise TypeError(f"unsupported profile field type {tp!r}")  # a bug in this module
+
+
+def _load(cls: type, path: Path) -> Any:
+    file = str(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ProfileError(f"{file}: no such profile file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProfileError(f"{file}: cannot be read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ProfileError(f"{file}: not valid TOML ({exc})") from None
+    out = _build(cls, data, file, "")
+    if isinstance(out, ProfileError):
+        raise out
+    return out
+
+
+def _check_robot(p: RobotProfile, file: str) -> RobotProfile:
+    c, fl = p.controller, p.flippers
+    if c.incline_min >= c.incline_max:
+        raise ProfileError(
+            f"{file}: field 'controller.incline_min_deg' must be below 'controller.incline_max_deg'"
+        )
+    if fl.angle_min >= fl.angle_max:
+        raise ProfileError(f"{file}: field 'flippers.angle_min_deg' must be below 'flippers.angle_max_deg'")
+    if not fl.angle_min <= c.folded_start <= fl.angle_max:
+        raise ProfileError(
+            f"{file}: field 'controller.folded_start_deg' must lie within the flipper range"
+        )
+    ratio = p.sim.physics_rate / p.imu.rate
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ProfileError(
+            f"{file}: field 'sim.physics_rate_hz' = {p.sim.physics_rate:g} must be a whole multiple "
+            f"of 'imu.rate_hz' = {p.imu.rate:g}"
+        )
+    for m in c.free_fall_margin:
+        if m.h > c.h_max:
+            raise ProfileError(
+                f"{file}: field 'controller.free_fall_margin' h = {m.h * 1000:g} mm exceeds h_max"
+            )
+    return p
+
+
+PROFILE_ROOT_CANDIDATES = (
+    Path(__file__).resolve().parent.parent / "profiles",  # source checkout / editable install
+    Path(__file__).resolve().parent / "_profiles",  # wheel install
+)
+
+
+def profiles_root() -> Path:
+    for cand in PROFILE_ROOT_CANDIDATES:
+        if cand.is_dir():
+            return cand
+    return PROFILE_ROOT_CANDIDATES[0]
+
+
+def resolve(kind: Literal["robots", "stairs"], name_or_path: str | Path) -> Path:
+    """A profile name (``kenaf``) or a path to a TOML file."""
+    s = str(name_or_path)
+    if s.endswith(".toml") or "/" in s or "\\" in s:
+        return Path(s)
+    return profiles_root() / kind / f"{s}.toml"
+
+
+def available(kind: Literal["robots", "stairs"]) -> list[str]:
+    return sorted(p.stem for p in (profiles_root() / kind).glob("*.toml"))
+
+
+def load_robot(name_or_path: str | Path) -> RobotProfile:
+    path = resolve("robots", name_or_path)
+    if not path.exists() and path.parent == profiles_root() / "robots":
+        raise ProfileError(
+            f"{path}: no robot profile named '{name_or_path}'; available: {', '.join(available('robots'))}"
+        )
+    return _check_robot(_load(RobotProfile, path), str(path))
+
+
+def load_stairs(name_or_path: str | Path) -> StairProfile:
+    path = resolve("stairs", name_or_path)
+    if not path.exists() and path.parent == profiles_root() / "stairs":
+        raise ProfileError(
+            f"{path}: no stair profile named '{name_or_path}'; available: {', '.join(available('stairs'))}"
+        )
+    return _load(StairProfile, path)
+
+
+def stairs_from_values(
+    incline_deg: float,
+    pitch_mm: float,
+    steps: int,
+    *,
+    width_mm: float = 1000.0,
+    riser: str = "vertical",
+    tread_friction: float = 0.74,
+    nosing_friction: float = 1.5,
+    name: str = "custom",
+) -> StairProfile:
+    """Stairs typed by an operator, checked against the same field ranges as a file."""
+    data = {
+        "name": name,
+        "incline_deg": incline_deg,
+        "pitch_mm": pitch_mm,
+        "steps": steps,
+        "width_mm": width_mm,
+        "riser": riser,
+        "tread_friction": tread_friction,
+        "nosing_friction": nosing_friction,
+    }
+    out = _build(StairProfile, data, "stair values", "")
+    if isinstance(out, ProfileError):
+        raise out
+    return out
