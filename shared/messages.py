@@ -2,24 +2,96 @@
 
 SI units in every field (m, rad, s, m/s, rad/s); the unit is in the name.
 ``schema`` is the wire schema version; a message of another version is refused.
-Decoding is strict (see :func:`decode`): a wrong type, a missing field, a
-non-finite number, an unknown enum value or an oversized payload is refused
-with :class:`WireError`, never a crash.
+Decoding is strict (see :mod:`shared.wire`, re-exported here): a wrong type, a
+missing or unknown field, a non-finite number, an unknown enum value, another
+schema version, a malformed id or an oversized payload is refused with
+:class:`WireError`, never a crash. The refusal rules are in docs/messages.md.
+
+Constructing a Struct in code checks nothing (msgspec does not validate on
+``__init__``): the pure core may hold a NaN sensor reading and let the
+supervisor judge it. Only the wire refuses, both ways: :func:`encode` refuses
+what :func:`decode` would refuse.
 """
 
 from __future__ import annotations
 
 import enum
-from typing import Annotated, Literal
+import re
+from typing import Annotated, Any
 
 import msgspec
 
+__all__ = [
+    "SCHEMA_VERSION",
+    "MAX_PAYLOAD_BYTES",
+    "MAX_JSON_BYTES",
+    "ID_PATTERN",
+    "ID_RULE",
+    "WireError",
+    "Phase",
+    "Direction",
+    "SupervisorState",
+    "HoldReason",
+    "EventKind",
+    "RefusalCode",
+    "EVENT_CODES",
+    "SensorFrame",
+    "ActuatorCommand",
+    "Telemetry",
+    "Event",
+    "SetStairs",
+    "Arm",
+    "Start",
+    "Pause",
+    "Resume",
+    "Abort",
+    "Reset",
+    "TakeControl",
+    "ReleaseControl",
+    "ManualOverride",
+    "Command",
+    "COMMANDS",
+    "PlanPreview",
+    "Ack",
+    "Heartbeat",
+    "ManualSetpoint",
+    "MESSAGE_TYPES",
+]  # and encode, decode, ... from shared.wire, loaded on first use (__getattr__ at the end)
+
 SCHEMA_VERSION = 1
-MAX_PAYLOAD_BYTES = 8192
+MAX_PAYLOAD_BYTES = 8192  # msgpack on zenoh; the largest real message (an Ack with a plan) is < 2 kB
+MAX_JSON_BYTES = 4 * MAX_PAYLOAD_BYTES  # one JSON line in a file: floats and escapes grow in text
+
+# robot_id, operator_id, request_id: safe in logs, file names and zenoh key chunks.
+ID_PATTERN = re.compile(r"[A-Za-z0-9_.@-]{1,64}")  # use with fullmatch
+ID_RULE = "1-64 letters, digits, '_', '-', '.' or '@'"
+
+# Wire integers stay within msgpack's signed 64-bit range, so JSON and msgpack agree.
+_INT64_MAX = 2**63 - 1
+Seq = Annotated[int, msgspec.Meta(ge=0, le=_INT64_MAX)]  # per-sender counter, from 0
+Count = Annotated[int, msgspec.Meta(ge=0, le=_INT64_MAX)]
+Int64 = Annotated[int, msgspec.Meta(ge=-_INT64_MAX - 1, le=_INT64_MAX)]
 
 
 class WireError(ValueError):
-    """A payload that is not a valid message; the text says what was wrong."""
+    """A payload that is not a valid message; the text says what was wrong.
+
+    ``kind`` sorts the refusal for the receiver: ``"empty"``, ``"too_large"``,
+    ``"malformed"`` (not msgpack / JSON at all), ``"invalid"`` (types, fields,
+    enums, ranges, tuple lengths), ``"nonfinite"`` (a NaN or infinite number),
+    ``"version"`` (another ``schema``), ``"id"`` (a bad robot/operator/request id)
+    or ``"unencodable"`` (encode was given something that is not a message).
+    """
+
+    MAX_TEXT = 400  # characters; a hostile payload must not flood a log line
+
+    def __init__(self, text: str, kind: str = "invalid") -> None:
+        # one line, whatever the payload put into the text (field names, values)
+        line = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+        if len(line) > self.MAX_TEXT:
+            line = line[: self.MAX_TEXT - 3] + "..."
+        super().__init__(line)
+        self.kind = kind
 
 
 # ---------------------------------------------------------------- enums
@@ -92,14 +164,22 @@ class RefusalCode(str, enum.Enum):
     UNKNOWN_COMMAND = "unknown_command"
 
 
+# Event.code: a HoldReason or RefusalCode value where one applies, else "".
+EVENT_CODES = frozenset({""} | {h.value for h in HoldReason} | {r.value for r in RefusalCode})
+
+
+class _Wire(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """Every wire Struct: immutable, keyword-only, unknown fields refused on decode."""
+
+
 # ---------------------------------------------------------------- hardware boundary
 
 
-class SensorFrame(msgspec.Struct, frozen=True, kw_only=True):
+class SensorFrame(_Wire, kw_only=True):
     """Driver -> agent, at the IMU rate. Body frame: x forward, y left, z up."""
 
     schema: int = SCHEMA_VERSION
-    seq: int
+    seq: Seq
     stamp_s: float  # robot (sensor) time of the IMU sample
     accel_mps2: tuple[float, float, float]  # specific force (reads +g on z at rest)
     gyro_radps: tuple[float, float, float]  # body angular rate
@@ -109,11 +189,11 @@ class SensorFrame(msgspec.Struct, frozen=True, kw_only=True):
     flipper_rear_rad: float
 
 
-class ActuatorCommand(msgspec.Struct, frozen=True, kw_only=True):
+class ActuatorCommand(_Wire, kw_only=True):
     """Agent -> driver. Belt speeds (+ = forward) and flipper position targets."""
 
     schema: int = SCHEMA_VERSION
-    seq: int
+    seq: Seq
     stamp_s: float
     track_left_mps: float
     track_right_mps: float
@@ -124,10 +204,12 @@ class ActuatorCommand(msgspec.Struct, frozen=True, kw_only=True):
 # ---------------------------------------------------------------- agent -> world
 
 
-class Telemetry(msgspec.Struct, frozen=True, kw_only=True):
+class Telemetry(_Wire, kw_only=True):
+    """Agent -> consoles and monitors: the robot's state at one control tick."""
+
     schema: int = SCHEMA_VERSION
     robot_id: str
-    seq: int
+    seq: Seq
     stamp_s: float  # robot time
     phase: Phase
     direction: Direction | None
@@ -143,37 +225,43 @@ class Telemetry(msgspec.Struct, frozen=True, kw_only=True):
     track_left_mps: float
     track_right_mps: float
     distance_m: float
-    steps_passed: int
+    steps_passed: Count
     supervisor: SupervisorState
     hold_reason: HoldReason
-    controller: str  # operator id holding control, "" for none
+    controller: str  # operator id holding control, "" for none (an id or "", see ID_RULE)
     link_age_s: float  # age of the newest sensor frame at this tick
 
 
-class Event(msgspec.Struct, frozen=True, kw_only=True):
+class Event(_Wire, kw_only=True):
+    """Agent -> consoles and monitors: a phase change, refusal, hold, reset or note."""
+
     schema: int = SCHEMA_VERSION
     robot_id: str
-    seq: int
+    seq: Seq
     stamp_s: float
     kind: EventKind
     phase: Phase
     text: str
-    code: str = ""  # a HoldReason or RefusalCode value, where one applies
+    code: str = ""  # a HoldReason or RefusalCode value, where one applies (EVENT_CODES)
 
 
 # ---------------------------------------------------------------- operator -> agent
 
 
-class _Command(msgspec.Struct, frozen=True, kw_only=True, tag_field="command"):
+class _Command(_Wire, kw_only=True, tag_field="command"):
+    """Operator -> agent, as the payload of a zenoh query; the ``command`` field is the tag."""
+
     schema: int = SCHEMA_VERSION
     request_id: str
     operator_id: str
 
 
 class SetStairs(_Command, tag="set_stairs"):
+    """The stairs to climb; range-checked by the agent against the robot profile."""
+
     incline_rad: float
     pitch_m: float
-    steps: int
+    steps: Int64
 
 
 class Arm(_Command, tag="arm"):
@@ -214,8 +302,14 @@ class ManualOverride(_Command, tag="manual_override"):
 
 Command = SetStairs | Arm | Start | Pause | Resume | Abort | Reset | TakeControl | ReleaseControl | ManualOverride
 
+# command tag (the ``command`` field and the last key chunk, keys.command) -> its Struct
+COMMANDS: dict[str, type[_Command]] = {
+    c.__struct_config__.tag: c  # type: ignore[misc]
+    for c in (SetStairs, Arm, Start, Pause, Resume, Abort, Reset, TakeControl, ReleaseControl, ManualOverride)
+}
 
-class PlanPreview(msgspec.Struct, frozen=True, kw_only=True):
+
+class PlanPreview(_Wire, kw_only=True):
     """What the agent will do with the stairs it accepted (degrees/mm are for display only)."""
 
     feasible: bool
@@ -223,31 +317,61 @@ class PlanPreview(msgspec.Struct, frozen=True, kw_only=True):
     values: dict[str, float]  # named thresholds and angles, SI
 
 
-class Ack(msgspec.Struct, frozen=True, kw_only=True):
+class Ack(_Wire, kw_only=True):
+    """The agent's reply to a command query. ``request_id`` is the command's, or ""
+    when the command could not be read (code MALFORMED); ``command`` is its tag."""
+
     schema: int = SCHEMA_VERSION
     request_id: str
-    command: str
+    command: Annotated[str, msgspec.Meta(max_length=64)]
     accepted: bool
     code: RefusalCode
     text: str
     plan: PlanPreview | None = None
 
 
-class Heartbeat(msgspec.Struct, frozen=True, kw_only=True):
+class Heartbeat(_Wire, kw_only=True):
+    """Operator -> agent: this console is alive (its loss holds the robot)."""
+
     schema: int = SCHEMA_VERSION
     operator_id: str
-    seq: int
+    seq: Seq
     stamp_s: float  # the client's monotonic clock; the agent judges age on arrival
 
 
-class ManualSetpoint(msgspec.Struct, frozen=True, kw_only=True):
+class ManualSetpoint(_Wire, kw_only=True):
     """Manual drive, valid only while ``deadman`` is held and the setpoint is fresh."""
 
     schema: int = SCHEMA_VERSION
     operator_id: str
-    seq: int
+    seq: Seq
     deadman: bool
     speed_mps: float  # main track speed, + = forward
     yaw_rate_radps: float  # + = turn left
     flipper_front_rate_radps: float
     flipper_rear_rate_radps: float
+
+
+# every top-level message type (what decode accepts; Command is the tagged union)
+MESSAGE_TYPES: tuple[Any, ...] = (
+    SensorFrame,
+    ActuatorCommand,
+    Telemetry,
+    Event,
+    *COMMANDS.values(),
+    Command,
+    Ack,
+    Heartbeat,
+    ManualSetpoint,
+)
+
+_WIRE_API = frozenset({"encode", "decode", "decode_command", "encode_json", "decode_json"})
+
+
+def __getattr__(name: str) -> Any:
+    """The codec lives in shared.wire (it imports this module); reach it from here too."""
+    if name in _WIRE_API:
+        from shared import wire
+
+        return getattr(wire, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

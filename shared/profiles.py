@@ -11,6 +11,7 @@ the value and what is allowed.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 import typing
@@ -231,7 +232,7 @@ def _fail(file: str, path: str, value: Any, allowed: str) -> ProfileError:
 
 def _build(cls: type, data: Any, file: str, prefix: str) -> Any:
     if not isinstance(data, dict):
-        return _fail(file, prefix or "<top>", data, f"a table of {cls.__name__} fields")
+        return _fail(file, prefix.rstrip(".") or "<top>", data, f"a table of {cls.__name__} fields")
     hints = typing.get_type_hints(cls)
     values: dict[str, Any] = {}
     expected_keys: dict[str, dataclasses.Field] = {}
@@ -313,17 +314,28 @@ def _load(cls: type, path: Path) -> Any:
     return out
 
 
+def _in_file_units(value_si: float, unit: str) -> str:
+    return f"{value_si / TO_SI[unit]:g}"
+
+
 def _check_robot(p: RobotProfile, file: str) -> RobotProfile:
     c, fl = p.controller, p.flippers
+    deg = functools.partial(_in_file_units, unit="deg")
     if c.incline_min >= c.incline_max:
         raise ProfileError(
-            f"{file}: field 'controller.incline_min_deg' must be below 'controller.incline_max_deg'"
+            f"{file}: field 'controller.incline_min_deg' = {deg(c.incline_min)} must be below "
+            f"'controller.incline_max_deg' = {deg(c.incline_max)}"
         )
     if fl.angle_min >= fl.angle_max:
-        raise ProfileError(f"{file}: field 'flippers.angle_min_deg' must be below 'flippers.angle_max_deg'")
+        raise ProfileError(
+            f"{file}: field 'flippers.angle_min_deg' = {deg(fl.angle_min)} must be below "
+            f"'flippers.angle_max_deg' = {deg(fl.angle_max)}"
+        )
     if not fl.angle_min <= c.folded_start <= fl.angle_max:
         raise ProfileError(
-            f"{file}: field 'controller.folded_start_deg' must lie within the flipper range"
+            f"{file}: field 'controller.folded_start_deg' = {deg(c.folded_start)} must lie within the "
+            f"flipper range 'flippers.angle_min_deg' .. 'flippers.angle_max_deg' = "
+            f"{deg(fl.angle_min)} .. {deg(fl.angle_max)}"
         )
     ratio = p.sim.physics_rate / p.imu.rate
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -331,10 +343,12 @@ def _check_robot(p: RobotProfile, file: str) -> RobotProfile:
             f"{file}: field 'sim.physics_rate_hz' = {p.sim.physics_rate:g} must be a whole multiple "
             f"of 'imu.rate_hz' = {p.imu.rate:g}"
         )
-    for m in c.free_fall_margin:
+    for i, m in enumerate(c.free_fall_margin):
         if m.h > c.h_max:
+            mm = functools.partial(_in_file_units, unit="mm")
             raise ProfileError(
-                f"{file}: field 'controller.free_fall_margin' h = {m.h * 1000:g} mm exceeds h_max"
+                f"{file}: field 'controller.free_fall_margin[{i}].h_mm' = {mm(m.h)} must not exceed "
+                f"'controller.h_max_mm' = {mm(c.h_max)}"
             )
     return p
 
