@@ -1,0 +1,280 @@
+"""Feasibility, the plan's figures, the phase → references table and `stairpilot plan`."""
+
+import dataclasses
+import json
+import math
+
+import msgspec
+import pytest
+
+from robot_agent import laws, phase_refs
+from robot_agent.laws_descend import PIState
+from robot_agent.plan import plan, support_margin
+from shared import robot_geometry as rg
+from shared import stair_geometry as sg
+from shared.cli import main
+from shared.messages import Direction, Phase, PlanPreview
+from shared.profiles import load_robot, load_stairs, stairs_from_values
+
+KENAF = load_robot("kenaf")
+G, C = KENAF.geometry, KENAF.controller
+T = rg.taper_angles(KENAF)
+DEG = math.radians
+PAPER = ["paper-30-200", "paper-30-300", "paper-45-200"]
+
+
+def with_controller(**changes):
+    return dataclasses.replace(KENAF, controller=dataclasses.replace(C, **changes))
+
+
+def with_flippers(**changes):
+    return dataclasses.replace(KENAF, flippers=dataclasses.replace(KENAF.flippers, **changes))
+
+
+# ---------------------------------------------------------------- the paper's conditions
+
+
+@pytest.mark.parametrize("name", PAPER)
+@pytest.mark.parametrize("direction", list(Direction))
+def test_the_papers_three_conditions_are_feasible_for_kenaf(name, direction):
+    p = plan(KENAF, load_stairs(name), direction)
+    assert p.feasible, p.reasons
+    assert p.reasons == ()
+    assert (p.ascend is not None) == (direction is Direction.ASCEND)
+    assert (p.descend is not None) == (direction is Direction.DESCEND)
+    assert p.normal_front == T.front and p.normal_rear == T.rear
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_ascend_plan_is_ordered_as_the_climb(name):
+    stairs = load_stairs(name)
+    a = plan(KENAF, stairs, Direction.ASCEND).ascend
+    assert a.h == pytest.approx(0.05 if stairs.incline < DEG(40) else 0.08)  # §6.2
+    assert a.pitch_up_exit_pitch == pytest.approx(stairs.incline - C.e_p)
+    assert 0 < a.switch_distance < a.cog_over_edge_travel + a.normal_entry_offset
+    assert a.switch_lead == pytest.approx(a.h / math.sin(stairs.incline))
+    assert a.pitch_down_front < 0 < a.fall_pitch < stairs.incline  # flipper down; body tips forward
+    assert a.front_swing_time < a.switch_lead / C.ascend_speed  # it gets there in time
+
+
+def test_geometry_md_figure_for_the_pitch_down_front_angle_is_matched_within_a_degree():
+    # geometry.md: −51.8° for Kenaf at 30°/200 mm, h = 50 mm — that is the CoG with the flippers
+    # folded (−51.76°); we take it with the flippers where they are then (−51.2°, ~1 mm of tip height)
+    a = plan(KENAF, load_stairs("paper-30-200"), Direction.ASCEND).ascend
+    assert math.degrees(a.pitch_down_front) == pytest.approx(-51.8, abs=1.0)
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_descend_plan_thresholds_are_ordered(name):
+    stairs = load_stairs(name)
+    d = plan(KENAF, stairs, Direction.DESCEND).descend
+    assert d.ready_pitch < -C.e_p == d.ready_level_pitch
+    assert 0 < d.pitch_down_pitch < d.critical_pitch < d.normal_entry_pitch < stairs.incline
+    if stairs.incline > DEG(40):
+        assert d.normal_entry_front is None  # eq. (25) dropped at 45°
+    else:
+        assert d.normal_entry_front < 0
+
+
+def test_dropping_eq25_is_noted_not_refused():
+    p = plan(KENAF, load_stairs("paper-45-200"), Direction.DESCEND)
+    assert p.feasible and any("eq. (25) dropped" in n for n in p.notes)
+
+
+# ---------------------------------------------------------------- refusals
+
+
+def test_pitch_too_long_for_the_robot():
+    p = plan(KENAF, stairs_from_values(30, 500, 4), Direction.ASCEND)
+    assert not p.feasible and p.ascend is None
+    assert "pitch 500 mm breaks L >= 2p: L = 780 mm allows at most 390 mm" in p.reasons
+
+
+def test_falling_backward_with_flippers_straight():
+    p = plan(KENAF, stairs_from_values(30, 350, 4), Direction.DESCEND)  # L >= 2p holds (350 <= 390)
+    assert not p.feasible and p.descend is None
+    assert len(p.reasons) == 1
+    (reason,) = p.reasons
+    assert "pitch 350 mm at 30.0° risks falling backward even with flippers straight" in reason
+    assert "338 mm" in reason
+
+
+def test_support_margin_is_where_the_gravity_line_leaves_the_support():
+    """Geometry: on the stair line with flippers in line, slide the robot along; the rearmost
+    edge under its flat can sit up to one pitch ahead of the flat's rear end."""
+    theta_s = DEG(30)
+    margin = support_margin(KENAF, theta_s)
+    for p_mm, falls in ((margin * 1000 - 10, False), (margin * 1000 + 10, True)):
+        stairs = stairs_from_values(30, p_mm, 12)
+        worst = math.inf
+        for i in range(200):  # positions along the flight, one pitch's worth
+            s = 3 * stairs.pitch + stairs.pitch * i / 200
+            pose = rg.pose_with_body_point_at((0.0, -G.r_m), sg.stair_line_point(stairs, s), theta_s)
+            rear_end = -(G.l_m / 2 + G.l_r * math.cos(T.rear))
+            front_end = G.l_m / 2 + G.l_f * math.cos(T.front)
+            under = [e for e in sg.edges(stairs) if rear_end <= rg.world_to_body(pose, e)[0] <= front_end]
+            rearmost = min(under, key=lambda e: e[0])
+            cog = rg.body_to_world(pose, rg.centre_of_gravity(KENAF, T.front, T.rear))
+            worst = min(worst, cog[0] - rearmost[0])  # gravity line ahead of the rearmost contact?
+        assert (worst < 0) is falls
+    p = plan(KENAF, stairs_from_values(30, margin * 1000 - 10, 4), Direction.ASCEND)
+    assert p.feasible
+
+
+@pytest.mark.parametrize("incline", [10, 55])
+def test_inclination_outside_the_robots_range(incline):
+    p = plan(KENAF, stairs_from_values(incline, 200, 4), Direction.ASCEND)
+    assert not p.feasible
+    assert f"inclination {incline:.1f}° is outside this robot's range 15.0° to 50.0°" in p.reasons
+
+
+def test_no_steps():
+    stairs = dataclasses.replace(load_stairs("paper-30-200"), steps=0)  # not from a file: unchecked
+    p = plan(KENAF, stairs, Direction.ASCEND)
+    assert not p.feasible
+    assert "steps 0 breaks n >= 1: a flight needs at least one step" in p.reasons
+
+
+def test_free_fall_margin_over_h_max():
+    p = plan(with_controller(h_max=0.04), load_stairs("paper-30-200"), Direction.ASCEND)
+    assert not p.feasible
+    assert "free-fall margin h = 50 mm exceeds h_max = 40 mm" in p.reasons
+
+
+def test_flipper_angles_outside_the_range_are_named():
+    p = plan(with_flippers(angle_min=DEG(-45)), load_stairs("paper-30-200"), Direction.ASCEND)
+    assert not p.feasible
+    assert any(r.startswith("pitch-down ascend front flipper (eq. 10) needs -51.2°") for r in p.reasons)
+    assert all("outside the flipper range -45.0° to 170.0°" in r for r in p.reasons)
+    p = plan(with_flippers(angle_min=DEG(-30)), load_stairs("paper-30-200"), Direction.DESCEND)
+    assert any(r.startswith("descend-ready rear flipper (eq. 17) needs -36.0°") for r in p.reasons)
+
+
+def test_slow_flipper_cannot_swing_down_within_the_lead():
+    p = plan(with_flippers(max_rate=DEG(20)), load_stairs("paper-30-200"), Direction.ASCEND)
+    assert not p.feasible
+    assert any("needs 3.08 s to swing to -51.2°" in r and "leaves only 2.00 s" in r for r in p.reasons)
+
+
+def test_too_little_descend_ready_tilt():
+    p = plan(with_controller(theta_de=0.0), load_stairs("paper-30-200"), Direction.DESCEND)
+    assert not p.feasible
+    assert any("tilts only -2.6°, within the pitch detection error e_p = 2.9°" in r for r in p.reasons)
+
+
+def test_every_reason_is_listed_at_once():
+    p = plan(KENAF, stairs_from_values(60, 500, 4), Direction.ASCEND)
+    assert len(p.reasons) >= 3  # range, L >= 2p, backward fall
+
+
+# ---------------------------------------------------------------- preview
+
+
+def test_preview_carries_si_values_and_survives_the_wire():
+    p = plan(KENAF, load_stairs("paper-30-200"), Direction.ASCEND)
+    pv = p.preview()
+    assert pv.feasible and pv.reasons == []
+    assert pv.values["switch_distance_m"] == p.ascend.switch_distance
+    assert pv.values["pitch_down_front_rad"] == p.ascend.pitch_down_front
+    assert pv.values["incline_rad"] == pytest.approx(DEG(30))
+    back = msgspec.msgpack.decode(msgspec.msgpack.encode(pv), type=PlanPreview)
+    assert back == pv
+
+
+def test_preview_of_a_refusal_has_the_reasons():
+    p = plan(KENAF, stairs_from_values(30, 500, 4), Direction.ASCEND)
+    pv = p.preview()
+    assert not pv.feasible and pv.reasons == list(p.reasons)
+    assert "switch_distance_m" not in pv.values
+
+
+def test_preview_omits_dropped_eq25():
+    pv = plan(KENAF, load_stairs("paper-45-200"), Direction.DESCEND).preview()
+    assert "normal_entry_front_rad" not in pv.values and "critical_pitch_rad" in pv.values
+
+
+# ---------------------------------------------------------------- phase → references
+
+
+def test_phase_references_follow_the_laws():
+    up = plan(KENAF, load_stairs("paper-30-200"), Direction.ASCEND)
+    down = plan(KENAF, load_stairs("paper-30-200"), Direction.DESCEND)
+    pitch = DEG(12)
+    refs, _ = phase_refs.flipper_refs(Phase.PITCH_UP_ASCEND, up, pitch)
+    assert rg.belt_angles(KENAF, refs.front, refs.rear, pitch) == pytest.approx((math.atan(1 / C.mu), C.delta))
+    assert phase_refs.flipper_refs(Phase.NORMAL_CLIMBING_UP, up, pitch)[0] == (T.front, T.rear)
+    assert phase_refs.flipper_refs(Phase.NORMAL_CLIMBING_DOWN, down, pitch)[0] == (T.front, T.rear)
+    assert phase_refs.flipper_refs(Phase.PITCH_DOWN_ASCEND, up, pitch)[0] == (
+        up.ascend.pitch_down_front, up.ascend.pitch_down_rear)
+    ready, _ = phase_refs.flipper_refs(Phase.DESCEND_READY, down, DEG(-8))
+    assert ready.rear == C.theta_de
+    assert rg.belt_angles(KENAF, ready.front, ready.rear, DEG(-8)).front == pytest.approx(C.delta)
+    refs, state = phase_refs.flipper_refs(Phase.PITCH_UP_DESCEND, down, 0.0, PIState(), 0.005)
+    assert refs.front < 0 and state.integral > 0
+    assert rg.belt_angles(KENAF, refs.front, refs.rear, 0.0).rear == pytest.approx(-DEG(30))
+    same, _ = phase_refs.flipper_refs(Phase.PITCH_DOWN_DESCEND, down, pitch)
+    assert same == phase_refs.pitch_up_ascend_refs(down, pitch)
+    assert phase_refs.flipper_refs(Phase.IDLE, up, pitch) is None
+
+
+def test_phase_guards_use_the_plan():
+    up = plan(KENAF, load_stairs("paper-30-200"), Direction.ASCEND)
+    down = plan(KENAF, load_stairs("paper-30-200"), Direction.DESCEND)
+    assert phase_refs.pitch_up_ascend_complete(up, DEG(27.2))  # pitch reached θs − e_p → normal
+    assert not phase_refs.pitch_down_ascend_due(up, up.ascend.switch_distance - 0.001)
+    assert phase_refs.pitch_down_ascend_due(up, up.ascend.switch_distance)
+    assert phase_refs.descend_ready_tilted(down, DEG(-5)) and not phase_refs.descend_ready_tilted(down, DEG(-2))
+    assert phase_refs.descend_ready_complete(down, DEG(-1), was_tilted=True)
+    assert phase_refs.pitch_up_descend_complete(down, DEG(28), down.descend.normal_entry_front + 0.01)
+    assert not phase_refs.pitch_up_descend_complete(down, DEG(28), down.descend.normal_entry_front - 0.01)
+    assert phase_refs.pitch_down_descend_due(down, down.descend.pitch_down_pitch - 0.001)
+    assert phase_refs.climb_complete(up, DEG(1)) and not phase_refs.climb_complete(up, DEG(5))
+    with pytest.raises(phase_refs.NotPlanned):
+        phase_refs.pitch_down_ascend_due(down, 1.0)
+
+
+def test_steered_track_speeds_turn_a_left_yawed_robot_right():
+    up = plan(KENAF, load_stairs("paper-30-200"), Direction.ASCEND)
+    roll = laws.roll_on_slope(DEG(5), up.incline)
+    s = phase_refs.steered_track_speeds(up, roll, KENAF.tracks.max_speed)
+    assert s.left > s.right and (s.left + s.right) / 2 == pytest.approx(C.ascend_speed)
+
+
+# ---------------------------------------------------------------- stairpilot plan
+
+
+def test_cli_feasible_plan_in_degrees_and_millimetres(capsys):
+    assert main(["plan", "--robot", "kenaf", "--stairs", "paper-30-200"]) == 0
+    out = capsys.readouterr().out
+    assert "feasible." in out and "-51.2 °" in out and "mm" in out
+
+
+def test_cli_refusal_exits_2_with_the_reasons(capsys):
+    assert main(["plan", "--incline", "30", "--pitch", "500", "--steps", "4"]) == 2
+    out = capsys.readouterr().out
+    assert "REFUSED" in out and "L = 780 mm allows at most 390 mm" in out
+
+
+def test_cli_json_is_the_preview(capsys):
+    assert main(["plan", "--stairs", "paper-45-200", "--direction", "descend", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["feasible"] is True and data["values"]["incline_rad"] == pytest.approx(DEG(45))
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--incline", "steep", "--pitch", "200", "--steps", "4"], "--incline must be a number of degrees, got 'steep'"),
+        (["--incline", "30", "--pitch", "inf", "--steps", "4"], "--pitch must be a finite number of millimetres"),
+        (["--incline", "30", "--pitch", "200", "--steps", "four"], "--steps must be a whole number, got 'four'"),
+        (["--incline", "30"], "missing: --pitch, --steps"),
+        (["--stairs", "paper-30-200", "--pitch", "200"], "not both"),
+        (["--stairs", "paper-30-200", "--direction", "up"], "--direction must be ascend or descend, got 'up'"),
+        (["--stairs", "nope"], "no stair profile named 'nope'"),
+        (["--incline", "30", "--pitch", "5", "--steps", "4"], "field 'pitch_mm' = 5.0 is not allowed"),
+    ],
+)
+def test_cli_bad_input_is_one_clear_line(capsys, argv, message):
+    assert main(["plan", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
