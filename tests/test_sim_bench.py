@@ -1,0 +1,28 @@
+"""``stairpilot bench sim`` as a user runs it (short runs: this is not the benchmark itself)."""
+
+import json
+import subprocess
+import sys
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "shared.cli", "bench", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_bench_sim_json_reports_the_real_time_factor_and_physics_rate():
+    out = run("sim", "--json", "--runs", "1", "--duration", "2")
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["target"] == "sim" and result["physics_rate_hz"] == 600.0
+    assert result["rtf_median"] > 1.0 and len(result["rtf_runs"]) == 1
+    assert 0.0 < result["physics_share"] < 1.0
+
+
+def test_bench_refuses_bad_values_with_one_line():
+    out = run("sim", "--runs", "0")
+    assert out.returncode == 2
+    assert "--runs 0 is not allowed" in out.stderr and "Traceback" not in out.stderr
+    out = run("nope")
+    assert out.returncode == 2 and "invalid choice: 'nope'" in out.stderr
