@@ -16,6 +16,10 @@ from shared.errors import UserError
 # name -> (module, one-line help). Declaration order is the order in --help.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "profiles": ("shared.profiles_cli", "list and show robot and stair profiles"),
+    "bench": ("robot_agent.bench", "benchmarks: sim, missions, latency"),
+    "discover": ("shared.discover_cli", "list the robots whose agent is alive on zenoh"),
+    "plan": ("robot_agent.plan_cli", "check stairs against a robot and show the plan"),
+    "mission": ("robot_agent.mission_cli", "run a scripted stair mission on the simulated robot"),
 }
 
 
