@@ -4,17 +4,14 @@ An open-loop climb: flippers held at 0 rad, both belts at 0.05 m/s, on the
 paper's 30° / 200 mm flight, until the robot has tipped onto the upper floor
 (t ≈ 32 s). Metric: RMS and max error of pitch and roll against truth().
 
-The simulator's truth roll is the ZYX Euler roll of R = Rz(ϕ) Ry(−θp) Rx(θR)
-(robot_agent/sim/sensors.py); the estimator's roll is the angle of body y
-above the horizontal (docs/estimation.md), asin(cos θp · sin θR_zyx) for the
-same attitude — converted here before comparing.
+Truth pitch and roll are the elevations of body x and body y above the
+horizontal (robot_agent/sim/truth.py), the same quantities the estimator gives.
 
 The accelerometer bias (10 mg 1σ per axis) tilts the gravity reference by
-≈0.57° 1σ, constantly, and no IMU-only filter can see it: a seed whose draw is
-large fails RMS ≤ 1° by construction. So: with sensor noise off, what the
-filter adds must be small; with the default noise, seeds 4 and 5 (x and y
-draws within 1.3σ) meet the acceptance figures; seed 3 (a 2.6σ draw on y, 2σ on x)
-is off by a near-constant offset that the test checks is just that.
+≈0.57° 1σ, constantly, and no IMU-only filter can see it on the move. As the
+agent does at arming, the robot first stands 2 s on the level lower floor and
+the estimator learns the bias there (Estimator.calibrate_level); without that
+step a large bias draw (seed 3) is a near-constant offset, checked as such.
 """
 
 from __future__ import annotations
@@ -36,18 +33,28 @@ CLIMB_S = 36.0  # the robot is on the upper floor by ~32.5 s
 SPEED = 0.05
 
 
-def climb(seed, noise, heading_error_rad=0.0):
+STAND_S = 2.0  # standing still on the lower floor before the climb
+
+
+def climb(seed, noise, heading_error_rad=0.0, calibrate=True):
     sim = sim_module.Simulator(ROBOT, STAIRS, seed=seed, noise=noise)
     frame = sim.reset(seed, placement="ascend", flipper_rad=0.0, heading_error_rad=heading_error_rad)
     est = Estimator(ROBOT)
     est.set_stairs_incline(STAIRS.incline)
+    still = ActuatorCommand(seq=0, stamp_s=0.0, track_left_mps=0.0, track_right_mps=0.0,
+                            flipper_front_rad=0.0, flipper_rear_rad=0.0)
+    for _ in range(int(round(STAND_S / sim.dt))):
+        est.update(frame)
+        frame = sim.step(still)
+    if calibrate:
+        assert est.calibrate_level(ROBOT.supervisor.level_tolerance) is None
     rows = []
     for k in range(int(round(CLIMB_S / sim.dt))):
         e = est.update(frame)
         tr = sim.truth()
         rows.append((
             e.pitch_rad, e.roll_rad, tr.pitch_rad,
-            math.asin(math.cos(tr.pitch_rad) * math.sin(tr.roll_rad)),  # gravity-referenced roll
+            tr.roll_rad,
             math.nan if e.heading_error_rad is None else e.heading_error_rad, tr.heading_rad,
             tr.region == "flight", e.distance_m, tr.travel_m,
         ))
@@ -76,18 +83,18 @@ def test_without_sensor_noise_the_filter_adds_little():
         assert rms(e) <= 0.3 and np.abs(e).max() <= 1.0
 
 
-@pytest.mark.parametrize("seed", [4, 5])
+@pytest.mark.parametrize("seed", [0, 3, 4, 5])
 def test_default_noise_meets_the_acceptance_figures(seed):
     out = climb(seed, "default")
     e_p = math.degrees(ROBOT.controller.e_p)
     for e in (out["pitch_err"], out["roll_err"]):
         assert rms(e) <= 1.0 and np.abs(e).max() <= e_p
-    # odometry counts belt travel: it overstates progress by the slip (a few %)
-    assert out["distance"] == pytest.approx(out["travel"], rel=0.1)
+    # odometry counts belt travel: it overstates progress by the slip (up to ~15 % on the nosings)
+    assert out["travel"] * 0.98 <= out["distance"] <= out["travel"] * 1.2
 
 
-def test_a_large_accelerometer_bias_is_a_constant_offset():
-    out = climb(3, "default")
+def test_without_level_calibration_a_large_accelerometer_bias_is_a_constant_offset():
+    out = climb(3, "default", calibrate=False)
     for e in (out["pitch_err"], out["roll_err"]):
         assert float(np.std(e)) <= 0.3  # the filter's own error
         assert abs(float(np.mean(e))) <= 3 * math.degrees(ROBOT.imu.accel_bias / 9.80665)

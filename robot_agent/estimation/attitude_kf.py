@@ -129,6 +129,10 @@ class KalmanAttitude:
         """Current (pitch, roll), rad."""
         return float(self.kf.x[0, 0]), float(self.kf.x[1, 0])
 
+    def set_level(self) -> None:
+        """The robot is known to be level now (Estimator.calibrate_level)."""
+        self.kf.x[0, 0] = self.kf.x[1, 0] = 0.0
+
     def gyro_bias(self) -> Vec3:
         """Estimated gyro bias (rad/s, body axes)."""
         x = self.kf.x

@@ -11,8 +11,11 @@ import math
 from dataclasses import dataclass, replace
 from typing import Literal
 
+import msgspec
+
 from shared.messages import SensorFrame
 from shared.profiles import RobotProfile
+from shared.units import G_MPS2
 
 from robot_agent.estimation.attitude_kf import KalmanAttitude
 from robot_agent.estimation.heading import heading_error
@@ -23,6 +26,12 @@ from robot_agent.estimation.tilt import tilt_rates, up_in_body
 AttitudeFilterName = Literal["kalman", "madgwick"]
 ATTITUDE_FILTERS: tuple[AttitudeFilterName, ...] = ("kalman", "madgwick")
 DEFAULT_ATTITUDE_FILTER: AttitudeFilterName = "kalman"
+
+# Level calibration (see Estimator.calibrate_level): the accelerometer is
+# averaged with this time constant; the robot counts as still below these.
+LEVEL_AVERAGE_TAU_S = 0.5
+STILL_GYRO_RADPS = math.radians(2.0)
+STILL_ACCEL_MPS2 = 0.3  # |‖f‖ − g|
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +105,51 @@ class Estimator:
         self._distance_mark_m = 0.0
         self.last = Estimate(valid=False)
         self._last_stamp_s: float | None = None
+        self._accel_mean: tuple[float, float, float] | None = None  # raw, averaged (τ above)
+        self._gyro_mean_abs = 0.0
+        self._accel_bias = (0.0, 0.0, 0.0)  # from calibrate_level, subtracted from every sample
+
+    def calibrate_level(self, max_tilt_rad: float) -> str | None:
+        """Take the robot as level and still right now, and learn the accelerometer bias.
+
+        The paper's environment has horizontal floors (§2.2) and every climb
+        starts on one, so at arming the accelerometer should read (0, 0, g):
+        what it reads beyond that is its bias (a 10 mg bias alone tilts the
+        gravity reference by 0.57°, which no IMU-only filter can see). The
+        bias is subtracted from every later sample and the attitude set level.
+        Refused (returns the reason, changes nothing) when the averaged tilt
+        exceeds ``max_tilt_rad`` (the floor is not level: a bias that large
+        is not believable), or the robot is not still, or no frame arrived yet.
+        """
+        if self._accel_mean is None or not self.attitude_filter.initialised:
+            return "no IMU data yet"
+        ax, ay, az = self._accel_mean
+        norm = math.sqrt(ax * ax + ay * ay + az * az)
+        if self._gyro_mean_abs > STILL_GYRO_RADPS or abs(norm - G_MPS2) > STILL_ACCEL_MPS2:
+            return "robot not still"
+        tilt = math.acos(max(-1.0, min(1.0, az / norm)))
+        if tilt > max_tilt_rad:
+            return f"robot not level: tilted {math.degrees(tilt):.1f}° (at most {math.degrees(max_tilt_rad):.1f}°)"
+        self._accel_bias = (ax, ay, az - G_MPS2)
+        self.attitude_filter.set_level()
+        self.last = replace(self.last, pitch_rad=0.0, roll_rad=0.0)
+        return None
+
+    @property
+    def accel_bias(self) -> tuple[float, float, float]:
+        """The accelerometer bias learnt by calibrate_level (m/s², body axes)."""
+        return self._accel_bias
+
+    def _track_stillness(self, frame: SensorFrame, dt: float) -> None:
+        a = min(1.0, dt / LEVEL_AVERAGE_TAU_S)
+        fx, fy, fz = frame.accel_mps2
+        if self._accel_mean is None:
+            self._accel_mean = (fx, fy, fz)
+        else:
+            mx, my, mz = self._accel_mean
+            self._accel_mean = (mx + a * (fx - mx), my + a * (fy - my), mz + a * (fz - mz))
+        wx, wy, wz = frame.gyro_radps
+        self._gyro_mean_abs += a * (math.sqrt(wx * wx + wy * wy + wz * wz) - self._gyro_mean_abs)
 
     def set_stairs_incline(self, theta_s_rad: float) -> None:
         """θs (rad) of the flight for eq. (8); 0 clears it (no heading error)."""
@@ -116,7 +170,13 @@ class Estimator:
         if self._last_stamp_s is not None and t <= self._last_stamp_s:
             self.last = replace(self.last, valid=False)
             return self.last
+        dt = 0.0 if self._last_stamp_s is None else t - self._last_stamp_s
         self._last_stamp_s = t
+        self._track_stillness(frame, dt if dt > 0.0 else 1.0 / self.robot.imu.rate)
+        bx, by, bz = self._accel_bias
+        if bx or by or bz:
+            fx, fy, fz = frame.accel_mps2
+            frame = msgspec.structs.replace(frame, accel_mps2=(fx - bx, fy - by, fz - bz))
         pitch, roll = self.attitude_filter.update(frame)
         distance, speed, yaw_rate = self.odometry.update(t, frame.track_left_m, frame.track_right_m)
         bx, by, bz = self.attitude_filter.gyro_bias()

@@ -139,6 +139,10 @@ class MadgwickAttitude:
         """Current (pitch, roll), rad."""
         return tilt_from_quat(self.q)
 
+    def set_level(self) -> None:
+        """The robot is known to be level now (Estimator.calibrate_level)."""
+        self.q = quat_from_tilt(0.0, 0.0)
+
     def gyro_bias(self) -> Vec3:
         """This filter does not estimate the gyro bias (rad/s): zero."""
         return (0.0, 0.0, 0.0)
