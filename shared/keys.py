@@ -22,6 +22,7 @@ COMMAND = "cmd"  # queryables: stairpilot/<id>/cmd/<command name>
 HEARTBEAT = "operator/heartbeat"
 MANUAL = "operator/manual"
 ALIVE = "alive"  # liveliness token of an agent
+SIM_ALIVE = "sim/alive"  # liveliness token of the simulator driver node (`stairpilot sim`)
 
 
 class BadRobotId(ValueError):
@@ -84,7 +85,13 @@ def alive(robot_id: str) -> str:
     return key(robot_id, ALIVE)
 
 
+def sim_alive(robot_id: str) -> str:
+    return key(robot_id, SIM_ALIVE)
+
+
 ALL_ALIVE = f"{ROOT}/*/{ALIVE}"
+ALL_TELEMETRY = f"{ROOT}/*/{TELEMETRY}"  # every robot's (monitor)
+ALL_EVENTS = f"{ROOT}/*/{EVENTS}"
 
 
 def robot_id_of(key_expr: str) -> str | None:

@@ -1,0 +1,364 @@
+"""The simulator driver node (`stairpilot sim`): its pure core by ticks, then the real node
+as a child process on loopback zenoh (multicast off, a port of each test's own)."""
+
+from __future__ import annotations
+
+import math
+import statistics
+import subprocess
+import threading
+import time
+
+import msgspec
+import pytest
+
+from robot_agent.sim_messages import SimStatus, decode_status, decode_truth, encode_status
+from robot_agent.sim_node_core import (
+    COMMAND_TIMEOUT_S,
+    CommandGate,
+    CommandLimits,
+    CommandQueue,
+    Histogram,
+    RateLimiter,
+    TickSchedule,
+    check_command,
+)
+from shared import keys
+from shared.messages import ActuatorCommand, WireError
+from shared.proc import stairpilot_argv
+from shared.profiles import load_robot
+from shared.wire import encode
+
+KENAF = load_robot("kenaf")
+LIMITS = CommandLimits.of(KENAF)  # ±0.8 m/s; flippers −120° .. 170°
+FOLDED = KENAF.controller.folded_start
+
+
+def command(left: float = 0.0, right: float | None = None, front: float = 0.0, rear: float = 0.0,
+            seq: int = 1) -> ActuatorCommand:
+    return ActuatorCommand(seq=seq, stamp_s=0.0, track_left_mps=left,
+                           track_right_mps=left if right is None else right,
+                           flipper_front_rad=front, flipper_rear_rad=rear)
+
+
+def raw(cmd: ActuatorCommand) -> bytes:
+    """msgpack without shared.wire's checks: how a buggy agent could send a NaN."""
+    return msgspec.msgpack.encode(cmd)
+
+
+# ---------------------------------------------------------------- command judging
+
+
+def test_commands_within_the_profile_limits_are_accepted_up_to_the_limit_itself():
+    assert LIMITS.max_track_mps == pytest.approx(0.8)
+    for cmd in (command(0.8, -0.8), command(0.05, front=math.radians(170), rear=math.radians(-120))):
+        assert check_command(raw(cmd), LIMITS) == cmd
+
+
+@pytest.mark.parametrize(
+    ("cmd", "words"),
+    [
+        (command(float("nan")), ["track_left_mps", "finite"]),
+        (command(0.1, front=float("inf")), ["flipper_front_rad", "finite"]),
+        (command(0.81), ["track_left_mps", "out of range", "±0.8 m/s"]),
+        (command(0.1, right=-1.5), ["track_right_mps", "out of range"]),
+        (command(0.1, front=math.radians(171)), ["flipper_front_rad", "out of range", "-120° to 170°"]),
+        (command(0.1, rear=math.radians(-121)), ["flipper_rear_rad", "out of range"]),
+    ],
+)
+def test_non_finite_and_out_of_range_commands_are_refused_naming_the_field(cmd, words):
+    reason = check_command(raw(cmd), LIMITS)
+    assert isinstance(reason, str)
+    for word in words:
+        assert word in reason
+
+
+@pytest.mark.parametrize("payload", [b"", b"\x00garbage", b"\xc1", raw(command())[:-3], encode(command())[:5]])
+def test_garbage_payloads_are_refused_with_one_line(payload):
+    reason = check_command(payload, LIMITS)
+    assert isinstance(reason, str) and "ActuatorCommand" in reason and "\n" not in reason
+
+
+# ---------------------------------------------------------------- the motor watchdog, by ticks
+
+
+def test_before_any_command_the_motors_are_stopped_and_the_flippers_held_where_measured():
+    gate = CommandGate(LIMITS, timeout_ticks=100)
+    out = gate.command_for(1, 0.005, (FOLDED, FOLDED - 0.1))
+    assert gate.stopped(1)
+    assert (out.track_left_mps, out.track_right_mps) == (0.0, 0.0)
+    assert (out.flipper_front_rad, out.flipper_rear_rad) == (FOLDED, FOLDED - 0.1)
+
+
+def test_the_newest_valid_command_drives_until_the_timeout_then_tracks_stop_and_flippers_hold():
+    gate = CommandGate(LIMITS, timeout_ticks=100)
+    drive = command(0.1, front=0.5, rear=0.4)
+    assert gate.offer(raw(drive), tick=10) is None
+    assert gate.offer(raw(command(float("nan"))), tick=11) is not None  # refused: the drive stays
+    assert gate.command_for(109, 0.0, (0.3, 0.2)) == drive  # 99 ticks after: still fresh
+    stop = gate.command_for(110, 0.55, (0.3, 0.2))  # 100 ticks (0.5 s at 200 Hz) without a command
+    assert gate.stopped(110)
+    assert (stop.track_left_mps, stop.track_right_mps) == (0.0, 0.0)
+    # held where the joints were when the timeout began, not where they drift to later
+    assert (stop.flipper_front_rad, stop.flipper_rear_rad) == (0.3, 0.2)
+    later = gate.command_for(300, 1.5, (0.1, 0.0))
+    assert (later.flipper_front_rad, later.flipper_rear_rad) == (0.3, 0.2)
+    resumed = command(0.2, front=0.0, rear=0.0, seq=2)
+    assert gate.offer(raw(resumed), tick=301) is None
+    assert gate.command_for(302, 0.0, (0.1, 0.0)) == resumed
+    assert (gate.valid, gate.refused) == (2, 1)
+    assert "finite" in gate.last_refusal
+
+
+def test_refusal_lines_are_rate_limited_and_say_how_many_were_held_back():
+    limiter = RateLimiter(1.0)
+    admitted = [limiter.admit(0.005 * i) for i in range(400)]  # a 200 Hz flood for 2 s
+    lines = [(i, held) for i, held in enumerate(admitted) if held is not None]
+    assert lines == [(0, 0), (200, 199)]
+
+
+def test_the_command_queue_keeps_the_newest_and_counts_what_it_dropped():
+    q = CommandQueue(maxlen=4)
+    for i in range(10):
+        q.put(bytes([i]))
+    assert q.drain() == [bytes([i]) for i in range(6, 10)]
+    assert q.dropped == 6 and q.drain() == []
+
+
+# ---------------------------------------------------------------- deadlines
+
+
+def test_deadlines_are_absolute_so_late_starts_never_accumulate_into_drift():
+    dt = 0.005
+    sched = TickSchedule(dt, start_s=100.0)
+    for k in range(1, 20001):
+        due = sched.deadline_s
+        assert due == pytest.approx(100.0 + k * dt, abs=1e-9)
+        sched.start_tick(due + 0.0009)  # every tick wakes 0.9 ms late
+    assert sched.missed == 0
+    assert sched.deadline_s == pytest.approx(100.0 + 20001 * dt, abs=1e-9)  # 100 s on: no drift
+
+
+def test_a_tick_a_whole_period_late_is_a_missed_deadline_and_the_next_catches_up_at_once():
+    sched = TickSchedule(0.005, start_s=0.0)
+    sched.start_tick(0.005)
+    start = sched.start_tick(0.0101 + 0.005)  # tick 2 (due 10 ms) starts at 15.1 ms
+    assert start.missed and start.late_s == pytest.approx(0.0051)
+    assert sched.wait_s(0.0152) == 0.0  # tick 3 (due 15 ms) runs at once
+    assert not sched.start_tick(0.0152).missed
+    assert sched.wait_s(0.0153) == pytest.approx(0.0047)  # tick 4 keeps its own deadline, 20 ms
+    assert (sched.missed, sched.skipped) == (1, 0)
+
+
+def test_after_a_long_stall_the_backlog_is_dropped_not_burst_out():
+    sched = TickSchedule(0.005, start_s=0.0, max_catch_up_s=0.25)
+    start = sched.start_tick(1.0 + 0.005)  # a 1 s stall before the first tick
+    assert start.missed and start.skipped == 200
+    assert 0.0 < sched.wait_s(1.0051) <= 0.005  # the schedule moved on: the next tick waits again
+
+
+def test_histogram_quantiles_agree_with_the_exact_ones_within_a_bin():
+    import numpy as np
+
+    rng = np.random.default_rng(7)
+    values = rng.gamma(2.0, 0.0002, 5000)  # tick-time-like: mostly 0.1-1 ms, a long tail
+    h = Histogram(bin_s=10e-6)
+    for v in values:
+        h.add(float(v))
+    for q in (0.5, 0.99):
+        assert h.quantile(q) == pytest.approx(float(np.quantile(values, q)), abs=10e-6)
+    assert h.max_s == pytest.approx(values.max())
+
+
+def test_sim_status_round_trips_and_refuses_what_is_not_one():
+    status = SimStatus(robot_id="r1", seq=3, sim_time_s=1.5, wall_time_s=1.5, frames_published=300,
+                       commands_valid=2, commands_refused=1, commands_dropped=0, motors_stopped=True,
+                       missed_deadlines=0, skipped_ticks=0, tick_p50_s=1e-4, tick_p99_s=4e-4,
+                       tick_max_s=1e-3, late_p99_s=2e-4, cpu_s=0.1, last_refusal="bad")
+    assert decode_status(encode_status(status)) == status
+    with pytest.raises(WireError):
+        decode_status(b"\x00garbage")
+    with pytest.raises(WireError):
+        decode_status(encode_status(msgspec.structs.replace(status, cpu_s=float("nan"))))
+    with pytest.raises(WireError):
+        decode_status(msgspec.msgpack.encode({**msgspec.structs.asdict(status), "extra": 1}))
+
+
+# ---------------------------------------------------------------- bad input at the CLI
+
+
+def _bad_inputs(tmp_path, port: int) -> list[tuple[list[str], str]]:
+    bad_stairs = tmp_path / "steep.toml"
+    bad_stairs.write_text('name = "steep"\nincline_deg = 95.0\npitch_mm = 200.0\nsteps = 4\nwidth_mm = 900.0\n'
+                          'riser = "vertical"\ntread_friction = 0.74\nnosing_friction = 1.5\n')
+    bad_config = tmp_path / "zenoh.json5"
+    bad_config.write_text("{ mode: 'peer', conect: {} }")
+    p = ["--zenoh-port", str(port)]
+    return [
+        (["--stairs", str(bad_stairs), *p], "incline"),
+        (["--stairs", "no-such-stairs", *p], "no-such-stairs"),
+        (["--robot", "no-such-robot", "--stairs", "paper-30-200", *p], "no-such-robot"),
+        (["--stairs", "paper-30-200", "--robot-id", "bad id!", *p], "robot id"),
+        (["--stairs", "paper-30-200", "--zenoh-config", str(bad_config)], "zenoh config"),
+        (["--stairs", "paper-30-200", "--noise", "loud", *p], "--noise"),
+        (["--stairs", "paper-30-200", "--rerun", "sideways", *p], "--rerun"),
+        (["--stairs", "paper-30-200", "--heading-error", "95", *p], "--heading-error"),
+        (["--stairs", "paper-30-200", "--duration", "-1", *p], "--duration"),
+        (["--stairs", "paper-30-200", "--rerun", f"save={tmp_path}/no/such/dir/a.rrd", *p], "cannot write"),
+    ]
+
+
+def _one_error_line(stderr: str, word: str) -> None:
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("stairpilot sim: error:") and word in lines[0], lines
+    assert "Traceback" not in stderr
+
+
+def test_a_bad_stair_profile_exits_2_with_one_clear_line_and_no_traceback(tmp_path, zenoh_port):
+    args, word = _bad_inputs(tmp_path, zenoh_port)[0]
+    r = subprocess.run(stairpilot_argv("sim", *args), capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    _one_error_line(r.stderr, word)
+    assert "95" in r.stderr  # names the value
+
+
+def test_bad_profiles_ids_configs_and_flags_exit_2_with_one_clear_line(tmp_path, zenoh_port, capsys):
+    from shared.cli import main as cli_main
+
+    for args, word in _bad_inputs(tmp_path, zenoh_port):
+        assert cli_main(["sim", *args]) == 2, args
+        _one_error_line(capsys.readouterr().err, word)
+
+
+# ---------------------------------------------------------------- the live node
+
+
+class Collector:
+    """Sensor frames (arrival time, seq), newest truth and status, from zenoh callbacks."""
+
+    def __init__(self, session, robot_id: str) -> None:
+        self.frames: list[tuple[float, int]] = []
+        self.truth = None
+        self.status: SimStatus | None = None
+        self._lock = threading.Lock()
+        self._subs = [
+            session.declare_subscriber(keys.sensors(robot_id), self._on_frame),
+            session.declare_subscriber(keys.truth(robot_id), self._on_truth),
+            session.declare_subscriber(keys.sim_status(robot_id), self._on_status),
+        ]
+
+    def _on_frame(self, sample) -> None:  # zenoh thread: record only
+        now = time.monotonic()
+        seq = msgspec.msgpack.decode(sample.payload.to_bytes())["seq"]
+        with self._lock:
+            self.frames.append((now, seq))
+
+    def _on_truth(self, sample) -> None:
+        self.truth = decode_truth(sample.payload)
+
+    def _on_status(self, sample) -> None:
+        self.status = decode_status(sample.payload)
+
+    def wait(self, predicate, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            time.sleep(0.02)
+        return predicate()
+
+
+@pytest.mark.live
+def test_a_valid_command_drives_the_robot_silence_stops_the_motors_and_sigterm_exits_0(sim_node):
+    child, session = sim_node("--seed", "3", "--noise", "none", robot_id="sim-watchdog")
+    seen = Collector(session, "sim-watchdog")
+    pub = session.declare_publisher(keys.actuators("sim-watchdog"))
+    assert seen.wait(lambda: seen.truth is not None, 5.0)
+    x0 = seen.truth.x_m
+    speed, drive_s = 0.1, 1.5
+    t_end = time.monotonic() + drive_s
+    seq = 0
+    while time.monotonic() < t_end:  # an agent at 50 Hz, flippers kept folded
+        seq += 1
+        pub.put(encode(command(speed, front=FOLDED, rear=FOLDED, seq=seq)))
+        time.sleep(0.02)
+    assert seen.truth.belt_speed_mps == pytest.approx(speed, rel=0.05)
+    assert seen.wait(lambda: seen.truth.belt_speed_mps == 0.0, 2.0)  # 0.5 s silence + 0.2 s ramp down
+    assert seen.wait(lambda: seen.status is not None and seen.status.motors_stopped, 2.0)
+    moved = seen.truth.x_m - x0
+    # 1.5 s at 0.1 m/s (0.15 m), then the last command runs COMMAND_TIMEOUT_S more before the
+    # watchdog stops it (0.05 m); the 0.2 s ramps at 0.5 m/s² take and give back 0.01 m: ≈ 0.20 m
+    assert moved == pytest.approx(speed * (drive_s + COMMAND_TIMEOUT_S), rel=0.15)
+    assert seen.status.commands_valid == seq and seen.status.commands_refused == 0
+    assert child.running
+    assert child.stop() == 0  # SIGTERM: a clean exit, with its summary line
+    assert "stopped at t =" in child.stderr_text() and "Traceback" not in child.stderr_text()
+
+
+@pytest.mark.live
+@pytest.mark.slow
+def test_acceptance_60_s_real_time_at_200_hz_and_bad_commands_are_refused_and_counted(sim_node):
+    """issue "mock robot": the driver node runs for 60 s in real time with a subscriber receiving
+    sensor frames at 200 Hz ± 5 %; a bad command is refused and counted, not crashing it."""
+    rid = "sim-accept"
+    child, session = sim_node("--seed", "1", robot_id=rid)
+    seen = Collector(session, rid)
+    pub = session.declare_publisher(keys.actuators(rid))
+    assert seen.wait(lambda: len(seen.frames) > 10 and seen.truth is not None, 5.0)
+    run_s, rate_hz = 60.0, KENAF.imu.rate
+    bad = {10.0: raw(command(float("nan"))), 12.0: encode(command(5.0)), 14.0: b"\x00garbage"}
+    drive_from, drive_to, speed = 20.0, 24.0, 0.05
+    start = time.monotonic()
+    first = len(seen.frames)
+    x_before = x_after = None
+    status_after_bad = None
+    seq = 0
+    while (now := time.monotonic() - start) < run_s:
+        for at in [a for a in bad if now >= a]:
+            pub.put(bad.pop(at))
+        if 17.0 <= now and status_after_bad is None:
+            status_after_bad = seen.status
+        if drive_from <= now < drive_to:
+            if x_before is None:
+                x_before = seen.truth.x_m
+            seq += 1
+            pub.put(encode(command(speed, front=FOLDED, rear=FOLDED, seq=seq)))
+        elif now >= drive_to + 1.5 and x_after is None:
+            x_after = seen.truth.x_m
+        time.sleep(0.02)
+    elapsed = time.monotonic() - start
+    frames = seen.frames[first:]
+    assert child.running, child.stderr_text()[-2000:]
+
+    # rate over the whole minute, and in every whole second of it
+    rate = len(frames) / elapsed
+    windows = [0] * int(elapsed)
+    for t, _ in frames:
+        i = int(t - start)
+        if 0 <= i < len(windows):
+            windows[i] += 1
+    intervals = sorted(b[0] - a[0] for a, b in zip(frames, frames[1:]))
+    p50, p99 = intervals[len(intervals) // 2], intervals[int(0.99 * len(intervals))]
+    seqs = [s for _, s in frames]
+    gaps = [b - a for a, b in zip(seqs, seqs[1:])]
+    status = seen.status
+    print(f"\nreceived {len(frames)} frames in {elapsed:.2f} s = {rate:.2f} Hz; per-second min {min(windows)} "
+          f"max {max(windows)}; inter-frame p50 {p50 * 1e3:.2f} ms p99 {p99 * 1e3:.2f} ms max "
+          f"{intervals[-1] * 1e3:.2f} ms, stdev {statistics.pstdev(intervals) * 1e3:.2f} ms; largest seq gap "
+          f"{max(gaps)}; node: missed {status.missed_deadlines}, skipped {status.skipped_ticks}, tick p50 "
+          f"{status.tick_p50_s * 1e3:.2f} ms p99 {status.tick_p99_s * 1e3:.2f} ms, late p99 "
+          f"{status.late_p99_s * 1e3:.2f} ms, cpu {100 * status.cpu_s / status.wall_time_s:.1f} %")
+    assert rate == pytest.approx(rate_hz, rel=0.05)
+    assert all(abs(n - rate_hz) <= 0.05 * rate_hz for n in windows), windows
+    assert min(gaps) == 1 and max(gaps) <= 3 and seqs[-1] - seqs[0] + 1 - len(seqs) <= 0.002 * len(seqs)
+
+    # the three bad commands: refused, counted, and the node kept publishing
+    assert status_after_bad is not None and status_after_bad.commands_refused == 3
+    assert status.commands_refused == 3 and status.commands_valid == seq
+    assert sum(windows[15:]) > 0.95 * rate_hz * (len(windows) - 15)
+    refusals = [line for line in child.stderr_text().splitlines() if "refused actuator command" in line]
+    assert len(refusals) == 3 and "finite" in refusals[0] and "out of range" in refusals[1]
+
+    # a valid command moved the robot: 4 s at 0.05 m/s on the floor and the watchdog's 0.5 s
+    assert x_before is not None and x_after is not None
+    assert x_after - x_before == pytest.approx(speed * (drive_to - drive_from + COMMAND_TIMEOUT_S), rel=0.15)
