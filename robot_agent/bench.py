@@ -4,6 +4,15 @@ Each target takes the parsed arguments and returns a JSON-able dict; ``--json``
 prints it as one JSON object, otherwise as ``key: value`` lines. Register a
 new target by adding it to :data:`TARGETS`.
 
+Target ``missions``: the acceptance sweep (robot_agent.mission): the paper's
+three stair conditions x ascend/descend x ``--seeds``, with completed counts
+and the shock figures (peak 20 ms acceleration, free fall) per condition.
+
+Target ``latency``: abort latency from the client's ``abort()`` call to the
+stop command a stand-in driver receives, through a real ``stairpilot agent``
+child, p50/p99 over ``--aborts``, beside zenoh's one-way latency measured in
+the same run (robot_agent.bench_latency).
+
 Target ``sim``: real-time factor of the mock robot (physics + sensors + truth,
 one thread) over an open-loop ascent of the paper's stairs, median of ``--runs``:
 wall-clock and process-CPU figures (on a shared machine the CPU figure is the
@@ -116,8 +125,93 @@ def bench_sim(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+PAPER_CONDITIONS = ("paper-30-200", "paper-30-300", "paper-45-200")  # the paper's §6.2 stairs, n = 4
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'0-19' or '3' or '0,2,5-7' -> the seeds (whole numbers ≥ 0)."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, _, hi = part.strip().partition("-")
+            a, b = int(lo), int(hi) if hi else int(lo)
+            if a < 0 or b < a:
+                raise ValueError
+            seeds.extend(range(a, b + 1))
+    except ValueError:
+        raise UserError(f"--seeds {text!r} is not allowed; expected seeds like 0-19, 3 or 0,2,5-7") from None
+    return seeds
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    return {"median": round(statistics.median(values), 3), "max": round(max(values), 3)}
+
+
+def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
+    """The acceptance sweep: every paper condition x both directions x the seeds, in lockstep."""
+    from robot_agent.mission import MissionConfig, run_mission
+    from shared.messages import Direction
+    from shared.profiles import load_robot, load_stairs
+
+    robot = load_robot(args.robot)
+    seeds = parse_seeds(args.seeds)
+    mitigation = not args.no_shock_mitigation
+    conditions: list[dict[str, Any]] = []
+    not_completed: list[dict[str, Any]] = []
+    rtfs: list[float] = []
+    cpu_rtfs: list[float] = []
+    wall0 = time.perf_counter()
+    for name in PAPER_CONDITIONS:
+        stairs = load_stairs(name)
+        for direction in Direction:
+            results = []
+            for seed in seeds:
+                r = run_mission(MissionConfig(robot, stairs, direction, seed=seed, noise=args.noise,
+                                              shock_mitigation=mitigation))
+                results.append(r)
+                rtfs.append(r.realtime_factor)
+                cpu_rtfs.append(r.cpu_realtime_factor)
+                if r.outcome != "completed" or r.failures:
+                    not_completed.append({"stairs": name, "direction": direction.value, "seed": seed,
+                                          "outcome": r.outcome, "reason": r.reason})
+            shock_failures = sum(1 for r in results if any(f["mode"] == "excessive_shock" for f in r.failures))
+            conditions.append({
+                "stairs": name, "direction": direction.value, "missions": len(results),
+                "completed": sum(1 for r in results if r.outcome == "completed" and not r.failures),
+                "excessive_shock": shock_failures,
+                "peak_accel_g": _stats([r.peak_accel_g for r in results]),
+                "max_free_fall_mm": _stats([r.max_free_fall_mm for r in results]),
+                "duration_s": _stats([r.duration_s for r in results]),
+                "clearance_mm_min": min(r.clearance_mm for r in results),  # truth: outline past the last edge
+            })
+    return {
+        "target": "missions",
+        "robot": robot.name,
+        "seeds": f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else args.seeds,
+        "noise": args.noise,
+        "shock_mitigation": mitigation,
+        "missions": sum(c["missions"] for c in conditions),
+        "completed": sum(c["completed"] for c in conditions),
+        "conditions": conditions,
+        "not_completed": not_completed,
+        "realtime_factor_median": round(statistics.median(rtfs), 1),
+        "cpu_realtime_factor_median": round(statistics.median(cpu_rtfs), 1),
+        "realtime_factor_min": round(min(rtfs), 1),
+        "wall_s": round(time.perf_counter() - wall0, 1),
+    }
+
+
+def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
+    """Abort latency through the real agent, beside zenoh's one-way latency (robot_agent.bench_latency)."""
+    from robot_agent.bench_latency import bench_latency as run_latency
+
+    return run_latency(args)
+
+
 TARGETS: dict[str, Target] = {
     "sim": bench_sim,
+    "latency": bench_latency,
+    "missions": bench_missions,
 }
 
 
@@ -128,6 +222,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
     parser.add_argument("--robot", default="kenaf", help="robot profile name or TOML path")
     parser.add_argument("--stairs", default="paper-30-200", help="stair profile name or TOML path")
+    parser.add_argument("--aborts", type=int, default=200, help="latency: aborts to time (default 200)")
+    parser.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
+                        help="latency: the agent's actuator congestion control (default drop)")
+    parser.add_argument("--seeds", default="0-19", help="missions: seeds, e.g. 0-19 or 0,3,5-7 (default 0-19)")
+    parser.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
+                        help="missions: sensor noise preset (default: default)")
+    parser.add_argument("--no-shock-mitigation", action="store_true",
+                        help="missions: keep eq. (5) through the pitch-down phases (the paper's baseline)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,0 +1,266 @@
+"""Operator commands → Ack, as pure functions: every refusal names what was wrong and
+changes nothing (the very same state object comes back)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from robot_agent import commands, fsm
+from robot_agent.authority import Authority
+from robot_agent.commands import AgentState, Tick, handle
+from robot_agent.fsm import FsmState, Trigger
+from robot_agent.supervisor import SupervisorInputs, SupervisorLimits, SupervisorState
+from shared import messages as m
+from shared import wire
+from shared.messages import Direction, EventKind, Phase, RefusalCode
+from shared.profiles import load_robot, load_stairs
+
+KENAF = load_robot("kenaf")
+LIMITS = SupervisorLimits.from_profile(KENAF)
+S30 = load_stairs("paper-30-200")
+DEG = math.radians
+OP = "op"
+_n = iter(range(10**6))
+
+
+def cmd(cls, operator_id=OP, **kw):
+    return cls(request_id=f"r{next(_n)}", operator_id=operator_id, **kw)
+
+
+def tick(t=1.0, pitch=0.0, roll=0.0, problem="", abort=False, heartbeat=1.0, armed_or_moving=False):
+    sup_in = SupervisorInputs(t_s=t, newest_frame_t_s=t, last_heartbeat_t_s=heartbeat, pitch_rad=pitch,
+                              roll_rad=roll, armed_or_moving=armed_or_moving, abort_requested=abort)
+    return Tick(t, KENAF, LIMITS, sup_in, pitch, roll, 0.0, problem, abort)
+
+
+def in_control() -> AgentState:
+    return AgentState(authority=Authority(holder=OP, heartbeat_t_s=1.0))
+
+
+def with_stairs(stairs=S30) -> AgentState:
+    st, ack, _ = handle(in_control(), cmd(m.SetStairs, incline_rad=stairs.incline, pitch_m=stairs.pitch,
+                                          steps=stairs.steps), tick())
+    assert ack.accepted, ack.text
+    return st
+
+
+def refused(state, command, t=None):
+    out, ack, notes = handle(state, command, t or tick())
+    assert out is state, "a refused command must change nothing"
+    assert not ack.accepted and ack.request_id == command.request_id
+    assert notes and notes[0].kind is EventKind.REFUSAL and notes[0].code == ack.code.value
+    return ack
+
+
+# ---------------------------------------------------------------- set stairs
+
+
+def test_set_stairs_accepts_the_paper_stairs_with_a_plan_preview():
+    st = with_stairs()
+    _, ack, _ = handle(in_control(), cmd(m.SetStairs, incline_rad=S30.incline, pitch_m=S30.pitch, steps=4), tick())
+    assert st.stairs.incline == pytest.approx(S30.incline) and st.stairs.steps == 4
+    assert ack.plan is not None and ack.plan.feasible and ack.plan.reasons == []
+    # the preview holds both directions' thresholds, SI, names ending in their unit
+    assert "switch_distance_m" in ack.plan.values and "critical_pitch_rad" in ack.plan.values
+    assert ack.plan.values["ascend_speed_mps"] > 0 > ack.plan.values["descend_speed_mps"]
+    assert "feasible to ascend and descend" in ack.text
+    assert wire.decode(wire.encode(ack), m.Ack) == ack  # fits on the wire
+
+
+def test_set_stairs_refuses_a_pitch_that_breaks_l_ge_2p():
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.40, steps=4))
+    assert ack.code is RefusalCode.INVALID_STAIRS
+    assert "breaks L >= 2p" in ack.text and "390 mm" in ack.text  # L = 780 mm allows at most 390
+    assert ack.plan is not None and not ack.plan.feasible
+
+
+def test_set_stairs_refuses_an_inclination_outside_the_robot_range():
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(60), pitch_m=0.2, steps=4))
+    assert ack.code is RefusalCode.INVALID_STAIRS and "outside this robot's range 15.0° to 50.0°" in ack.text
+
+
+@pytest.mark.parametrize("steps,words", [(0, "'steps' = 0"), (-3, "'steps' = -3")])
+def test_set_stairs_refuses_fewer_than_one_step(steps, words):
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.2, steps=steps))
+    assert ack.code is RefusalCode.INVALID_STAIRS and words in ack.text and "whole number from 1" in ack.text
+
+
+def test_set_stairs_refuses_non_finite_values():
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=math.nan, pitch_m=0.2, steps=4))
+    assert ack.code is RefusalCode.INVALID_STAIRS and "finite" in ack.text
+
+
+def test_set_stairs_only_at_rest():
+    st = dataclasses.replace(with_stairs(), fsm=FsmState(phase=Phase.NORMAL_CLIMBING_UP))
+    ack = refused(st, cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.2, steps=4))
+    assert ack.code is RefusalCode.NOT_IDLE and "normal_climbing_up" in ack.text
+
+
+# ---------------------------------------------------------------- arm
+
+
+def test_arm_after_stairs_arms_with_a_course():
+    st, ack, notes = handle(with_stairs(), cmd(m.Arm, direction=Direction.DESCEND), tick())
+    assert ack.accepted and st.fsm.phase is Phase.ARMED and st.fsm.direction is Direction.DESCEND
+    assert st.course is not None and st.course.plan.direction is Direction.DESCEND
+    assert any(n.kind is EventKind.PHASE for n in notes)
+
+
+def test_arm_without_stairs_is_refused():
+    ack = refused(in_control(), cmd(m.Arm, direction=Direction.ASCEND))
+    assert ack.code is RefusalCode.NO_STAIRS and "set_stairs" in ack.text
+
+
+def test_arm_not_level_names_the_figures():
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(7.0)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "|pitch| 7.0° beyond 5.0°" in ack.text
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(roll=DEG(-6.0)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "|roll| 6.0°" in ack.text
+
+
+def test_arm_with_stale_sensors_is_refused():
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(problem="sensors stale: 0.2 s"))
+    assert ack.code is RefusalCode.SENSORS_STALE and "sensors stale" in ack.text
+
+
+def test_arm_lists_every_reason_and_codes_the_first():
+    st = dataclasses.replace(in_control(), fsm=FsmState(phase=Phase.PAUSED))
+    ack = refused(st, cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(9.0), problem="no sensor frame"))
+    assert ack.code is RefusalCode.NOT_IDLE
+    for words in ("paused, not idle", "no stairs", "no sensor frame", "not level"):
+        assert words in ack.text
+
+
+def test_arm_while_the_supervisor_holds_is_refused():
+    st = dataclasses.replace(with_stairs(), supervisor=SupervisorState(holding=True, reason=m.HoldReason.ABORT))
+    ack = refused(st, cmd(m.Arm, direction=Direction.ASCEND))
+    assert ack.code is RefusalCode.HOLD_ACTIVE and "abort" in ack.text
+
+
+def test_stairs_feasible_one_way_only_arm_that_way_only():
+    # a Kenaf whose front flipper cannot go below -70°: at 45° pitch-down ascend needs -87° (eq. 10)
+    robot = dataclasses.replace(KENAF, flippers=dataclasses.replace(KENAF.flippers, angle_min=DEG(-70)))
+    t = dataclasses.replace(tick(), robot=robot)
+    s45 = load_stairs("paper-45-200")
+    st, ack, _ = handle(in_control(), cmd(m.SetStairs, incline_rad=s45.incline, pitch_m=s45.pitch, steps=4), t)
+    assert ack.accepted and "feasible to descend" in ack.text and "ascend: pitch-down ascend front" in ack.text
+    ack = refused(st, cmd(m.Arm, direction=Direction.ASCEND), t)
+    assert ack.code is RefusalCode.INVALID_STAIRS and "outside the flipper range" in ack.text
+    _, ack, _ = handle(st, cmd(m.Arm, direction=Direction.DESCEND), t)
+    assert ack.accepted
+
+
+# ---------------------------------------------------------------- start, pause, resume, reset
+
+
+def armed() -> AgentState:
+    st, ack, _ = handle(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick())
+    assert ack.accepted
+    return st
+
+
+def test_start_only_when_armed():
+    ack = refused(with_stairs(), cmd(m.Start))
+    assert ack.code is RefusalCode.NOT_ARMED and "not armed" in ack.text
+    st, ack, _ = handle(armed(), cmd(m.Start), tick())
+    assert ack.accepted and st.fsm.phase is Phase.PITCH_UP_ASCEND
+
+
+def test_pause_only_while_climbing_and_resume_only_when_paused():
+    ack = refused(armed(), cmd(m.Pause))
+    assert ack.code is RefusalCode.NOT_RUNNING
+    st, _, _ = handle(armed(), cmd(m.Start), tick())
+    ack = refused(st, cmd(m.Resume))
+    assert ack.code is RefusalCode.NOT_PAUSED
+    paused, ack, _ = handle(st, cmd(m.Pause, operator_id="someone-else"), tick())
+    assert ack.accepted and paused.fsm.phase is Phase.PAUSED
+    back, ack, _ = handle(paused, cmd(m.Resume), tick())
+    assert ack.accepted and back.fsm.phase is Phase.PITCH_UP_ASCEND
+
+
+def test_abort_is_always_accepted_and_wins_over_the_rest_of_its_tick():
+    st = armed()
+    t = tick(abort=True)
+    _, ack, _ = handle(st, cmd(m.Abort, operator_id="anyone"), t)
+    assert ack.accepted
+    for c in (cmd(m.Start), cmd(m.Resume), cmd(m.ManualOverride, enable=True), cmd(m.Reset)):
+        ack = refused(st, c, t)
+        assert ack.code is RefusalCode.HOLD_ACTIVE and "abort" in ack.text
+
+
+def test_reset_only_in_safe_hold_and_then_idle():
+    ack = refused(armed(), cmd(m.Reset))
+    assert ack.code is RefusalCode.NOT_HOLDING
+    st = armed()
+    sup = SupervisorState(holding=True, reason=m.HoldReason.ABORT, hold_t_s=0.5)
+    held = dataclasses.replace(st, supervisor=sup, fsm=fsm.fire(st.fsm, Trigger.HOLD, 0.5))
+    out, ack, notes = handle(held, cmd(m.Reset), tick())
+    assert ack.accepted and out.fsm.phase is Phase.IDLE and not out.fsm.armed and out.course is None
+    assert not out.supervisor.holding and out.supervisor.must_pass_idle  # and still no motion
+    assert [n.kind for n in notes] == [EventKind.RESET, EventKind.PHASE]
+
+
+def test_reset_refused_while_the_attitude_is_beyond_the_limit():
+    st = armed()
+    sup = SupervisorState(holding=True, reason=m.HoldReason.ATTITUDE_LIMIT, hold_t_s=0.5)
+    held = dataclasses.replace(st, supervisor=sup, fsm=fsm.fire(st.fsm, Trigger.HOLD, 0.5))
+    ack = refused(held, cmd(m.Reset), tick(pitch=DEG(70)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "attitude_limit" in ack.text
+
+
+# ---------------------------------------------------------------- authority, manual, unknown
+
+
+def test_moving_commands_only_from_the_holder():
+    st = with_stairs()
+    for c in (cmd(m.Arm, operator_id="other", direction=Direction.ASCEND), cmd(m.Start, operator_id="other"),
+              cmd(m.SetStairs, operator_id="other", incline_rad=0.5, pitch_m=0.2, steps=4),
+              cmd(m.ManualOverride, operator_id="other", enable=True)):
+        ack = refused(st, c)
+        assert ack.code is RefusalCode.NOT_IN_CONTROL and "'op'" in ack.text
+    ack = refused(AgentState(), cmd(m.Arm, direction=Direction.ASCEND))
+    assert ack.code is RefusalCode.NOT_IN_CONTROL and "take control first" in ack.text
+
+
+def test_take_and_release_control():
+    st, ack, notes = handle(AgentState(), cmd(m.TakeControl), tick())
+    assert ack.accepted and st.authority.holder == OP and notes[0].kind is EventKind.CONTROL
+    ack = refused(st, cmd(m.TakeControl, operator_id="other"))
+    assert ack.code is RefusalCode.CONTROL_HELD
+    out, ack, _ = handle(st, cmd(m.ReleaseControl), tick())
+    assert ack.accepted and out.authority.holder is None
+
+
+def test_manual_override_is_refused_while_holding_and_disarms():
+    st = armed()
+    held = dataclasses.replace(st, supervisor=SupervisorState(holding=True, reason=m.HoldReason.ABORT),
+                               fsm=fsm.fire(st.fsm, Trigger.HOLD, 0.5))
+    ack = refused(held, cmd(m.ManualOverride, enable=True))
+    assert ack.code is RefusalCode.HOLD_ACTIVE
+    out, ack, _ = handle(st, cmd(m.ManualOverride, enable=True), tick())
+    assert ack.accepted and out.fsm.phase is Phase.MANUAL and out.course is None
+    off, ack, _ = handle(out, cmd(m.ManualOverride, enable=False), tick())
+    assert ack.accepted and off.fsm.phase is Phase.IDLE
+
+
+def test_an_unknown_command_is_refused_by_name():
+    class Dance:
+        request_id = "r-x"
+        operator_id = OP
+
+    state = in_control()
+    out, ack, _ = handle(state, Dance(), tick())
+    assert out is state and ack.code is RefusalCode.UNKNOWN_COMMAND and "Dance" in ack.text
+    assert "set_stairs" in ack.text  # lists the known ones
+
+
+def test_merged_preview_prefixes_the_refused_direction():
+    from robot_agent.plan import plan
+
+    up = plan(KENAF, S30, Direction.ASCEND)
+    bad = plan(KENAF, dataclasses.replace(S30, pitch=0.45), Direction.DESCEND)
+    p = commands.merged_preview(up, bad)
+    assert p.feasible and p.reasons and all(r.startswith("descend: ") for r in p.reasons)
