@@ -1,0 +1,46 @@
+"""Every key of the console, on one screen."""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import VerticalScroll
+from textual.screen import ModalScreen
+from textual.widgets import Footer, Static
+
+from console.keys import abort_binding
+from console.manual import DEADMAN_FIRST_HOLD_S, DEADMAN_HOLD_S, DRIVE_KEYS
+
+HELP_TEXT = f"""\
+[b]stairpilot console: keys[/b]
+
+[b red]F9  or  ctrl+x   ABORT[/]: safe hold now (tracks stop, flippers hold). Works on every screen,
+                  also while typing in a field. Any console may abort, observers too.
+
+[b]a[/]   arm, then confirm the start in a dialog ([b]Enter[/] start, [b]Esc[/] cancel; armed, [b]a[/] again to start)
+[b]s[/]   send the stairs in the form to the robot (also [b]Enter[/] in a field); the robot answers with its plan
+[b]d[/]   toggle the direction in the form: ascend / descend
+[b]c[/]   take control of the robot / release it (one operator holds control; it needs this console's heartbeat)
+[b]p[/]   pause the climb (tracks stop, flippers hold);  [b]r[/] resume it
+[b]R[/]   reset after a SAFE HOLD: back to IDLE, disarmed. Reset never starts motion: arm and start again
+[b]m[/]   manual override on / off (off hands back to autonomy: IDLE, arm again to climb)
+[b]n[/]   next robot (when several agents are alive; release control first)
+[b]v[/]   rerun viewer: opens one where there is a display, else says how to connect
+[b]Tab[/] move between the form fields;  [b]Esc[/] leave the form (letter keys are commands again)
+[b]?[/]   this help;  [b]ctrl+q[/] quit (a robot this console controls then holds: heartbeat lost)
+
+[b]Manual drive[/] (manual override on, you in control): hold a key; the robot moves only while it repeats
+(deadman: {DEADMAN_FIRST_HOLD_S:g} s after the first press, {DEADMAN_HOLD_S:g} s after each repeat)
+""" + "\n".join(f"  [b]{key:<6}[/] {what}" for key, (_m, what) in DRIVE_KEYS.items())
+
+
+class HelpScreen(ModalScreen[None]):
+    BINDINGS = [abort_binding(), Binding("escape,q,question_mark", "close", "close")]
+
+    def compose(self) -> ComposeResult:
+        with VerticalScroll(id="help-box"):
+            yield Static(HELP_TEXT, id="help-text")
+        yield Footer()
+
+    def action_close(self) -> None:
+        self.dismiss(None)

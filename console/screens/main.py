@@ -1,0 +1,103 @@
+"""The main screen: the whole view of the robot, laid out for 120×40 and up.
+
+Layout only: the app computes a :class:`~console.model.ConsoleView` and hands
+it to :meth:`MainScreen.show`; key bindings name the app's actions.
+"""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.message import Message
+from textual.screen import Screen
+from textual.widgets import Footer
+
+from console.keys import abort_binding
+from console.manual import DRIVE_KEYS, Setpoint
+from console.model import ConsoleView, arm_allowed, prearm_checks
+from console.widgets.event_log import EventLog
+from console.widgets.link_bar import LinkBar
+from console.widgets.manual_panel import ManualPanel
+from console.widgets.phase import PhaseBanner, PhaseSequence
+from console.widgets.plan_preview import PlanPreviewPanel
+from console.widgets.plots import Plots
+from console.widgets.prearm import PreArm
+from console.widgets.result_line import ResultLine
+from console.widgets.robot_state import Attitude, Flippers, Progress, SupervisorPanel
+from console.widgets.stairs_form import StairsFields
+from shared.messages import Phase, PlanPreview
+from shared.profiles import RobotProfile
+
+# Command keys: letters, so they never fire while a form field has focus (it takes
+# printable keys); Esc leaves the form. Abort is the app's priority binding.
+COMMAND_BINDINGS = [
+    abort_binding(),
+    Binding("a", "app.arm", "arm"),
+    Binding("s", "app.send_stairs", "stairs"),
+    Binding("d", "app.toggle_direction", "dir"),
+    Binding("c", "app.control", "control"),
+    Binding("p", "app.pause", "pause"),
+    Binding("r", "app.resume", "resume"),
+    Binding("R", "app.reset", "reset"),
+    Binding("m", "app.manual", "manual"),
+    Binding("n", "app.next_robot", "robot"),
+    Binding("v", "app.rerun", "rerun"),
+    Binding("question_mark", "app.help", "help", key_display="?"),
+    Binding("escape", "app.leave_form", "leave form", show=False),
+]
+DRIVE_BINDINGS = [Binding(key, f"app.drive('{key}')", what, show=False) for key, (_m, what) in DRIVE_KEYS.items()]
+
+
+class MainScreen(Screen):
+    BINDINGS = COMMAND_BINDINGS + DRIVE_BINDINGS
+    AUTO_FOCUS = ""  # none: command keys work at once; the operator enters the form with Tab or a click
+
+    def __init__(self, robot: RobotProfile, initial_form: dict[str, str] | None = None) -> None:
+        super().__init__()
+        self.robot = robot
+        self.initial_form = initial_form
+
+    class Ready(Message):
+        """The widgets are mounted: the app may start drawing and talking."""
+
+    def on_mount(self) -> None:
+        self.post_message(self.Ready())
+
+    def compose(self) -> ComposeResult:
+        yield LinkBar(id="link")
+        yield PhaseBanner(id="banner")
+        yield PhaseSequence(id="sequence")
+        yield ResultLine(id="result")
+        with Horizontal(id="body"):
+            with Vertical(id="left"):
+                yield StairsFields(self.robot, self.initial_form, id="form")
+                yield PlanPreviewPanel(id="preview")
+                yield PreArm(id="prearm")
+            with Vertical(id="right"):
+                yield Attitude(id="attitude", classes="box")
+                yield Flippers(id="flippers", classes="box")
+                yield Progress(id="progress", classes="box")
+                yield SupervisorPanel(id="supervisor", classes="box")
+                yield ManualPanel(id="manual", classes="box")
+                yield Plots(id="plots")
+        yield EventLog(id="log")
+        yield Footer()
+
+    def show(self, v: ConsoleView, robots: list[str], preview: PlanPreview | None, preview_source: str,
+             setpoint: Setpoint, now_s: float) -> None:
+        """Draw everything from one snapshot (called by the app's refresh)."""
+        self.query_one(LinkBar).show(v, robots)
+        self.query_one(PhaseBanner).show(v)
+        self.query_one(PhaseSequence).show(v)
+        t = v.telemetry
+        self.query_one(Attitude).show(t)
+        self.query_one(Flippers).show(t)
+        steps = v.sent.steps if v.sent is not None and v.sent.accepted else None
+        self.query_one(Progress).show(t, steps)
+        self.query_one(SupervisorPanel).show(t)
+        self.query_one(ManualPanel).show(t, setpoint, v.in_control)
+        self.query_one(Plots).push(t, now_s)
+        direction = self.query_one(StairsFields).direction
+        self.query_one(PlanPreviewPanel).show(preview, direction, preview_source)
+        self.query_one(PreArm).show(prearm_checks(v), arm_allowed(v), t is not None and t.phase is Phase.ARMED)

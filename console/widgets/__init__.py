@@ -1,0 +1,1 @@
+"""One widget per piece of information the operator reads (docs/console.md)."""

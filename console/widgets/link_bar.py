@@ -1,0 +1,51 @@
+"""The top bar: which robot, the link (loud when STALE), who holds control, this console's role."""
+
+from __future__ import annotations
+
+from rich.text import Text
+
+from console import format as fmt
+from console.model import ConsoleView, Link
+from console.widgets.panel import Panel
+
+LINK_STYLES = {
+    Link.OK: "bold green",
+    Link.STALE: "bold white on red",
+    Link.WAITING: "bold yellow",
+    Link.NO_ROBOT: "bold yellow",
+}
+
+
+class LinkBar(Panel):
+    """Always visible: robot id (and how many are alive), link state and age, control, role."""
+
+    def show(self, v: ConsoleView, robots: list[str]) -> None:
+        t = Text()
+        if v.robot_id is None:
+            t.append(" ROBOT ", "bold").append("none", "bold yellow")
+        else:
+            t.append(" ROBOT ", "bold").append(v.robot_id, "bold cyan")
+            if v.robot_id in robots:
+                more = ", [n] next" if len(robots) > 1 else ""
+                t.append(f" ({robots.index(v.robot_id) + 1}/{len(robots)}{more})")
+            else:
+                t.append(" (agent not alive)", "bold red")
+        t.append("  │ ")
+        t.append(f" {fmt.link_text(v.robot_id, v.age_s, v.alive, v.stale_after_s)} ", LINK_STYLES[v.link])
+        t.append("  │ CONTROL ", "bold")
+        tel = v.telemetry
+        if tel is None:
+            t.append("unknown", "yellow")
+        elif v.in_control:
+            t.append(f"you ({v.operator_id})", "bold green")
+        elif tel.controller:
+            t.append(tel.controller, "bold yellow")
+        else:
+            t.append("nobody" + ("" if v.observer else " [c] take"), "yellow")
+        t.append("  │ ")
+        if v.observer:
+            t.append(f" OBSERVER {v.operator_id} ", "bold black on yellow")
+        else:
+            t.append(f"operator {v.operator_id}")
+        self.set_class(v.link is Link.STALE, "-stale")
+        self.put(t)

@@ -1,0 +1,36 @@
+"""Manual override: whether it is on, whether the deadman is held, what is being driven."""
+
+from __future__ import annotations
+
+import math
+
+from rich.text import Text
+
+from console.manual import Setpoint
+from console.widgets.panel import Panel
+from shared.messages import Phase, Telemetry
+
+
+class ManualPanel(Panel):
+    """Shown in every phase; says how to drive when manual override is on."""
+
+    def show(self, t: Telemetry | None, setpoint: Setpoint, in_control: bool) -> None:
+        manual = t is not None and t.phase is Phase.MANUAL
+        self.set_class(manual, "-manual")
+        if not manual:
+            self.put(Text("manual override off · [m] take manual control of drive and flippers", style="dim"))
+            return
+        if not in_control:
+            self.put(Text("MANUAL (another operator drives)", style="bold magenta"))
+            return
+        if setpoint.deadman:
+            parts = [(name, v, unit) for name, v, unit in (
+                ("drive", setpoint.speed_mps * 1000.0, "mm/s"), ("yaw", math.degrees(setpoint.yaw_rate_radps), "°/s"),
+                ("front", math.degrees(setpoint.flipper_front_rate_radps), "°/s"),
+                ("rear", math.degrees(setpoint.flipper_rear_rate_radps), "°/s")) if v]
+            doing = ", ".join(f"{n} {v:+.0f} {u}" for n, v, u in parts)
+            self.put(Text.assemble(("MANUAL ", "bold magenta"), (" DEADMAN HELD ", "bold black on green"),
+                                      (f" {doing}", "bold")))
+        else:
+            self.put(Text.assemble(("MANUAL ", "bold magenta"), ("deadman released: stopped", "bold"),
+                                      ("\nhold ↑↓ drive, ←→ turn, i/k front, o/l rear · [m] hand back", "dim")))

@@ -1,0 +1,81 @@
+"""The robot's state as numbers: attitude, flippers, tracks and progress, the supervisor."""
+
+from __future__ import annotations
+
+import math
+
+from rich.text import Text
+
+from console import format as fmt
+from console.widgets.panel import Panel
+from shared.messages import Phase, SupervisorState, Telemetry
+
+NO_DATA = Text("no telemetry", style="dim")
+
+
+class Attitude(Panel):
+    """Pitch (nose-up +), roll (left side up +) and heading error (yawed left +)."""
+
+    def show(self, t: Telemetry | None) -> None:
+        if t is None:
+            self.put(NO_DATA)
+            return
+        heading = fmt.deg(t.heading_error_rad) if t.heading_error_rad is not None else "— (off the slope)"
+        self.put(Text.assemble(
+            ("pitch ", "bold"), (f"{fmt.deg(t.pitch_rad):>7}", "bold cyan"),
+            ("   roll ", "bold"), (f"{fmt.deg(t.roll_rad):>7}", "bold cyan"),
+            ("\nheading error ", "bold"), (heading, "cyan"),
+        ))
+
+
+def _flipper_row(name: str, measured: float, ref: float) -> Text:
+    err = abs(measured - ref)
+    style = "bold red" if err > math.radians(10.0) else "green"
+    return Text.assemble((f"{name:<5}", "bold"), (f"{fmt.deg(measured):>8}", "bold cyan"),
+                         ("  ref ", "dim"), (f"{fmt.deg(ref):>8}", ""),
+                         ("  off ", "dim"), (fmt.deg(err, signed=False), style))
+
+
+class Flippers(Panel):
+    """Each flipper pair's measured angle (0 = straight out, + = up) and its reference."""
+
+    def show(self, t: Telemetry | None) -> None:
+        if t is None:
+            self.put(NO_DATA)
+            return
+        self.put(Text("\n").join([
+            _flipper_row("front", t.flipper_front_rad, t.flipper_front_ref_rad),
+            _flipper_row("rear", t.flipper_rear_rad, t.flipper_rear_ref_rad),
+        ]))
+
+
+class Progress(Panel):
+    """Track speeds, distance travelled along the stairs, steps passed of the steps sent."""
+
+    def show(self, t: Telemetry | None, steps: int | None) -> None:
+        if t is None:
+            self.put(NO_DATA)
+            return
+        of = f"/{steps}" if steps is not None else ""
+        self.put(Text.assemble(
+            ("tracks ", "bold"), ("L ", "dim"), (fmt.mm_per_s(t.track_left_mps), "cyan"),
+            ("  R ", "dim"), (fmt.mm_per_s(t.track_right_mps), "cyan"),
+            ("\ndistance ", "bold"), (fmt.metres(t.distance_m), "bold cyan"),
+            ("   steps passed ", "bold"), (f"{t.steps_passed}{of}", "bold cyan"),
+        ))
+
+
+class SupervisorPanel(Panel):
+    """OK, or SAFE HOLD in red with the reason and what clears it."""
+
+    def show(self, t: Telemetry | None) -> None:
+        holding = t is not None and (t.supervisor is SupervisorState.HOLD or t.phase is Phase.SAFE_HOLD)
+        self.set_class(holding, "-hold")
+        if t is None:
+            self.put(Text("supervisor: no telemetry", style="dim"))
+        elif holding:
+            self.put(Text.assemble(("SAFE HOLD", "bold"), (f": {fmt.hold_text(t.hold_reason)}", "bold"),
+                                      ("\ntracks stopped, flippers held · [R] reset (never moves)", "")))
+        else:
+            self.put(Text.assemble(("supervisor ", "bold"), ("OK", "bold green"),
+                                      ("\nno hold: every safety check passes", "dim")))

@@ -1,0 +1,337 @@
+"""The console app under Textual's Pilot against a robot side written here (real zenoh on loopback).
+
+The robot side answers every command query with an Ack the test decides and
+publishes telemetry the test sets, so each UI path is checked quickly and
+exactly; tests/test_console_live.py runs the same console against the real
+agent and simulator. Every wait is a bounded loop on a condition.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+from dataclasses import dataclass, field
+
+import pytest
+import zenoh
+
+from console.app import make_app
+from console.manual import Deadman, ManualDrive, ManualRates
+from shared import keys
+from shared.messages import (
+    Abort,
+    Ack,
+    Arm,
+    Heartbeat,
+    HoldReason,
+    ManualSetpoint,
+    Phase,
+    PlanPreview,
+    RefusalCode,
+    SetStairs,
+    Start,
+    SupervisorState,
+    TakeControl,
+    Telemetry,
+)
+from shared.wire import decode, decode_command, encode
+
+pytestmark = pytest.mark.live
+
+ROBOT = "fake-1"
+ME = "op-a"
+WAIT_S = 5.0
+SIZE = (120, 40)
+
+
+def telemetry(**kw) -> Telemetry:
+    fields = dict(robot_id=ROBOT, seq=1, stamp_s=1.0, phase=Phase.IDLE, direction=None, armed=False, manual=False,
+                  pitch_rad=0.0, roll_rad=0.0, heading_error_rad=None, flipper_front_rad=0.0, flipper_rear_rad=0.0,
+                  flipper_front_ref_rad=0.0, flipper_rear_ref_rad=0.0, track_left_mps=0.0, track_right_mps=0.0,
+                  distance_m=0.0, steps_passed=0, supervisor=SupervisorState.OK, hold_reason=HoldReason.NONE,
+                  controller=ME, link_age_s=0.005)
+    fields.update(kw)
+    return Telemetry(**fields)
+
+
+@dataclass
+class FakeRobot:
+    """Command queryable + liveliness token + telemetry at 50 Hz from a thread, all on ``session``."""
+
+    session: zenoh.Session
+    state: Telemetry = field(default_factory=telemetry)
+    received: list = field(default_factory=list)
+    refuse: dict = field(default_factory=dict)  # command tag -> (code, text)
+    after: dict = field(default_factory=dict)  # command tag -> the state once it is accepted
+    publishing: threading.Event = field(default_factory=threading.Event)
+
+    def __post_init__(self) -> None:
+        s = self.session
+        self._queryable = s.declare_queryable(keys.all_commands(ROBOT), self._on_query, complete=True)
+        self._token = s.liveliness().declare_token(keys.alive(ROBOT))
+        self._pub = s.declare_publisher(keys.telemetry(ROBOT))
+        self.beats: list[Heartbeat] = []
+        self.setpoints: list[ManualSetpoint] = []
+        self._subs = [
+            s.declare_subscriber(keys.heartbeat(ROBOT), lambda x: self.beats.append(decode(x.payload, Heartbeat))),
+            s.declare_subscriber(keys.manual(ROBOT),
+                                 lambda x: self.setpoints.append(decode(x.payload, ManualSetpoint))),
+        ]
+        self._stop = threading.Event()
+        self.publishing.set()
+        self._thread = threading.Thread(target=self._publish, daemon=True)
+        self._thread.start()
+
+    def _publish(self) -> None:
+        seq = 0
+        while not self._stop.wait(0.02):
+            if self.publishing.is_set():
+                seq += 1
+                self._pub.put(encode(Telemetry(**{**{f: getattr(self.state, f) for f in self.state.__struct_fields__},
+                                                  "seq": seq})))
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        cmd = decode_command(query.payload)
+        self.received.append(cmd)
+        tag = type(cmd).__struct_config__.tag
+        code, text = self.refuse.get(tag, (RefusalCode.NONE, f"{tag} done"))
+        plan = PlanPreview(feasible=True, reasons=[], values={}) if isinstance(cmd, SetStairs) else None
+        ack = Ack(request_id=cmd.request_id, command=tag, accepted=code is RefusalCode.NONE, code=code, text=text,
+                  plan=plan)
+        if ack.accepted and tag in self.after:
+            self.state = self.after[tag]
+        with query:
+            query.reply(query.key_expr, encode(ack))
+
+    def of(self, cls: type) -> list:
+        return [c for c in self.received if isinstance(c, cls)]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        for e in (*self._subs, self._pub, self._queryable, self._token):
+            e.undeclare()
+
+
+@pytest.fixture(autouse=True)
+def pilot_idle_threshold(monkeypatch):
+    """Pilot's press() waits (up to 2 s a key) for the process to look idle: under 5 % CPU.
+    Zenoh threads decoding 50 Hz telemetry keep it busier than that, so every key took
+    the full 2 s. Every test here waits on its own conditions (until()), so only the
+    heuristic's threshold is raised: idle = under half a core."""
+    import textual._wait
+
+    monkeypatch.setattr(textual._wait, "SLEEP_IDLE", textual._wait.SLEEP_GRANULARITY / 2)
+
+
+@pytest.fixture
+def robot(zenoh_pair):
+    fake = FakeRobot(zenoh_pair[0])
+    yield fake
+    fake.close()
+
+
+async def until(pilot, condition, what: str, timeout_s: float = WAIT_S) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"not within {timeout_s} s: {what} (result line: {pilot.app.result_text!r})")
+        await pilot.pause(0.02)
+
+
+def app_on(zenoh_pair, **kw):
+    return make_app(zenoh_pair[1], kw.pop("robot_id", None), kw.pop("operator", ME), **kw)
+
+
+def text_of(app, selector: str) -> str:
+    return app.screen_stack[0].query_one(selector).shown_text
+
+
+async def test_the_only_robot_alive_is_selected_and_its_link_shown(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: "LINK OK" in text_of(app, "#link"), "link OK")
+        assert ROBOT in text_of(app, "#link") and "you (op-a)" in text_of(app, "#link")
+        assert text_of(app, "#banner") == "IDLE"
+
+
+async def test_abort_key_works_while_the_pitch_field_has_focus(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        pitch = app.screen_stack[0].query_one("#pitch")
+        pitch.focus()
+        await pilot.press("2", "0")
+        assert pitch.value == "20" and app.focused is pitch  # the field took the printable keys
+        await pilot.press("f9")
+        await until(pilot, lambda: robot.of(Abort), "an Abort query")
+        assert robot.of(Abort)[0].operator_id == ME
+        await until(pilot, lambda: app.result_text.startswith("ABORT accepted"), "the abort's Ack shown")
+        await pilot.press("ctrl+x")  # the second abort key, still in the field
+        await until(pilot, lambda: len(robot.of(Abort)) == 2, "a second Abort")
+        assert pitch.value == "20"  # ctrl+x did not cut the text: abort came first
+
+
+async def test_invalid_pitch_shows_why_next_to_the_field_and_arming_stays_disabled(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        main = app.screen_stack[0]
+        for name, value in (("incline", "30"), ("pitch", "500"), ("steps", "4")):
+            main.query_one(f"#{name}").focus()
+            await pilot.press(*value)
+        await pilot.pause(0.1)
+        assert "390 mm" in text_of(app, "#pitch-error") and "L ≥ 2p" in text_of(app, "#pitch-error")
+        assert main.query_one("#pitch").has_class("-invalid")
+        preview = text_of(app, "#preview")  # the plan's own reasons, though the field already refused
+        assert "REFUSED to ascend" in preview and "L >= 2p" in preview and "local preview" in preview
+        assert main.query_one("#arm").disabled
+        await pilot.press("enter")  # Enter in a field sends the stairs: refused here, nothing sent
+        await pilot.pause(0.1)
+        assert "390 mm" in app.result_text and not robot.of(SetStairs)
+        await pilot.press("escape", "a")
+        await pilot.pause(0.1)
+        assert app.result_text.startswith("arm: not ready") and not robot.of(Arm)
+
+
+async def test_stale_telemetry_is_loud_and_disables_arming(zenoh_pair, robot):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "200", "steps": "4"})
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        await pilot.press("s")
+        await until(pilot, lambda: app.sent is not None and app.sent.accepted, "stairs accepted")
+        arm = app.screen_stack[0].query_one("#arm")
+        await until(pilot, lambda: not arm.disabled, "arm enabled with a fresh link")
+        robot.publishing.clear()
+        t0 = time.monotonic()
+        await until(pilot, lambda: "STALE" in text_of(app, "#link"), "STALE", timeout_s=2.0)
+        assert time.monotonic() - t0 < 1.0 + 0.25  # 0.5 s limit plus refresh and scheduling slack
+        assert "STALE" in text_of(app, "#banner") and arm.disabled
+        assert app.screen_stack[0].query_one("#link").has_class("-stale")
+        await pilot.press("a")
+        await pilot.pause(0.1)
+        assert "STALE" in app.result_text and not robot.of(Arm)
+        robot.publishing.set()
+        await until(pilot, lambda: not arm.disabled, "arm enabled again once telemetry is fresh")
+
+
+async def test_arm_then_confirm_start_in_the_modal(zenoh_pair, robot):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "200", "steps": "4"})
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        await pilot.press("s")
+        await until(pilot, lambda: app.sent is not None, "stairs answered")
+        robot.after["arm"] = telemetry(phase=Phase.ARMED)
+        await pilot.press("a")
+        await until(pilot, lambda: app.screen.__class__.__name__ == "StartConfirm", "the confirm modal")
+        assert app.screen.question == "Start ASCENT of 4 steps, 30°, 200 mm?"
+        assert not robot.of(Start)
+        await pilot.press("enter")
+        await until(pilot, lambda: robot.of(Start), "a Start query")
+        assert robot.of(Arm)[0].direction.value == "ascend"
+
+
+async def test_cancel_in_the_modal_sends_no_start_and_says_the_robot_stays_armed(zenoh_pair, robot):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "200", "steps": "4"})
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        await pilot.press("s")
+        await until(pilot, lambda: app.sent is not None, "stairs answered")
+        robot.after["arm"] = telemetry(phase=Phase.ARMED)
+        await pilot.press("a")
+        await until(pilot, lambda: app.screen.__class__.__name__ == "StartConfirm", "the confirm modal")
+        await until(pilot, lambda: app.view.phase is Phase.ARMED, "armed telemetry")
+        await pilot.press("escape")
+        await pilot.pause(0.1)
+        assert "stays ARMED" in app.result_text and not robot.of(Start)
+
+
+async def test_a_refusal_shows_the_agents_reason_on_the_result_line(zenoh_pair, robot):
+    robot.refuse["take_control"] = (RefusalCode.CONTROL_HELD, "control is held by 'op-b'")
+    robot.state = telemetry(controller="op-b")
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        await pilot.press("c")
+        await until(pilot, lambda: "refused" in app.result_text, "the refusal")
+        assert "control_held" in app.result_text and "op-b" in app.result_text
+        log = app.screen_stack[0].query_one("#log").lines_text
+        assert any("control is held by 'op-b'" in line for line in log)
+
+
+async def test_observer_cannot_take_control_or_arm_but_can_abort(zenoh_pair, robot):
+    robot.state = telemetry(controller="op-main")
+    app = app_on(zenoh_pair, operator="op-watch", observer=True,
+                 initial_form={"incline": "30", "pitch": "200", "steps": "4"})
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        assert "OBSERVER" in text_of(app, "#link")
+        for key in ("c", "s", "a"):
+            await pilot.press(key)
+            await pilot.pause(0.05)
+            assert "observer console" in app.result_text, key
+        assert app.screen_stack[0].query_one("#arm").disabled
+        await pilot.press("f9")
+        await until(pilot, lambda: robot.of(Abort), "the observer's abort")
+        assert not robot.of(TakeControl) and not robot.of(Arm) and not robot.of(SetStairs)
+        assert not [b for b in robot.beats if b.operator_id == "op-watch"]  # an observer never beats
+
+
+async def test_heartbeat_comes_from_the_console_loop(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: len(robot.beats) >= 5, "five heartbeats")
+        seqs = [b.seq for b in robot.beats]
+        assert seqs == sorted(seqs) and robot.beats[0].operator_id == ME
+
+
+async def test_abort_from_the_help_screen_returns_to_the_main_view(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        await pilot.press("question_mark")
+        await until(pilot, lambda: app.screen.__class__.__name__ == "HelpScreen", "help")
+        await pilot.press("f9")
+        await until(pilot, lambda: robot.of(Abort), "abort from help")
+        assert app.screen is app.screen_stack[0]
+
+
+async def test_manual_drive_sends_the_deadman_only_while_keys_repeat(zenoh_pair, robot):
+    robot.state = telemetry(phase=Phase.MANUAL, manual=True)
+    app = app_on(zenoh_pair)
+    # a first hold long enough that the panel is surely read while it lasts, however slow the press
+    app.manual = ManualDrive(ManualRates.for_robot(app.robot), Deadman(hold_s=0.3, first_hold_s=3.0))
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.phase is Phase.MANUAL, "manual telemetry")
+        await pilot.press("up")
+        await until(pilot, lambda: any(s.deadman and s.speed_mps > 0 for s in robot.setpoints), "a held setpoint")
+        await until(pilot, lambda: "DEADMAN HELD" in text_of(app, "#manual"), "the panel says held")
+        n = len(robot.setpoints)
+        await until(pilot, lambda: any(not s.deadman for s in robot.setpoints[n:]), "the deadman released")
+        await until(pilot, lambda: "released" in text_of(app, "#manual"), "the panel says released")
+        released = [s for s in robot.setpoints[n:] if not s.deadman][0]
+        assert released.speed_mps == 0.0 and released.operator_id == ME
+
+
+async def test_keys_in_the_wrong_state_each_get_one_message(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        for key, words in (("R", "not in SAFE HOLD"), ("r", "not PAUSED"), ("p", "not climbing"),
+                           ("up", "manual override is off"), ("s", "form has errors")):
+            await pilot.press(key)
+            await pilot.pause(0.05)
+            assert words in app.result_text, key
+        assert robot.received == []
+
+
+async def test_a_robot_that_is_not_there_is_shown_waiting_and_commands_say_no_reply(zenoh_pair):
+    app = app_on(zenoh_pair, robot_id="ghost-9")
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause(0.2)
+        assert "ghost-9" in text_of(app, "#link") and "not alive" in text_of(app, "#link")
+        await pilot.press("f9")
+        await until(pilot, lambda: "ABORT NOT CONFIRMED" in app.result_text, "the abort's failure shown")
+        assert "no_reply" in app.result_text
+        await asyncio.sleep(0)

@@ -1,0 +1,40 @@
+"""``stairpilot console``: its flags, and bad input as one line with exit 2 (before any TUI starts)."""
+
+from __future__ import annotations
+
+import pytest
+
+from console.cli import default_operator, initial_form
+from shared.cli import main
+from shared.messages import ID_PATTERN
+
+
+def test_help_names_the_flags(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["console", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for flag in ("--robot-id", "--operator", "--observer", "--zenoh-port", "--zenoh-config", "--stairs"):
+        assert flag in out
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--operator", "bad id!"], "--operator 'bad id!' is not allowed"),
+    (["--robot-id", "a/b"], "--robot-id"),
+    (["--stairs", "no-such-stairs"], "no-such-stairs"),
+    (["--robot", "no-such-robot"], "no-such-robot"),
+])
+def test_bad_input_is_one_line_and_exit_2(capsys, args, words):
+    assert main(["console", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err and "Traceback" not in err
+
+
+def test_the_default_operator_id_is_a_valid_id_and_an_observer_gets_its_own():
+    me, watcher = default_operator(), default_operator(observer=True)
+    assert ID_PATTERN.fullmatch(me) and ID_PATTERN.fullmatch(watcher) and me != watcher
+
+
+def test_a_stair_profile_fills_the_form_in_degrees_and_millimetres():
+    assert initial_form("paper-30-200") == {"incline": "30", "pitch": "200", "steps": "4"}
+    assert initial_form(None) is None
