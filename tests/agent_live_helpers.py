@@ -1,0 +1,194 @@
+"""Helpers of the agent's live tests (not a test module): processes on a port of their own,
+an operator whose heartbeats come from the test's own loop, and recorders of what flowed."""
+
+from __future__ import annotations
+
+import functools
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from shared import keys
+from shared import messages as m
+from shared.client import HeartbeatPacer, StairpilotClient
+from shared.discovery import wait_for_queryable
+from shared.proc import ChildProcess, stairpilot_argv
+from shared.profiles import load_robot
+from shared.wire import WireError, decode
+
+ROBOT = load_robot("kenaf")
+
+
+@functools.cache
+def realtime_prefix() -> list[str]:
+    """``chrt -f 10`` when this machine lets us use it, else nothing.
+
+    The supervisor holds after 15 ms without a sensor frame (3 IMU periods). On a
+    loaded 2-core machine at normal priority the simulator's frames reach the agent
+    with gaps of 15-30 ms many times a minute (measured: 24 gaps > 15 ms in 15 s
+    at load 4), which holds the robot for a real reason that is not the one under
+    test. Robots run these loops at real-time priority; so do the live tests.
+    """
+    try:
+        ok = subprocess.run(["chrt", "-f", "10", "true"], capture_output=True, timeout=5, check=False).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        ok = False
+    return ["chrt", "-f", "10"] if ok else []
+READY_TIMEOUT_S = 90.0  # imports take seconds on a loaded 2-core machine
+LOOP_S = 0.005  # the test operator's loop period
+
+
+@dataclass
+class Recorder:
+    """Every message of one type seen on a key, with the local arrival time (s, monotonic)."""
+
+    type_: Any
+    items: list[tuple[float, Any]] = field(default_factory=list)
+    bad: int = 0
+
+    def on_sample(self, sample: zenoh.Sample) -> None:  # zenoh thread: decode, append
+        now = time.monotonic()
+        try:
+            self.items.append((now, decode(sample.payload, self.type_)))
+        except WireError:
+            self.bad += 1
+
+    def values(self) -> list[Any]:
+        return [v for _t, v in list(self.items)]
+
+
+@dataclass
+class Live:
+    port: int
+    robot_id: str
+    session: zenoh.Session
+    agent: ChildProcess
+    sim: ChildProcess | None = None
+    driver: ChildProcess | None = None  # the stand-in driver, when there is no simulator
+    telemetry: Recorder = field(default_factory=lambda: Recorder(m.Telemetry))
+    events: Recorder = field(default_factory=lambda: Recorder(m.Event))
+    actuators: Recorder = field(default_factory=lambda: Recorder(m.ActuatorCommand))
+    heartbeats: Recorder = field(default_factory=lambda: Recorder(m.Heartbeat))
+    truth: list[tuple[float, Any]] = field(default_factory=list)  # (arrival s, sim Truth)
+    declared: list[Any] = field(default_factory=list)
+
+    def record(self) -> None:
+        s, rid = self.session, self.robot_id
+        for rec, key in ((self.telemetry, keys.telemetry(rid)), (self.events, keys.events(rid)),
+                         (self.actuators, keys.actuators(rid)), (self.heartbeats, keys.heartbeat(rid))):
+            self.declared.append(s.declare_subscriber(key, rec.on_sample))
+        self.declared.append(s.declare_subscriber(keys.truth(rid), self._on_truth))
+
+    def _on_truth(self, sample: zenoh.Sample) -> None:
+        from robot_agent.sim_messages import decode_truth
+
+        self.truth.append((time.monotonic(), decode_truth(sample.payload)))
+
+    def diagnose(self) -> str:
+        """For a failure message: the holds the agent announced and the children's last lines."""
+        holds = [f"{e.stamp_s:.3f} {e.text}" for e in self.events.values() if e.kind is m.EventKind.HOLD]
+        tails = [f"{c.name}: " + " | ".join(c.stderr_text().strip().splitlines()[-3:])
+                 for c in (self.agent, self.sim, self.driver) if c is not None]
+        return "; ".join([f"holds: {holds}", *tails])
+
+    def moving(self) -> bool:
+        """The newest actuator command drives the tracks."""
+        cmd = latest(self.actuators)
+        return cmd is not None and (cmd.track_left_mps != 0.0 or cmd.track_right_mps != 0.0)
+
+    def close(self) -> None:
+        for d in self.declared:
+            d.undeclare()
+
+
+def start_live(start_child: Callable[..., ChildProcess], open_session: Callable[..., zenoh.Session], port: int,
+               robot_id: str, *, sim_args: list[str] | None = None, agent_args: tuple[str, ...] = ()) -> Live:
+    """Agent (and, given ``sim_args``, the simulator) as children on ``port``; the test's session
+    listens on it. Without a simulator a stand-in driver in this process sends level frames."""
+    session = open_session(listen_port=port)
+    flags = ["--zenoh-port", str(port), "--robot-id", robot_id]
+    sim = start_child(realtime_prefix() + stairpilot_argv("sim", *flags, *sim_args), name=f"sim-{robot_id}") \
+        if sim_args is not None else None
+    agent = start_child(realtime_prefix() + stairpilot_argv("agent", *flags, *agent_args), name=f"agent-{robot_id}")
+    for child in (c for c in (sim, agent) if c is not None):
+        child.wait_for_line(r"ready", READY_TIMEOUT_S)
+    assert wait_for_queryable(session, keys.command(robot_id, "abort"), 10.0)
+    live = Live(port, robot_id, session, agent, sim)
+    if sim is None:  # a level robot at rest that follows its flipper targets (robot_agent.bench_latency)
+        live.driver = start_child(realtime_prefix() + [sys.executable, "-m", "robot_agent.bench_latency", "standin", str(port),
+                                        robot_id], name=f"standin-{robot_id}")
+        live.driver.wait_for_line("stand-in ready", READY_TIMEOUT_S)
+    live.record()
+    fresh = wait_until(lambda: (t := latest(live.telemetry)) is not None and t.link_age_s < 0.05, 10.0)
+    assert fresh, f"the agent's telemetry shows no fresh sensor frames: {latest(live.telemetry)}"
+    return live
+
+
+class Operator:
+    """A client whose heartbeats come from this test's own loop (:meth:`idle`)."""
+
+    def __init__(self, session: zenoh.Session, robot_id: str, operator_id: str) -> None:
+        self.client = StairpilotClient(session, robot_id, operator_id).open()
+        self.pacer = HeartbeatPacer()
+        self.beating = True
+
+    def beat(self) -> None:
+        if self.beating and self.pacer.due(time.monotonic()):
+            self.client.beat()
+
+    def idle(self, seconds: float, until: Callable[[], bool] | None = None) -> bool:
+        """Beat for ``seconds`` (s) or until ``until()``; True if ``until`` came true."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.beat()
+            if until is not None and until():
+                return True
+            time.sleep(LOOP_S)
+        return until is not None and until()
+
+    def send(self, name: str, *args: Any) -> Any:
+        self.beat()
+        return getattr(self.client, name)(*args)
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def latest(rec: Recorder) -> Any:
+    return rec.items[-1][1] if rec.items else None
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.005)
+    return True
+
+
+def phases_of(events: list[m.Event]) -> list[str]:
+    """The phase sequence the agent's phase events tell, repeated phases folded."""
+    out: list[str] = []
+    for ev in events:
+        if ev.kind is m.EventKind.PHASE and (not out or out[-1] != ev.phase.value):
+            out.append(ev.phase.value)
+    return out
+
+
+class Ticker(threading.Thread):
+    """Calls ``fn`` every ``period_s`` (s) until stopped: a heartbeat loop for tests that block."""
+
+    def __init__(self, fn: Callable[[], None], period_s: float) -> None:
+        super().__init__(daemon=True)
+        self.fn, self.period_s, self.stop = fn, period_s, threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.wait(self.period_s):
+            self.fn()

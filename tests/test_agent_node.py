@@ -1,0 +1,223 @@
+"""The agent node's pure parts (input judging, tick schedule) and one node in-process over zenoh.
+
+The live tests with processes (sim + agent over zenoh) are in test_agent_live.py.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import msgspec
+import pytest
+
+from robot_agent.agent_inbox import (
+    newest_manual,
+    read_command,
+    read_heartbeat,
+    read_sensor_frame,
+    split_frames,
+)
+from robot_agent.agent_node import AgentNode
+from robot_agent.agent_schedule import ControlSchedule
+from shared import keys
+from shared import messages as m
+from shared.client import StairpilotClient
+from shared.messages import HoldReason, RefusalCode, WireError
+from shared.profiles import load_robot
+from shared.wire import encode
+
+ROBOT = load_robot("kenaf")
+DT = 1.0 / ROBOT.supervisor.control_rate
+
+
+def frame(seq: int, stamp: float, ax: float = 0.0) -> m.SensorFrame:
+    return m.SensorFrame(seq=seq, stamp_s=stamp, accel_mps2=(ax, 0.0, 9.80665), gyro_radps=(0.0, 0.0, 0.0),
+                         track_left_m=0.0, track_right_m=0.0, flipper_front_rad=0.5, flipper_rear_rad=0.5)
+
+
+def raw(msg: msgspec.Struct) -> bytes:
+    """msgpack of a message without shared.wire's checks (a NaN is allowed here)."""
+    return msgspec.msgpack.encode(msg)
+
+
+# ---------------------------------------------------------------- sensor frames
+
+
+def test_a_nonfinite_frame_is_passed_on_as_it_is():
+    payload = raw(frame(3, 0.015, ax=math.nan))
+    with pytest.raises(WireError) as refused:  # the strict decoder refuses it ...
+        m.decode(payload, m.SensorFrame)
+    assert refused.value.kind == "nonfinite"
+    got = read_sensor_frame(payload)  # ... the agent keeps it, so the supervisor sees the NaN
+    assert got.seq == 3 and math.isnan(got.accel_mps2[0]) and got.accel_mps2[2] == 9.80665
+
+
+@pytest.mark.parametrize("payload, kind", [
+    (b"\xc1garbage", "malformed"),
+    (b"", "empty"),
+    (raw(m.Heartbeat(operator_id="op", seq=1, stamp_s=0.0)), "invalid"),  # another message
+    (msgspec.msgpack.encode({**msgspec.structs.asdict(frame(1, 0.0)), "schema": 2}), "version"),
+])
+def test_other_bad_frames_are_refused(payload, kind):
+    with pytest.raises(WireError) as refused:
+        read_sensor_frame(payload)
+    assert refused.value.kind == kind
+
+
+def test_every_frame_reaches_the_estimator_and_the_newest_the_step():
+    a, b, c = frame(1, 0.005), frame(2, 0.010), frame(3, 0.015)
+    assert split_frames([a, b, c]) == ([a, b], c)
+    assert split_frames([a]) == ([], a)
+    assert split_frames([]) == ([], None)
+
+
+def test_a_nonfinite_frame_in_a_batch_is_the_one_stepped():
+    a, bad, c = frame(1, 0.005), frame(2, 0.010, ax=math.inf), frame(3, 0.015)
+    fold, step = split_frames([a, bad, c])
+    assert step is bad  # the supervisor must see it even though a good frame came after
+    assert fold == [a, c]
+
+
+# ---------------------------------------------------------------- commands
+
+
+def test_a_command_on_its_own_key_is_read():
+    cmd = m.Arm(request_id="r1", operator_id="op", direction=m.Direction.ASCEND)
+    assert read_command(keys.command("k1", "arm"), encode(cmd)) == cmd
+
+
+@pytest.mark.parametrize("payload", [None, b"", b"\x92\x01", b"not msgpack at all \xc1",
+                                     raw(m.Heartbeat(operator_id="op", seq=0, stamp_s=0.0))])
+def test_an_unreadable_command_is_refused_malformed_with_no_request_id(payload):
+    ack = read_command(keys.command("k1", "start"), payload)
+    assert isinstance(ack, m.Ack)
+    assert (ack.accepted, ack.code, ack.request_id, ack.command) == (False, RefusalCode.MALFORMED, "", "start")
+    assert ack.text.startswith("bad Command message")
+    m.decode(encode(ack), m.Ack)  # and it is a valid wire Ack
+
+
+def test_a_command_on_another_commands_key_is_refused():
+    cmd = m.Start(request_id="r9", operator_id="op")
+    ack = read_command(keys.command("k1", "abort"), encode(cmd))
+    assert isinstance(ack, m.Ack)
+    assert (ack.accepted, ack.code, ack.request_id, ack.command) == (False, RefusalCode.MALFORMED, "r9", "start")
+    assert "'abort'" in ack.text and "'start'" in ack.text
+
+
+def test_a_key_that_names_no_command_is_refused_unknown():
+    cmd = m.Start(request_id="r9", operator_id="op")
+    ack = read_command("stairpilot/k1/cmd/fly", encode(cmd))
+    assert isinstance(ack, m.Ack) and ack.code is RefusalCode.UNKNOWN_COMMAND and "arm" in ack.text
+    long = read_command("stairpilot/k1/cmd/" + "x" * 100, None)
+    assert isinstance(long, m.Ack) and len(long.command) == 64  # the wire's limit
+    m.decode(encode(long), m.Ack)
+
+
+def test_heartbeats_are_strict():
+    with pytest.raises(WireError):
+        read_heartbeat(raw(m.Heartbeat(operator_id="bad id!", seq=0, stamp_s=0.0)))
+
+
+def test_the_holders_setpoint_wins_over_a_newer_one_from_an_observer():
+    mine = m.ManualSetpoint(operator_id="holder", seq=1, deadman=True, speed_mps=0.1, yaw_rate_radps=0.0,
+                            flipper_front_rate_radps=0.0, flipper_rear_rate_radps=0.0)
+    theirs = m.ManualSetpoint(operator_id="other", seq=7, deadman=False, speed_mps=0.0, yaw_rate_radps=0.0,
+                              flipper_front_rate_radps=0.0, flipper_rear_rate_radps=0.0)
+    assert newest_manual([mine, theirs], "holder") is mine
+    assert newest_manual([mine, theirs], None) is theirs
+    assert newest_manual([], "holder") is None
+
+
+# ---------------------------------------------------------------- the tick schedule (counted, no clock)
+
+
+def test_ticks_keep_absolute_deadlines():
+    s = ControlSchedule(DT, 100.0)
+    for k in range(1, 1001):
+        assert s.deadline_s == pytest.approx(100.0 + k * DT, abs=1e-12)
+        start = s.start_tick(s.deadline_s + 0.3 * DT)  # every tick a bit late: no drift, no miss
+        assert not start.missed and start.skipped == 0
+    assert s.late == s.skipped == 0 and s.ticks == 1000
+
+
+def test_a_stall_skips_the_lost_slots_instead_of_bursting():
+    s = ControlSchedule(DT, 0.0)
+    s.start_tick(DT)  # tick 1 on time
+    start = s.start_tick(2 * DT + 7.5 * DT)  # tick 2 starts 7.5 periods late
+    assert start.missed and start.skipped == 7 and start.late_s == pytest.approx(7.5 * DT)
+    assert s.deadline_s == pytest.approx(10 * DT)  # the next slot still ahead, in phase
+    assert not s.start_tick(10 * DT).missed  # ... and on time again: one late tick, not a burst of eight
+    assert (s.late, s.skipped) == (1, 7)
+
+
+def test_exactly_one_period_late_is_late():
+    s = ControlSchedule(DT, 0.0)
+    assert s.start_tick(2 * DT).missed  # deadline DT, started at 2 DT
+    assert not ControlSchedule(DT, 0.0).start_tick(1.999 * DT).missed
+
+
+def test_aligning_puts_ticks_half_a_period_after_the_frames():
+    s = ControlSchedule(DT, 0.0)
+    s.start_tick(DT)
+    frame_at = 1.0 + 0.3 * DT  # a frame arrived here; the next frames come every DT after it
+    s.align(frame_at, 0.5 * DT, now_s=1.0 + 0.4 * DT)
+    assert s.deadline_s == pytest.approx(frame_at + 0.5 * DT)
+    assert not s.start_tick(s.deadline_s).missed and s.late == 0  # moving the phase is not lateness
+    s.align(frame_at, 0.5 * DT, now_s=frame_at + 3.7 * DT)  # aligned later: the next such time ahead
+    assert s.deadline_s == pytest.approx(frame_at + 4.5 * DT)
+
+
+# ---------------------------------------------------------------- one node, in-process, over zenoh
+
+
+@pytest.fixture
+def node_and_peer(zenoh_pair):
+    robot_session, operator_session = zenoh_pair
+    node = AgentNode(robot_session, ROBOT, "inproc", say=lambda line: None).open()
+    yield node, operator_session
+    node.close()
+
+
+def wait_for(predicate, timeout_s: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.002)
+    return True
+
+
+def test_a_nonfinite_frame_over_zenoh_holds_at_the_tick_that_takes_it(node_and_peer):
+    node, peer = node_and_peer
+    pub = peer.declare_publisher(keys.sensors("inproc"))
+    t = 50.0
+    pub.put(encode(frame(1, 1.0)))
+    assert wait_for(lambda: len(node._sensors._items) == 1)
+    node.step(t)
+    assert node.core.state.supervisor.reason is HoldReason.NONE and node.counts.sensor_frames == 1
+    pub.put(raw(frame(2, 1.005, ax=math.nan)))  # what a broken driver sends: msgpack with a NaN
+    pub.put(b"\x00\x01garbage")
+    assert wait_for(lambda: len(node._sensors._items) == 2)
+    node.step(t + DT)  # the very next tick
+    assert node.core.state.supervisor.reason is HoldReason.SENSOR_NONFINITE
+    assert (node.counts.sensor_frames, node.counts.sensor_nonfinite, node.counts.sensor_dropped) == (2, 1, 1)
+
+
+def test_an_abort_query_wakes_the_loop_before_the_next_tick(node_and_peer):
+    node, peer = node_and_peer
+    stop = threading.Event()
+    loop = threading.Thread(target=node.run, args=(stop,), daemon=True)
+    loop.start()
+    try:
+        with StairpilotClient(peer, "inproc", "op") as client:
+            assert wait_for(lambda: client.abort().accepted)
+            before = node.urgent_steps
+            result = client.abort()
+        assert result.accepted and result.ack.command == "abort"
+        assert node.urgent_steps == before + 1  # stepped for the abort, not at the next deadline
+    finally:
+        stop.set()
+        loop.join(5.0)
+    assert not loop.is_alive()
