@@ -63,10 +63,6 @@ TELEMETRY_RATE_HZ = 50.0
 SENSOR_QUEUE_LENGTH = 64  # 0.32 s of frames at 200 Hz: beyond that the oldest go (counted)
 OPERATOR_QUEUE_LENGTH = 256  # heartbeats / setpoints between two ticks; a flood drops the oldest
 QUERY_QUEUE_LENGTH = 256  # command queries waiting for a tick; beyond it the oldest goes unanswered
-# A late tick first releases the GIL this long (s): a long step (numpy holds the GIL) keeps
-# the zenoh callbacks out, and without a pause the next tick would drain an empty queue and
-# see the newest frame as old as that step — a false stale-sensor hold.
-LATE_YIELD_S = 0.0003
 SILENCE_PERIODS = 3  # frames resuming after this many periods of silence re-align the ticks
 ALIGN_OFFSET = 0.5  # ticks this many periods after the frames' arrival
 INFO_PERIOD_S = 5.0  # at most one "inputs dropped" info event per this long, only when counts changed
@@ -102,6 +98,7 @@ class AgentNode:
         self._queries = CommandQueue(QUERY_QUEUE_LENGTH)  # the oldest dropped query is finalised: NO_REPLY
         self._pending: list[tuple[Any, m.Command]] = []  # decoded, waiting for the core
         self._urgent = threading.Event()  # an abort query arrived
+        self._frame_came = threading.Event()  # a sensor frame arrived since the last tick
         self._declared: list[Any] = []
         self.ticks, self.late = Histogram(), Histogram()
         self.tick_count = self.urgent_steps = self.actuator_unsent = 0
@@ -128,7 +125,7 @@ class AgentNode:
             priority=zenoh.Priority.INTERACTIVE_LOW, reliability=zenoh.Reliability.RELIABLE)
         self._declared = [
             self._pub_actuators, self._pub_telemetry, self._pub_events,
-            s.declare_subscriber(keys.sensors(rid), lambda smp: self._sensors.put((self.clock(), smp.payload.to_bytes()))),
+            s.declare_subscriber(keys.sensors(rid), self._on_frame),
             s.declare_subscriber(keys.heartbeat(rid), lambda smp: self._beats.put(smp.payload.to_bytes())),
             s.declare_subscriber(keys.manual(rid), lambda smp: self._manual.put(smp.payload.to_bytes())),
             s.declare_queryable(keys.all_commands(rid), self._on_query, complete=True),
@@ -136,6 +133,10 @@ class AgentNode:
         # declared last: a client that sees the token finds every key served
         self._token = s.liveliness().declare_token(keys.alive(rid))
         return self
+
+    def _on_frame(self, sample: zenoh.Sample) -> None:  # zenoh thread: stamp the arrival, enqueue
+        self._sensors.put((self.clock(), sample.payload.to_bytes()))
+        self._frame_came.set()
 
     def _on_query(self, query: zenoh.Query) -> None:  # zenoh thread: enqueue only (kept until replied)
         self._queries.put(query)
@@ -219,8 +220,11 @@ class AgentNode:
         wake-up found no abort to act on (then nothing ran and everything waits)."""
         self._urgent.clear()  # before draining: an abort queued after this wakes us again
         self._take_commands()
-        if urgent and not any(isinstance(cmd, m.Abort) for _q, cmd in self._pending):
-            return False
+        if urgent:
+            if not any(isinstance(cmd, m.Abort) for _q, cmd in self._pending):
+                return False
+            self.urgent_steps += 1  # counted before the Ack goes out
+        self._frame_came.clear()  # before draining, as above
         frames, beats, setpoints = self._take_inputs()
         fold, frame = split_frames(frames)
         core = self.core
@@ -321,11 +325,12 @@ class AgentNode:
             wait = sched.wait_s(clock())
             if wait > 0.0:
                 if self._urgent.wait(wait):
-                    if self.step(clock(), urgent=True):
-                        self.urgent_steps += 1
+                    self.step(clock(), urgent=True)
                     continue
-            else:  # late: let the zenoh threads queue what came during the last (long) step first
-                time.sleep(LATE_YIELD_S)
+            elif not self._frame_came.is_set() and self._last_arrival_s is not None:
+                # late, and no frame queued: a long step (numpy holds the GIL) may have kept the
+                # callbacks out; wait for one, at most a period, so that it is not judged stale
+                self._frame_came.wait(self.period_s)
             t0 = clock()
             start = sched.start_tick(t0)
             late_s = start.late_s

@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 from robot_agent import authority as auth
 from robot_agent import commands, control, fsm
 from robot_agent.estimation import Estimate, Estimator
+from robot_agent.estimation.estimator import frame_is_finite
 from robot_agent.fsm import Trigger
 from robot_agent.laws import FlipperRefs
 from robot_agent.supervisor import (
@@ -107,7 +108,7 @@ class AgentCore:
 
         if frame is not None:
             self._newest_frame_t = t
-            self._frame_finite = _frame_finite(frame)
+            self._frame_finite = frame_is_finite(frame)
             self.estimate = self.estimator.update(frame)
         est = self.estimate
 
@@ -322,14 +323,6 @@ class AgentCore:
         if phase is Phase.PITCH_DOWN_DESCEND:
             return n - 1
         return 0
-
-
-def _frame_finite(f: m.SensorFrame) -> bool:
-    """Every number of the frame finite: one sum, since any NaN or inf makes it non-finite
-    (a sum of finite readings overflows only beyond 1e308, itself no sensor value)."""
-    a, g = f.accel_mps2, f.gyro_radps
-    return math.isfinite(f.stamp_s + a[0] + a[1] + a[2] + g[0] + g[1] + g[2] + f.track_left_m + f.track_right_m
-                         + f.flipper_front_rad + f.flipper_rear_rad)
 
 
 def _finite(x: float) -> float:

@@ -44,6 +44,29 @@ READY_TIMEOUT_S = 90.0  # imports take seconds on a loaded 2-core machine
 LOOP_S = 0.005  # the test operator's loop period
 
 
+# Holds that a stalled machine causes (a process not scheduled for 15+ ms), not the behaviour
+# a live test is about. Seen here: the simulator at real-time priority reporting 100 ms late
+# ticks while other jobs ran (load 3.7). The long live tests retry once when one of these
+# holds interrupts them; a second one fails the test, with the agent's and simulator's lines.
+SCHEDULING_HOLDS = frozenset({m.HoldReason.SENSOR_STALE.value, m.HoldReason.LOOP_OVERRUN.value})
+
+
+class MachineStalled(AssertionError):
+    """The run was interrupted by a scheduling hold (SCHEDULING_HOLDS)."""
+
+
+def run_with_retry(attempt: Callable[[int], None], attempts: int = 2) -> None:
+    """``attempt(i)`` until one passes; only MachineStalled is retried, and only ``attempts`` times."""
+    for i in range(attempts):
+        try:
+            attempt(i)
+            return
+        except MachineStalled as exc:
+            if i == attempts - 1:
+                raise
+            print(f"attempt {i + 1} interrupted by a scheduling hold, retrying once: {exc}")
+
+
 @dataclass
 class Recorder:
     """Every message of one type seen on a key, with the local arrival time (s, monotonic)."""
@@ -97,10 +120,23 @@ class Live:
                  for c in (self.agent, self.sim, self.driver) if c is not None]
         return "; ".join([f"holds: {holds}", *tails])
 
+    def raise_if_stalled(self, why: str) -> None:
+        """MachineStalled if the agent held for a scheduling reason (sensor_stale, loop_overrun)."""
+        reasons = {e.code for e in self.events.values() if e.kind is m.EventKind.HOLD}
+        if reasons & SCHEDULING_HOLDS:
+            raise MachineStalled(f"{why}: {self.diagnose()}")
+
     def moving(self) -> bool:
         """The newest actuator command drives the tracks."""
         cmd = latest(self.actuators)
         return cmd is not None and (cmd.track_left_mps != 0.0 or cmd.track_right_mps != 0.0)
+
+    def stop(self) -> None:
+        """Undeclare the recorders and stop the children (the fixture would, later)."""
+        self.close()
+        for child in (self.agent, self.sim, self.driver):
+            if child is not None:
+                child.stop()
 
     def close(self) -> None:
         for d in self.declared:

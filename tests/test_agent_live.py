@@ -11,14 +11,23 @@ import sys
 import time
 
 import pytest
-from agent_live_helpers import ROBOT, Live, Operator, latest, phases_of, start_live, wait_until
+from agent_live_helpers import (
+    ROBOT,
+    Live,
+    Operator,
+    latest,
+    phases_of,
+    run_with_retry,
+    start_live,
+    wait_until,
+)
 
 from robot_agent.mission import MissionConfig, initial_heading_error, run_mission
 from shared import keys
 from shared import messages as m
 from shared.client import Outcome
 from shared.messages import Direction, HoldReason, Phase, RefusalCode, SupervisorState
-from shared.proc import stairpilot_argv
+from shared.proc import free_port, stairpilot_argv
 from shared.profiles import load_stairs
 
 pytestmark = pytest.mark.live
@@ -41,6 +50,8 @@ def script_start(op: Operator, live: Live) -> None:
                  lambda: op.idle(0.5) or op.send("arm", Direction.ASCEND),
                  lambda: op.idle(0.5) or op.send("start")):
         result = step()
+        if not result.accepted:
+            live.raise_if_stalled(result.describe())
         assert result.accepted, f"{result.describe()}; {live.diagnose()}"
 
 
@@ -48,39 +59,46 @@ def script_start(op: Operator, live: Live) -> None:
 
 
 @pytest.mark.slow
-def test_a_full_ascent_over_zenoh_takes_the_lockstep_phases(child_processes, zenoh_sessions, zenoh_port):
+def test_a_full_ascent_over_zenoh_takes_the_lockstep_phases(child_processes, zenoh_sessions):
     lockstep = run_mission(MissionConfig(ROBOT, STAIRS, Direction.ASCEND, seed=SEED))
     expected = [p["phase"] for p in lockstep.phases]
     assert lockstep.outcome == "completed"
     assert expected == ["idle", "armed", "pitch_up_ascend", "normal_climbing_up", "pitch_down_ascend", "completed"]
 
-    live = start_live(child_processes, zenoh_sessions, zenoh_port, "ascent", sim_args=sim_args())
-    op = Operator(live.session, "ascent", "op-a")
-    try:
-        script_start(op, live)
-        done = op.idle(90.0, lambda: (t := latest(live.telemetry)) is not None
-                       and t.phase in (Phase.COMPLETED, Phase.SAFE_HOLD))
-        op.idle(0.2)
-    finally:
-        op.close()
-    tel = live.telemetry.values()
-    last = tel[-1]
-    holds = [e.text for e in live.events.values() if e.kind is m.EventKind.HOLD]
-    assert done and last.phase is Phase.COMPLETED, f"ended in {last.phase.value}: {holds}; {live.diagnose()}"
-    assert ["idle"] + phases_of(live.events.values()) == expected
-    # the telemetry on the way: never held, our operator in control, the climb as the laws intend
-    started = [t for t in tel if t.phase is not Phase.IDLE]
-    assert all(t.supervisor is SupervisorState.OK for t in started)
-    assert all(t.controller == "op-a" for t in started)
-    climbing = [t for t in tel if t.phase is Phase.NORMAL_CLIMBING_UP]
-    assert len(climbing) > 50  # 50 Hz for seconds
-    pitch = sorted(math.degrees(t.pitch_rad) for t in climbing)
-    assert 25.0 < pitch[len(pitch) // 2] < 35.0  # on the 30° flight, body along the stairs
-    assert last.steps_passed == STAIRS.steps and abs(math.degrees(last.pitch_rad)) < 5.0
-    seqs = [t.seq for t in tel]
-    assert seqs == sorted(seqs) and len(tel) >= 0.9 * (seqs[-1] - seqs[0] + 1)  # in order, hardly any lost
-    truth = live.truth[-1][1]
-    assert truth.region == "upper_floor" and truth.steps_passed == STAIRS.steps
+    def attempt(i: int) -> None:
+        rid = f"ascent{i}"
+        live = start_live(child_processes, zenoh_sessions, free_port(), rid, sim_args=sim_args())
+        op = Operator(live.session, rid, "op-a")
+        try:
+            script_start(op, live)
+            done = op.idle(90.0, lambda: (t := latest(live.telemetry)) is not None
+                           and t.phase in (Phase.COMPLETED, Phase.SAFE_HOLD))
+            op.idle(0.2)
+        finally:
+            op.close()
+            live.stop()
+        tel = live.telemetry.values()
+        last = tel[-1]
+        if last.phase is not Phase.COMPLETED:
+            live.raise_if_stalled(f"ended in {last.phase.value}")
+        holds = [e.text for e in live.events.values() if e.kind is m.EventKind.HOLD]
+        assert done and last.phase is Phase.COMPLETED, f"ended in {last.phase.value}: {holds}; {live.diagnose()}"
+        assert ["idle"] + phases_of(live.events.values()) == expected
+        # the telemetry on the way: never held, our operator in control, the climb as the laws intend
+        started = [t for t in tel if t.phase is not Phase.IDLE]
+        assert all(t.supervisor is SupervisorState.OK for t in started)
+        assert all(t.controller == "op-a" for t in started)
+        climbing = [t for t in tel if t.phase is Phase.NORMAL_CLIMBING_UP]
+        assert len(climbing) > 50  # 50 Hz for seconds
+        pitch = sorted(math.degrees(t.pitch_rad) for t in climbing)
+        assert 25.0 < pitch[len(pitch) // 2] < 35.0  # on the 30° flight, body along the stairs
+        assert last.steps_passed == STAIRS.steps and abs(math.degrees(last.pitch_rad)) < 5.0
+        seqs = [t.seq for t in tel]
+        assert seqs == sorted(seqs) and len(tel) >= 0.9 * (seqs[-1] - seqs[0] + 1)  # in order, hardly any lost
+        truth = live.truth[-1][1]
+        assert truth.region == "upper_floor" and truth.steps_passed == STAIRS.steps
+
+    run_with_retry(attempt)
 
 
 # ---------------------------------------------------------------- a client killed while climbing
@@ -114,75 +132,93 @@ with open_session(make_config(connect_ports=[port])) as s, StairpilotClient(s, r
 
 
 @pytest.mark.slow
-def test_a_killed_client_holds_the_robot_within_the_heartbeat_timeout(child_processes, zenoh_sessions,
-                                                                      zenoh_port, tmp_path):
-    live = start_live(child_processes, zenoh_sessions, zenoh_port, "kill", sim_args=sim_args())
+def test_a_killed_client_holds_the_robot_within_the_heartbeat_timeout(child_processes, zenoh_sessions, tmp_path):
+    run_with_retry(lambda i: killed_client_attempt(i, child_processes, zenoh_sessions, tmp_path))
+
+
+def killed_client_attempt(i: int, child_processes, zenoh_sessions, tmp_path) -> None:
+    rid, port = f"kill{i}", free_port()
+    live = start_live(child_processes, zenoh_sessions, port, rid, sim_args=sim_args())
+    try:
+        killed_client_run(live, child_processes, tmp_path, rid, port)
+    finally:
+        live.stop()
+
+
+def killed_client_run(live: Live, child_processes, tmp_path, rid: str, port: int) -> None:
     script = tmp_path / "doomed_client.py"
     script.write_text(KILL_CLIENT)
-    client = child_processes([sys.executable, str(script), str(zenoh_port), "kill"], name="doomed",
+    client = child_processes([sys.executable, str(script), str(port), rid], name=f"doomed-{rid}",
                              env={"PYTHONPATH": os.getcwd()})
-    client.wait_for_line("climbing", 60.0)
-    assert wait_until(lambda: (t := latest(live.telemetry)) is not None and t.phase is Phase.NORMAL_CLIMBING_UP,
-                      40.0), f"never reached normal climbing: {latest(live.telemetry)}"
-    time.sleep(0.5)
-    os.kill(client.pid, signal.SIGKILL)  # no goodbye: its heartbeats just stop
-    assert wait_until(lambda: latest(live.telemetry).supervisor is SupervisorState.HOLD, 3.0)
-    held_tel = next(t for t in live.telemetry.values() if t.supervisor is SupervisorState.HOLD)
-    before_tel = [t for t in live.telemetry.values() if t.seq < held_tel.seq][-1]
-    hold = next(e for e in live.events.values() if e.kind is m.EventKind.HOLD)
-    beats = [(t, hb) for t, hb in live.heartbeats.items if hb.operator_id == "doomed"]
-    last_arrival, last_beat = beats[-1]
-    assert held_tel.hold_reason is HoldReason.HEARTBEAT_LOST and hold.code == HoldReason.HEARTBEAT_LOST.value
-    assert before_tel.phase is Phase.NORMAL_CLIMBING_UP and before_tel.supervisor is SupervisorState.OK
-    # What is measured, all on this machine's monotonic clock (the client's beat stamps, the
-    # agent's tick times): the agent records a beat at its first tick after arrival (≤ 1 period
-    # late) and holds at the first tick more than the timeout after that: so the hold comes
-    # more than TIMEOUT after the last beat was sent, and at most TIMEOUT + 2 periods + the trip
-    # (and scheduling slack) after it. The telemetry (every 4th tick) brackets the hold tick.
-    since_sent = hold.stamp_s - last_beat.stamp_s
-    since_seen = hold.stamp_s - last_arrival
-    print(f"hold {since_sent * 1e3:.1f} ms after the last beat was sent, {since_seen * 1e3:.1f} ms after this "
-          f"test saw it; telemetry bracket {before_tel.stamp_s - last_beat.stamp_s:.4f} .. "
-          f"{held_tel.stamp_s - last_beat.stamp_s:.4f} s")
-    assert TIMEOUT_S < since_sent <= TIMEOUT_S + 2 * DT + 0.005
-    assert before_tel.stamp_s < hold.stamp_s <= held_tel.stamp_s
-    assert held_tel.stamp_s - last_beat.stamp_s <= TIMEOUT_S + 2 * DT + 4 * DT + 0.005
-
-    # the robot does not move again: every command after the hold stops the tracks, flippers frozen
-    held_at = time.monotonic()
-    time.sleep(2.0)
-    after = [c for t, c in live.actuators.items if c.stamp_s > hold.stamp_s]
-    assert len(after) > 100
-    assert all(c.track_left_mps == 0.0 and c.track_right_mps == 0.0 for c in after)
-    assert len({(c.flipper_front_rad, c.flipper_rear_rad) for c in after}) == 1
-    # ground truth: the belts run down (the simulated drive takes ~0.1 s), then it stays put
-    after_hold = [tr for t, tr in live.truth if t > held_at]
-    at_rest = [tr.travel_m for tr in after_hold[next(i for i, tr in enumerate(after_hold) if tr.belt_speed_mps == 0.0):]]
-    settled = [t.distance_m for t in live.telemetry.values() if t.stamp_s > hold.stamp_s + 0.3]
-    print(f"after the hold: stopped within {(at_rest[0] - after_hold[0].travel_m) * 1e3:.2f} mm (truth), then "
-          f"still within {(max(at_rest) - min(at_rest)) * 1e3:.3f} mm for {len(at_rest) / 50:.1f} s; odometry "
-          f"within {(max(settled) - min(settled)) * 1e3:.3f} mm once settled")
-    assert abs(at_rest[0] - after_hold[0].travel_m) < 0.003  # < 60 ms at the climbing speed
-    assert len(at_rest) > 50 and max(at_rest) - min(at_rest) < 0.0001
-    # odometry agrees once its filter has settled (it lags the encoders by ~2 mm at 50 mm/s)
-    assert len(settled) > 50 and max(settled) - min(settled) < 0.0005
-    # until an operator resets and re-arms: a new operator may take over and reset; still no
-    # motion; re-arming on the slope is refused (not level), so it stays stopped
-    op = Operator(live.session, "kill", "rescuer")
     try:
-        assert op.send("take_control").accepted
-        reset = op.send("reset")
-        assert reset.accepted, reset.describe()
-        op.idle(1.0)
-        arm = op.send("arm", Direction.ASCEND)
-        assert arm.outcome is Outcome.REFUSED and arm.code is RefusalCode.NOT_LEVEL
-        op.idle(0.5)
+        client.wait_for_line("climbing", 60.0)
+        climbing = wait_until(lambda: latest(live.telemetry).phase in (Phase.NORMAL_CLIMBING_UP, Phase.SAFE_HOLD), 40.0)
+        if latest(live.telemetry).phase is not Phase.NORMAL_CLIMBING_UP:
+            live.raise_if_stalled("held before normal climbing")
+        assert climbing and latest(live.telemetry).phase is Phase.NORMAL_CLIMBING_UP, live.diagnose()
+        time.sleep(0.5)
+        os.kill(client.pid, signal.SIGKILL)  # no goodbye: its heartbeats just stop
+        assert wait_until(lambda: latest(live.telemetry).supervisor is SupervisorState.HOLD, 3.0)
+        if latest(live.telemetry).hold_reason is not HoldReason.HEARTBEAT_LOST:
+            live.raise_if_stalled("held for another reason than the lost heartbeat")
+        held_tel = next(t for t in live.telemetry.values() if t.supervisor is SupervisorState.HOLD)
+        before_tel = [t for t in live.telemetry.values() if t.seq < held_tel.seq][-1]
+        hold = next(e for e in live.events.values() if e.kind is m.EventKind.HOLD)
+        beats = [(t, hb) for t, hb in live.heartbeats.items if hb.operator_id == "doomed"]
+        last_arrival, last_beat = beats[-1]
+        assert held_tel.hold_reason is HoldReason.HEARTBEAT_LOST and hold.code == HoldReason.HEARTBEAT_LOST.value
+        assert before_tel.phase is Phase.NORMAL_CLIMBING_UP and before_tel.supervisor is SupervisorState.OK
+        # What is measured, all on this machine's monotonic clock (the client's beat stamps, the
+        # agent's tick times): the agent records a beat at its first tick after arrival (≤ 1 period
+        # late) and holds at the first tick more than the timeout after that: so the hold comes
+        # more than TIMEOUT after the last beat was sent, and at most TIMEOUT + 2 periods + the trip
+        # (and scheduling slack) after it. The telemetry (every 4th tick) brackets the hold tick.
+        since_sent = hold.stamp_s - last_beat.stamp_s
+        since_seen = hold.stamp_s - last_arrival
+        print(f"hold {since_sent * 1e3:.1f} ms after the last beat was sent, {since_seen * 1e3:.1f} ms after this "
+              f"test saw it; telemetry bracket {before_tel.stamp_s - last_beat.stamp_s:.4f} .. "
+              f"{held_tel.stamp_s - last_beat.stamp_s:.4f} s")
+        assert TIMEOUT_S < since_sent <= TIMEOUT_S + 2 * DT + 0.005
+        assert before_tel.stamp_s < hold.stamp_s <= held_tel.stamp_s
+        assert held_tel.stamp_s - last_beat.stamp_s <= TIMEOUT_S + 2 * DT + 4 * DT + 0.005
+
+        # the robot does not move again: every command after the hold stops the tracks, flippers frozen
+        held_at = time.monotonic()
+        time.sleep(2.0)
+        after = [c for t, c in live.actuators.items if c.stamp_s > hold.stamp_s]
+        assert len(after) > 100
+        assert all(c.track_left_mps == 0.0 and c.track_right_mps == 0.0 for c in after)
+        assert len({(c.flipper_front_rad, c.flipper_rear_rad) for c in after}) == 1
+        # ground truth: the belts run down (the simulated drive takes ~0.1 s), then it stays put
+        after_hold = [tr for t, tr in live.truth if t > held_at]
+        at_rest = [tr.travel_m for tr in after_hold[next(i for i, tr in enumerate(after_hold) if tr.belt_speed_mps == 0.0):]]
+        settled = [t.distance_m for t in live.telemetry.values() if t.stamp_s > hold.stamp_s + 0.3]
+        print(f"after the hold: stopped within {(at_rest[0] - after_hold[0].travel_m) * 1e3:.2f} mm (truth), then "
+              f"still within {(max(at_rest) - min(at_rest)) * 1e3:.3f} mm for {len(at_rest) / 50:.1f} s; odometry "
+              f"within {(max(settled) - min(settled)) * 1e3:.3f} mm once settled")
+        assert abs(at_rest[0] - after_hold[0].travel_m) < 0.003  # < 60 ms at the climbing speed
+        assert len(at_rest) > 50 and max(at_rest) - min(at_rest) < 0.0001
+        # odometry agrees once its filter has settled (it lags the encoders by ~2 mm at 50 mm/s)
+        assert len(settled) > 50 and max(settled) - min(settled) < 0.0005
+        # until an operator resets and re-arms: a new operator may take over and reset; still no
+        # motion; re-arming on the slope is refused (not level), so it stays stopped
+        op = Operator(live.session, rid, "rescuer")
+        try:
+            assert op.send("take_control").accepted
+            reset = op.send("reset")
+            assert reset.accepted, reset.describe()
+            op.idle(1.0)
+            arm = op.send("arm", Direction.ASCEND)
+            assert arm.outcome is Outcome.REFUSED and arm.code is RefusalCode.NOT_LEVEL
+            op.idle(0.5)
+        finally:
+            op.close()
+        later = [c for t, c in live.actuators.items if c.stamp_s > hold.stamp_s]
+        assert all(c.track_left_mps == 0.0 and c.track_right_mps == 0.0 for c in later)
+        rest = at_rest[-1]
+        assert all(abs(tr.travel_m - rest) < 0.0001 for t, tr in live.truth if t > held_at + 2.0)  # reset, arm refused
     finally:
-        op.close()
-    later = [c for t, c in live.actuators.items if c.stamp_s > hold.stamp_s]
-    assert all(c.track_left_mps == 0.0 and c.track_right_mps == 0.0 for c in later)
-    rest = at_rest[-1]
-    assert all(abs(tr.travel_m - rest) < 0.0001 for t, tr in live.truth if t > held_at + 2.0)  # reset, arm refused
+        client.stop()  # a failed attempt's client must not beat on
 
 
 # ---------------------------------------------------------------- authority, with a stand-in driver

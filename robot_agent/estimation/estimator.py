@@ -55,16 +55,14 @@ class Estimate:
 
 
 def frame_is_finite(frame: SensorFrame) -> bool:
-    values = (
-        frame.stamp_s,
-        *frame.accel_mps2,
-        *frame.gyro_radps,
-        frame.track_left_m,
-        frame.track_right_m,
-        frame.flipper_front_rad,
-        frame.flipper_rear_rad,
-    )
-    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+    """Every number of the frame finite: one sum, since any NaN or inf makes it non-finite
+    (a sum of finite readings overflows only beyond 1e308, itself no sensor value)."""
+    a, g = frame.accel_mps2, frame.gyro_radps
+    try:
+        return math.isfinite(frame.stamp_s + a[0] + a[1] + a[2] + g[0] + g[1] + g[2] + frame.track_left_m
+                             + frame.track_right_m + frame.flipper_front_rad + frame.flipper_rear_rad)
+    except (TypeError, IndexError):  # a frame built in code with something that is no number
+        return False
 
 
 class Estimator:
