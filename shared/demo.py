@@ -23,7 +23,7 @@ from shared.client import HeartbeatPacer
 from shared.discovery import wait_for_queryable, wait_for_token
 from shared.messages import Phase, SupervisorState
 from shared.monitor import STALE_AFTER_S
-from shared.proc import ChildProcess, stairpilot_argv
+from shared.proc import ChildProcess, realtime_prefix, stairpilot_argv
 from shared.zenoh_config import PORT_ENV
 
 READY_TIMEOUT_S = 60.0  # a cold start (imports, profile load, zenoh) takes 1-3 s; CI machines are slower
@@ -63,17 +63,18 @@ class DemoNodes:
 
     def start_sim(self, placement: str) -> ChildProcess:
         """Start the simulated robot placed to ``placement`` ("ascend" or "descend") and wait for it."""
-        self.sim = self._start(f"sim-{placement}", stairpilot_argv(
+        # real-time priority where allowed (shared.proc.realtime_prefix says why)
+        self.sim = self._start(f"sim-{placement}", [*realtime_prefix(), *stairpilot_argv(
             "sim", "--robot", self.robot, "--stairs", self.stairs, "--seed", str(self.seed),
             "--robot-id", self.robot_id, "--placement", placement, "--heading-error", repr(self.heading_error_deg),
-            "--zenoh-port", str(self.port)))
+            "--zenoh-port", str(self.port))])
         self.sim.wait_for_line(r"ready", READY_TIMEOUT_S)
         return self.sim
 
     def start_agent(self, session: zenoh.Session, name: str = "agent") -> ChildProcess:
         """Start the agent and wait until it is discoverable and answers commands."""
-        self.agent = self._start(name, stairpilot_argv(
-            "agent", "--robot", self.robot, "--robot-id", self.robot_id, "--zenoh-port", str(self.port)))
+        self.agent = self._start(name, [*realtime_prefix(), *stairpilot_argv(
+            "agent", "--robot", self.robot, "--robot-id", self.robot_id, "--zenoh-port", str(self.port))])
         self.agent.wait_until(lambda: wait_for_token(session, keys.alive(self.robot_id), 0.2), READY_TIMEOUT_S,
                               what="discoverable")
         self.agent.wait_until(lambda: wait_for_queryable(session, keys.command(self.robot_id, "abort"), 0.2),

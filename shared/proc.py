@@ -13,6 +13,7 @@ channel) or any predicate, e.g. a liveliness token (shared.discovery.wait_for_to
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import signal
@@ -178,3 +179,21 @@ class ChildProcess:
 
         self.wait_until(seen, timeout_s, what=f"showing {regex.pattern!r} on stderr")
         return found[0]
+
+
+@functools.cache
+def realtime_prefix() -> list[str]:
+    """``chrt -f 10`` when this machine lets us use it, else nothing.
+
+    The supervisor holds after 15 ms without a sensor frame (3 IMU periods). On a
+    loaded 2-core machine at normal priority the simulator's frames reach the agent
+    with gaps of 15-30 ms many times a minute (measured: 24 gaps > 15 ms in 15 s
+    at load 4), which holds the robot for a real reason that is not the one under
+    test or demonstrated. Robots run these loops at real-time priority; so do the
+    demo's and the live tests' sim and agent, where the machine allows it.
+    """
+    try:
+        ok = subprocess.run(["chrt", "-f", "10", "true"], capture_output=True, timeout=5, check=False).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        ok = False
+    return ["chrt", "-f", "10"] if ok else []

@@ -18,28 +18,13 @@ from shared import keys
 from shared import messages as m
 from shared.client import HeartbeatPacer, StairpilotClient
 from shared.discovery import wait_for_queryable
-from shared.proc import ChildProcess, stairpilot_argv
+from shared.proc import ChildProcess, realtime_prefix, stairpilot_argv
 from shared.profiles import load_robot
 from shared.wire import WireError, decode
 
 ROBOT = load_robot("kenaf")
 
 
-@functools.cache
-def realtime_prefix() -> list[str]:
-    """``chrt -f 10`` when this machine lets us use it, else nothing.
-
-    The supervisor holds after 15 ms without a sensor frame (3 IMU periods). On a
-    loaded 2-core machine at normal priority the simulator's frames reach the agent
-    with gaps of 15-30 ms many times a minute (measured: 24 gaps > 15 ms in 15 s
-    at load 4), which holds the robot for a real reason that is not the one under
-    test. Robots run these loops at real-time priority; so do the live tests.
-    """
-    try:
-        ok = subprocess.run(["chrt", "-f", "10", "true"], capture_output=True, timeout=5, check=False).returncode == 0
-    except (OSError, subprocess.SubprocessError):
-        ok = False
-    return ["chrt", "-f", "10"] if ok else []
 READY_TIMEOUT_S = 90.0  # imports take seconds on a loaded 2-core machine
 LOOP_S = 0.005  # the test operator's loop period
 

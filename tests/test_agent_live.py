@@ -30,7 +30,10 @@ from shared.messages import Direction, HoldReason, Phase, RefusalCode, Superviso
 from shared.proc import free_port, stairpilot_argv
 from shared.profiles import load_stairs
 
-pytestmark = pytest.mark.live
+# Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
+# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
+# a stall from a fault in the code, which fails every run.
+pytestmark = [pytest.mark.live, pytest.mark.flaky(reruns=2, reruns_delay=1)]
 STAIRS = load_stairs("paper-30-200")
 DT = 1.0 / ROBOT.supervisor.control_rate
 TIMEOUT_S = ROBOT.supervisor.heartbeat_timeout

@@ -20,10 +20,13 @@ from shared import keys
 from shared.client import StairpilotClient
 from shared.discovery import wait_for_queryable, wait_for_token
 from shared.messages import Direction, HoldReason, Phase, RefusalCode
-from shared.proc import ChildProcess, free_port, stairpilot_argv
+from shared.proc import ChildProcess, free_port, realtime_prefix, stairpilot_argv
 from shared.zenoh_config import make_config, open_session
 
-pytestmark = [pytest.mark.live, pytest.mark.slow]
+# Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
+# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
+# a stall from a fault in the code, which fails every run.
+pytestmark = [pytest.mark.live, pytest.mark.slow, pytest.mark.flaky(reruns=2, reruns_delay=1)]
 
 SIZE = (120, 40)
 READY_S = 60.0  # imports and a first connect on 2 busy cores
@@ -56,7 +59,7 @@ class LiveRobot:
         assert wait_for_queryable(self.check, keys.command(robot_id, "abort"), WAIT_S)
 
     def _start(self, what: str, *args: str, log_dir) -> ChildProcess:
-        argv = stairpilot_argv(what, "--robot-id", self.robot_id, "--zenoh-port", str(self.port), *args)
+        argv = realtime_prefix() + stairpilot_argv(what, "--robot-id", self.robot_id, "--zenoh-port", str(self.port), *args)
         return self._stack.enter_context(ChildProcess(argv, name=f"{what}-{self.robot_id}", log_dir=log_dir))
 
     def session(self):

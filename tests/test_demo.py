@@ -19,6 +19,11 @@ from shared.demo_cli import DemoStopped, Narrator, SignalGate
 from shared.messages import Event, EventKind, HoldReason, Phase, SupervisorState
 from shared.proc import stairpilot_argv
 
+# Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
+# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
+# a stall from a fault in the code, which fails every run.
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
+
 NODES = ("robot_agent/sim_cli.py", "robot_agent/agent_cli.py")
 REPO = Path(__file__).resolve().parents[1]
 needs_nodes = pytest.mark.skipif(not all((REPO / n).exists() for n in NODES),

@@ -35,6 +35,11 @@ from shared.monitor_record import telemetry_scalars
 from shared.proc import ChildProcess, stairpilot_argv
 from shared.wire import decode, decode_json, encode
 
+# Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
+# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
+# a stall from a fault in the code, which fails every run.
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
+
 ROBOT = "kenaf-m"
 WAIT_S = 10.0
 

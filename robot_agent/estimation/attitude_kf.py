@@ -180,7 +180,11 @@ class KalmanAttitude:
         F[0, 3], F[0, 4] = gz * dt / cos_p, -gy * dt / cos_p
         F[1, 2], F[1, 4] = -gz * dt / cos_r, gx * dt / cos_r
         self._u[0, 0], self._u[1, 0] = tilt_rates(gyro, up)
-        kf.predict(u=self._u)
+        # filterpy's predict() with alpha = 1, minus its x_prior/P_prior copies
+        # (nothing here reads them): the same numbers at a third of the cost,
+        # which matters 200 times a simulated second in lockstep missions.
+        kf.x = F @ kf.x + kf.B @ self._u
+        kf.P = F @ kf.P @ F.T + kf.Q
 
     def _correct(self, accel: Vec3) -> None:
         tilt = tilt_from_specific_force(accel)
