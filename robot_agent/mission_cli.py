@@ -18,6 +18,7 @@ from robot_agent.mission import (
     run_mission,
 )
 from shared import profiles
+from shared.cli_args import number, stairs_from_args, whole
 from shared.errors import UserError
 from shared.messages import Direction
 
@@ -45,43 +46,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     mission_live.add_arguments(p)
 
 
-def _number(option: str, raw: str, unit: str) -> float:
-    try:
-        value = float(raw)
-    except ValueError:
-        raise UserError(f"{option} must be a number of {unit}, got {raw!r}") from None
-    if not math.isfinite(value):
-        raise UserError(f"{option} must be a finite number of {unit}, got {raw!r}")
-    return value
-
-
-def _whole(option: str, raw: str, lo: int | None = None) -> int:
-    try:
-        value = int(raw)
-    except ValueError:
-        raise UserError(f"{option} must be a whole number, got {raw!r}") from None
-    if lo is not None and value < lo:
-        raise UserError(f"{option} must be a whole number ≥ {lo}, got {raw!r}")
-    return value
-
-
-def stairs_from_args(args: argparse.Namespace) -> profiles.StairProfile:
-    """--stairs NAME|PATH, or all of --incline/--pitch/--steps (checked against the field ranges)."""
-    typed = [name for name in ("incline", "pitch", "steps") if getattr(args, name) is not None]
-    if args.stairs and typed:
-        raise UserError("give either --stairs or --incline/--pitch/--steps, not both")
-    if args.stairs:
-        return profiles.load_stairs(args.stairs)
-    if len(typed) != 3:
-        missing = ", ".join(f"--{n}" for n in ("incline", "pitch", "steps") if n not in typed)
-        raise UserError(f"give --stairs NAME, or all of --incline, --pitch and --steps (missing: {missing})")
-    return profiles.stairs_from_values(
-        _number("--incline", args.incline, "degrees"),
-        _number("--pitch", args.pitch, "millimetres"),
-        _whole("--steps", args.steps),
-    )
-
-
 def config_from_args(args: argparse.Namespace) -> MissionConfig:
     try:
         direction = Direction(args.direction)
@@ -89,8 +53,8 @@ def config_from_args(args: argparse.Namespace) -> MissionConfig:
         raise UserError(f"--direction must be ascend or descend, got {args.direction!r}") from None
     if args.noise not in HEADING_SPREAD_DEG:
         raise UserError(f"--noise must be one of {', '.join(HEADING_SPREAD_DEG)}, got {args.noise!r}")
-    seed = _whole("--seed", args.seed, 0)
-    timeout = _number("--timeout", args.timeout, "seconds")
+    seed = whole("--seed", args.seed, 0)
+    timeout = number("--timeout", args.timeout, "seconds")
     if timeout <= 0:
         raise UserError(f"--timeout must be more than 0 s, got {args.timeout!r}")
     robot = profiles.load_robot(args.robot)

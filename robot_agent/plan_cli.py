@@ -12,6 +12,7 @@ import msgspec
 
 from robot_agent.plan import Plan, plan
 from shared import profiles
+from shared.cli_args import number, stairs_from_args, whole
 from shared.errors import UserError
 from shared.messages import Direction
 
@@ -61,39 +62,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the plan preview as JSON (SI units)")
 
 
-def _number(option: str, raw: str, unit: str) -> float:
-    try:
-        value = float(raw)
-    except ValueError:
-        raise UserError(f"{option} must be a number of {unit}, got {raw!r}") from None
-    if not math.isfinite(value):
-        raise UserError(f"{option} must be a finite number of {unit}, got {raw!r}")
-    return value
-
-
-def _whole(option: str, raw: str) -> int:
-    try:
-        return int(raw)
-    except ValueError:
-        raise UserError(f"{option} must be a whole number, got {raw!r}") from None
-
-
-def _stairs(args: argparse.Namespace) -> profiles.StairProfile:
-    typed = [name for name in ("incline", "pitch", "steps") if getattr(args, name) is not None]
-    if args.stairs and typed:
-        raise UserError("give either --stairs or --incline/--pitch/--steps, not both")
-    if args.stairs:
-        return profiles.load_stairs(args.stairs)
-    if len(typed) != 3:
-        missing = ", ".join(f"--{n}" for n in ("incline", "pitch", "steps") if n not in typed)
-        raise UserError(f"give --stairs NAME, or all of --incline, --pitch and --steps (missing: {missing})")
-    return profiles.stairs_from_values(
-        _number("--incline", args.incline, "degrees"),
-        _number("--pitch", args.pitch, "millimetres"),
-        _whole("--steps", args.steps),
-    )
-
-
 def _direction(raw: str) -> Direction:
     try:
         return Direction(raw)
@@ -138,7 +106,7 @@ def format_plan(result: Plan, robot_name: str, stairs_name: str) -> str:
 def run(args: argparse.Namespace) -> int:
     direction = _direction(args.direction)
     robot = profiles.load_robot(args.robot)
-    stairs = _stairs(args)
+    stairs = stairs_from_args(args)
     result = plan(robot, stairs, direction)
     if args.json:
         print(msgspec.json.encode(result.preview()).decode())

@@ -15,6 +15,7 @@ import threading
 
 from robot_agent.rerun_target import RERUN_CHOICES, parse_rerun
 from shared import profiles
+from shared.cli_args import number
 from shared.errors import UserError
 from shared.zenoh_config import add_zenoh_arguments, load_config_file, resolve_port
 
@@ -38,16 +39,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="rerun recording id (give the agent the same one to log into one recording)")
     p.add_argument("--duration", metavar="S", help="stop after this much simulated time in seconds")
     add_zenoh_arguments(p)
-
-
-def _number(option: str, raw: str, unit: str) -> float:
-    try:
-        value = float(raw)
-    except ValueError:
-        raise UserError(f"{option} must be a number of {unit}, got {raw!r}") from None
-    if not math.isfinite(value):
-        raise UserError(f"{option} must be a finite number of {unit}, got {raw!r}")
-    return value
 
 
 def _seed(raw: str) -> int:
@@ -74,12 +65,12 @@ def run(args: argparse.Namespace) -> int:
     seed = _seed(args.seed)
     noise = _choice("noise", args.noise, NOISE_PRESETS)
     placement = _choice("placement", args.placement, PLACEMENTS)
-    heading_deg = _number("--heading-error", args.heading_error, "degrees")
+    heading_deg = number("--heading-error", args.heading_error, "degrees")
     if not abs(heading_deg) < 90.0:
         raise UserError(f"--heading-error must be within ±90°, got {args.heading_error!r}")
     duration = None
     if args.duration is not None:
-        duration = _number("--duration", args.duration, "seconds")
+        duration = number("--duration", args.duration, "seconds")
         if duration <= 0:
             raise UserError(f"--duration must be more than 0 s, got {args.duration!r}")
     target = parse_rerun(args.rerun)
