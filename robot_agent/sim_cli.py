@@ -15,7 +15,7 @@ import threading
 
 from robot_agent.rerun_target import RERUN_CHOICES, parse_rerun
 from shared import profiles
-from shared.cli_args import number
+from shared.cli_args import number, seed as parse_seed
 from shared.errors import UserError
 from shared.zenoh_config import add_zenoh_arguments, load_config_file, resolve_port
 
@@ -41,16 +41,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_zenoh_arguments(p)
 
 
-def _seed(raw: str) -> int:
-    try:
-        value = int(raw)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise UserError(f"--seed must be a whole number ≥ 0, got {raw!r}")
-    return value
-
-
 def _choice(option: str, raw: str, allowed: tuple[str, ...]) -> str:
     if raw not in allowed:
         raise UserError(f"--{option} must be one of {', '.join(allowed)}, got {raw!r}")
@@ -62,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
 
     robot = profiles.load_robot(args.robot)
     stairs = profiles.load_stairs(args.stairs)
-    seed = _seed(args.seed)
+    seed = parse_seed(args.seed)
     noise = _choice("noise", args.noise, NOISE_PRESETS)
     placement = _choice("placement", args.placement, PLACEMENTS)
     heading_deg = number("--heading-error", args.heading_error, "degrees")

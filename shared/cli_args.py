@@ -33,6 +33,17 @@ def whole(option: str, raw: str, lo: int | None = None) -> int:
     return value
 
 
+def seed(raw: str) -> int:
+    """--seed: a whole number ≥ 0 (one message whatever was wrong with it)."""
+    try:
+        value = int(raw)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise UserError(f"--seed must be a whole number ≥ 0, got {raw!r}")
+    return value
+
+
 def stairs_from_args(args: argparse.Namespace) -> profiles.StairProfile:
     """--stairs NAME|PATH, or all of --incline/--pitch/--steps (checked against the field ranges)."""
     typed = [name for name in ("incline", "pitch", "steps") if getattr(args, name) is not None]

@@ -28,6 +28,7 @@ from contextlib import contextmanager
 from shared import keys, profiles
 from shared.client import StairpilotClient
 from shared.demo import DemoNodes, NotSettled, settle
+from shared.cli_args import seed as parse_seed
 from shared.errors import UserError
 from shared.messages import Direction, Event, EventKind
 from shared.proc import ChildFailed, free_port
@@ -60,16 +61,6 @@ def show(line: str) -> None:
         print(line, flush=True)
     except (OSError, ValueError):
         pass  # the terminal is gone (SIGHUP): cleanup must go on regardless
-
-
-def _seed(raw: str) -> int:
-    try:
-        value = int(raw)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise UserError(f"--seed must be a whole number ≥ 0, got {raw!r}")
-    return value
 
 
 def _robot_id(robot: profiles.RobotProfile) -> str:
@@ -137,7 +128,7 @@ class SignalGate:
 def run(args: argparse.Namespace) -> int:
     robot = profiles.load_robot(args.robot)
     stairs = profiles.load_stairs(args.stairs)
-    seed = _seed(args.seed)
+    seed = parse_seed(args.seed)
     robot_id = _robot_id(robot)
     from robot_agent.mission import initial_heading_error  # once the arguments are good: numpy, pymunk
 

@@ -34,6 +34,7 @@ from robot_agent.sim.belts import (
 )
 from robot_agent.sim.stairs_body import StairLayout, add_stairs
 from shared.profiles import RobotProfile, StairProfile
+from shared.robot_geometry import pulley_centres
 from shared.units import G_MPS2
 
 SOLVER_ITERATIONS = 15  # a 22.8 kg body on 2 kg flippers needs a few more than pymunk's 10
@@ -66,8 +67,7 @@ class Extent(NamedTuple):
 def outline_extent(robot: RobotProfile, theta_f: float, theta_r: float) -> Extent:
     g = robot.geometry
     fx, rx = g.l_m / 2.0, -g.l_m / 2.0
-    tf = (fx + g.l_f * math.cos(theta_f), g.l_f * math.sin(theta_f))
-    tr = (rx - g.l_r * math.cos(theta_r), g.l_r * math.sin(theta_r))
+    _, _, tf, tr = pulley_centres(robot, theta_f, theta_r)
     return Extent(
         front=max(fx + g.r_m, tf[0] + g.r_f),
         rear=min(rx - g.r_m, tr[0] - g.r_r),
