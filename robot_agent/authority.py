@@ -12,8 +12,10 @@ holds the robot (``heartbeat_lost``) with the same timeout as :func:`expire`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
 from typing import NamedTuple
+
+import msgspec
+from msgspec.structs import replace
 
 from robot_agent.supervisor import TIME_EPS_S
 from shared.messages import ID_PATTERN, ID_RULE, RefusalCode
@@ -30,8 +32,7 @@ CONTROL_COMMANDS = frozenset({"take_control", "release_control"})
 KNOWN_COMMANDS = HOLDER_ONLY_COMMANDS | ANYONE_COMMANDS | CONTROL_COMMANDS
 
 
-@dataclass(frozen=True)
-class Authority:
+class Authority(msgspec.Struct, frozen=True):
     """Who holds control. ``Authority()`` is the start: nobody."""
 
     holder: str | None = None  # operator id, None for nobody

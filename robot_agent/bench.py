@@ -13,6 +13,11 @@ stop command a stand-in driver receives, through a real ``stairpilot agent``
 child, p50/p99 over ``--aborts``, beside zenoh's one-way latency measured in
 the same run (robot_agent.bench_latency).
 
+Target ``lockstep``: real-time factor of a lockstep mission (simulator + agent
+core, one thread, robot_agent.mission) of at least ``--duration`` simulated
+seconds: an ascent of the ``--stairs`` flight lengthened to LOCKSTEP_STEPS
+steps (paper-30-200: 62 s), median over ``--runs`` seeds, wall-clock and CPU.
+
 Target ``sim``: real-time factor of the mock robot (physics + sensors + truth,
 one thread) over an open-loop ascent of the paper's stairs, median of ``--runs``:
 wall-clock and process-CPU figures (on a shared machine the CPU figure is the
@@ -22,6 +27,7 @@ one that says what one core can do).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import statistics
@@ -32,6 +38,8 @@ from typing import Any
 from shared.errors import UserError
 
 SIM_TARGET_RTF = 50.0  # the issue's target: ≥ 50x real time at ≥ 500 Hz physics
+LOCKSTEP_TARGET_RTF = 20.0  # the autonomy issue's target for a 60 s mission in lockstep
+LOCKSTEP_STEPS = 10  # 30°/200 mm with 10 steps: a 62 s ascent, the shortest past 60 s
 MIN_RUNS = 1
 
 Target = Callable[[argparse.Namespace], dict[str, Any]]
@@ -201,6 +209,42 @@ def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def bench_lockstep(args: argparse.Namespace) -> dict[str, Any]:
+    """Real-time factor of one long mission in lockstep, median over ``--runs`` seeds."""
+    from robot_agent.mission import MissionConfig, run_mission
+    from shared.messages import Direction
+    from shared.profiles import load_robot, load_stairs
+
+    robot = load_robot(args.robot)
+    base = load_stairs(args.stairs)
+    stairs = dataclasses.replace(base, steps=max(base.steps, LOCKSTEP_STEPS),
+                                 name=f"{base.name}, {max(base.steps, LOCKSTEP_STEPS)} steps")
+    runs = [run_mission(MissionConfig(robot, stairs, Direction.ASCEND, seed=seed, noise=args.noise))
+            for seed in range(args.runs)]
+    short = [r.duration_s for r in runs if r.duration_s < args.duration]
+    if short:
+        raise UserError(f"the lockstep mission on {stairs.name} lasted {min(short):.1f} s, under --duration "
+                        f"{args.duration:g} s; pick longer stairs with --stairs")
+    median = statistics.median(r.realtime_factor for r in runs)
+    return {
+        "target": "lockstep",
+        "robot": robot.name,
+        "stairs": stairs.name,
+        "direction": "ascend",
+        "runs": args.runs,
+        "outcomes": sorted({r.outcome for r in runs}),
+        "sim_seconds_median": round(statistics.median(r.duration_s for r in runs), 2),
+        "ticks_per_sim_second": robot.supervisor.control_rate,
+        "threads": 1,  # the simulator and the agent core step in turn in this one thread
+        "rtf_median": round(median, 1),
+        "rtf_cpu_median": round(statistics.median(r.cpu_realtime_factor for r in runs), 1),
+        "rtf_runs": [r.realtime_factor for r in runs],
+        "us_per_tick": round(1e6 / (median * robot.supervisor.control_rate), 1),
+        "target_rtf": LOCKSTEP_TARGET_RTF,
+        "meets_target": median >= LOCKSTEP_TARGET_RTF,
+    }
+
+
 def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
     """Abort latency through the real agent, beside zenoh's one-way latency (robot_agent.bench_latency)."""
     from robot_agent.bench_latency import bench_latency as run_latency
@@ -212,6 +256,7 @@ TARGETS: dict[str, Target] = {
     "sim": bench_sim,
     "latency": bench_latency,
     "missions": bench_missions,
+    "lockstep": bench_lockstep,
 }
 
 

@@ -11,8 +11,10 @@ other command in its tick, whatever the order in which they arrived.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
 from typing import NamedTuple
+
+import msgspec
+from msgspec.structs import replace
 
 from robot_agent import authority as auth
 from robot_agent import fsm
@@ -31,20 +33,18 @@ from shared.messages import Ack, Direction, EventKind, Phase, PlanPreview, Refus
 from shared.profiles import ProfileError, RobotProfile, StairProfile, stairs_from_values
 
 
-@dataclass(frozen=True)
-class AgentState:
+class AgentState(msgspec.Struct, frozen=True):
     """Everything the commands may change. ``AgentState()`` is the start."""
 
-    fsm: FsmState = field(default_factory=FsmState)
-    supervisor: SupervisorState = field(default_factory=SupervisorState)
-    authority: auth.Authority = field(default_factory=auth.Authority)
+    fsm: FsmState = msgspec.field(default_factory=FsmState)
+    supervisor: SupervisorState = msgspec.field(default_factory=SupervisorState)
+    authority: auth.Authority = msgspec.field(default_factory=auth.Authority)
     stairs: StairProfile | None = None  # accepted by set_stairs
     course: Course | None = None  # the armed plan; None when disarmed
     plans: dict[Direction, Plan] | None = None  # both directions' plans of the stairs (set_stairs)
 
 
-@dataclass(frozen=True)
-class Tick:
+class Tick(msgspec.Struct, frozen=True):
     """What a command may look at in this tick (agent clock, SI)."""
 
     t_s: float

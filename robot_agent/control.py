@@ -10,7 +10,7 @@ last tick, so no phase change, pause or hold ever makes a reference jump.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import msgspec
 
 from robot_agent import laws, phase_refs
 from robot_agent.fsm import Course
@@ -26,11 +26,10 @@ STOPPED = TrackSpeeds(0.0, 0.0)
 LANDING_RATE_RADPS = math.radians(20.0)
 
 
-@dataclass(frozen=True, slots=True)
-class ControlState:
+class ControlState(msgspec.Struct, frozen=True):
     """What the controller carries between ticks: the PI of eq. (18)."""
 
-    pi: PIState = field(default_factory=PIState)
+    pi: PIState = msgspec.field(default_factory=PIState)
     pi_phase_t_s: float | None = None  # start of the pitch-up descend phase the PI belongs to
 
 

@@ -23,7 +23,8 @@ One tick, in order (docs/autonomy.md):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+import msgspec
+from msgspec.structs import replace
 
 from robot_agent import authority as auth
 from robot_agent import commands, control, fsm
@@ -43,8 +44,7 @@ from shared.messages import ActuatorCommand, EventKind, Phase, RefusalCode, Tele
 from shared.profiles import RobotProfile
 
 
-@dataclass(frozen=True)
-class OperatorInputs:
+class OperatorInputs(msgspec.Struct, frozen=True):
     """What arrived from operators since the last tick (arrival = this tick's t)."""
 
     commands: tuple[m.Command, ...] = ()
@@ -118,7 +118,6 @@ class AgentCore:
         sup_in = self._supervisor_inputs(st.fsm, a, est, t, abort, loop_overrun)
         before = st.supervisor
         sup = supervise(before, sup_in, self.limits)
-        # one new state per tick, built directly (dataclasses.replace costs more than the rest)
         st = commands.AgentState(st.fsm, sup, a, st.stairs, st.course, st.plans)
         if sup.holding:
             st = self._on_hold(before, st, est)

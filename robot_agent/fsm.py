@@ -21,7 +21,10 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+
+import msgspec
+from msgspec.structs import replace
 
 from robot_agent import laws, phase_refs
 from robot_agent.plan import Plan
@@ -51,8 +54,7 @@ FIRST_PHASE = {Direction.ASCEND: Phase.PITCH_UP_ASCEND, Direction.DESCEND: Phase
 # ---------------------------------------------------------------- what the guards see
 
 
-@dataclass(frozen=True, slots=True)
-class Snapshot:
+class Snapshot(msgspec.Struct, frozen=True):
     """The estimate as the guards see it at one tick (SI)."""
 
     t_s: float = 0.0
@@ -258,8 +260,7 @@ TRIGGER_TRANSITIONS: dict[Trigger, tuple[frozenset[Phase], Phase | None]] = {
 }
 
 
-@dataclass(frozen=True, slots=True)
-class FsmState:
+class FsmState(msgspec.Struct, frozen=True):
     """The FSM between ticks. ``FsmState()`` is the start: idle, nothing armed."""
 
     phase: Phase = Phase.IDLE

@@ -19,7 +19,10 @@ clock in seconds; angles in radians.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+
+import msgspec
+from msgspec.structs import replace
 
 from shared import messages
 from shared.messages import HoldReason
@@ -86,8 +89,7 @@ class SupervisorLimits:
         )
 
 
-@dataclass(frozen=True)
-class SupervisorInputs:
+class SupervisorInputs(msgspec.Struct, frozen=True):
     """What the supervisor looks at in one tick (agent clock, s; angles, rad).
 
     ``last_heartbeat_t_s`` is the arrival time of the *control holder's* newest
@@ -113,8 +115,7 @@ class SupervisorInputs:
     loop_overrun: bool = False
 
 
-@dataclass(frozen=True)
-class HoldCommand:
+class HoldCommand(msgspec.Struct, frozen=True):
     """The safe-hold actuator output: belts stopped, flippers held where they were.
 
     A flipper angle of None means no finite angle was ever measured: command no
@@ -127,8 +128,7 @@ class HoldCommand:
     flipper_rear_rad: float | None
 
 
-@dataclass(frozen=True)
-class SupervisorState:
+class SupervisorState(msgspec.Struct, frozen=True):
     """Supervisor state between ticks. ``SupervisorState()`` is the start: OK."""
 
     holding: bool = False
@@ -176,7 +176,10 @@ def hold_output(state: SupervisorState) -> HoldCommand:
 
 
 def _finite(*values: float | None) -> bool:
-    return all(v is None or math.isfinite(v) for v in values)
+    for v in values:  # a loop, not all(genexpr): this runs six times a tick
+        if v is not None and not math.isfinite(v):
+            return False
+    return True
 
 
 def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits) -> dict[HoldReason, str]:

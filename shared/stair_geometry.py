@@ -74,6 +74,12 @@ def ground_height(stairs: StairProfile, x: float) -> float:
     return k * riser_height(stairs)
 
 
+def ground_heights(stairs: StairProfile, xs: np.ndarray) -> np.ndarray:
+    """:func:`ground_height` of every x in ``xs`` (m), the same arithmetic in one array pass."""
+    k = np.minimum(stairs.steps, np.floor(xs / tread_depth(stairs) + 1e-12) + 1)
+    return np.where(xs < 0.0, 0.0, k * riser_height(stairs))
+
+
 def profile(
     stairs: StairProfile,
     floor_before: float = DEFAULT_FLOOR_LENGTH_M,
@@ -160,5 +166,5 @@ def tapered_clearance(stairs: StairProfile, a: Disc, b: Disc, samples: int = 200
     px, pz = cx[:, None] - ax, cz[:, None] - az
     t = np.clip((px * dx + pz * dz) / length2, 0.0, 1.0)
     dist = np.hypot(px - t * dx, pz - t * dz).min(axis=1)
-    below = cz < np.array([ground_height(stairs, x) for x in cx])
+    below = cz < ground_heights(stairs, cx)
     return float((np.where(below, -dist, dist) - radius).min())

@@ -4,6 +4,8 @@ changes nothing (the very same state object comes back)."""
 from __future__ import annotations
 
 import dataclasses
+
+import msgspec
 import math
 
 import pytest
@@ -94,7 +96,7 @@ def test_set_stairs_refuses_non_finite_values():
 
 
 def test_set_stairs_only_at_rest():
-    st = dataclasses.replace(with_stairs(), fsm=FsmState(phase=Phase.NORMAL_CLIMBING_UP))
+    st = msgspec.structs.replace(with_stairs(), fsm=FsmState(phase=Phase.NORMAL_CLIMBING_UP))
     ack = refused(st, cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.2, steps=4))
     assert ack.code is RefusalCode.NOT_IDLE and "normal_climbing_up" in ack.text
 
@@ -127,7 +129,7 @@ def test_arm_with_stale_sensors_is_refused():
 
 
 def test_arm_lists_every_reason_and_codes_the_first():
-    st = dataclasses.replace(in_control(), fsm=FsmState(phase=Phase.PAUSED))
+    st = msgspec.structs.replace(in_control(), fsm=FsmState(phase=Phase.PAUSED))
     ack = refused(st, cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(9.0), problem="no sensor frame"))
     assert ack.code is RefusalCode.NOT_IDLE
     for words in ("paused, not idle", "no stairs", "no sensor frame", "not level"):
@@ -135,7 +137,7 @@ def test_arm_lists_every_reason_and_codes_the_first():
 
 
 def test_arm_while_the_supervisor_holds_is_refused():
-    st = dataclasses.replace(with_stairs(), supervisor=SupervisorState(holding=True, reason=m.HoldReason.ABORT))
+    st = msgspec.structs.replace(with_stairs(), supervisor=SupervisorState(holding=True, reason=m.HoldReason.ABORT))
     ack = refused(st, cmd(m.Arm, direction=Direction.ASCEND))
     assert ack.code is RefusalCode.HOLD_ACTIVE and "abort" in ack.text
 
@@ -143,7 +145,7 @@ def test_arm_while_the_supervisor_holds_is_refused():
 def test_stairs_feasible_one_way_only_arm_that_way_only():
     # a Kenaf whose front flipper cannot go below -70°: at 45° pitch-down ascend needs -87° (eq. 10)
     robot = dataclasses.replace(KENAF, flippers=dataclasses.replace(KENAF.flippers, angle_min=DEG(-70)))
-    t = dataclasses.replace(tick(), robot=robot)
+    t = msgspec.structs.replace(tick(), robot=robot)
     s45 = load_stairs("paper-45-200")
     st, ack, _ = handle(in_control(), cmd(m.SetStairs, incline_rad=s45.incline, pitch_m=s45.pitch, steps=4), t)
     assert ack.accepted and "feasible to descend" in ack.text and "ascend: pitch-down ascend front" in ack.text
@@ -196,7 +198,7 @@ def test_reset_only_in_safe_hold_and_then_idle():
     assert ack.code is RefusalCode.NOT_HOLDING
     st = armed()
     sup = SupervisorState(holding=True, reason=m.HoldReason.ABORT, hold_t_s=0.5)
-    held = dataclasses.replace(st, supervisor=sup, fsm=fsm.fire(st.fsm, Trigger.HOLD, 0.5))
+    held = msgspec.structs.replace(st, supervisor=sup, fsm=fsm.fire(st.fsm, Trigger.HOLD, 0.5))
     out, ack, notes = handle(held, cmd(m.Reset), tick())
     assert ack.accepted and out.fsm.phase is Phase.IDLE and not out.fsm.armed and out.course is None
     assert not out.supervisor.holding and out.supervisor.must_pass_idle  # and still no motion
@@ -206,7 +208,7 @@ def test_reset_only_in_safe_hold_and_then_idle():
 def test_reset_refused_while_the_attitude_is_beyond_the_limit():
     st = armed()
     sup = SupervisorState(holding=True, reason=m.HoldReason.ATTITUDE_LIMIT, hold_t_s=0.5)
-    held = dataclasses.replace(st, supervisor=sup, fsm=fsm.fire(st.fsm, Trigger.HOLD, 0.5))
+    held = msgspec.structs.replace(st, supervisor=sup, fsm=fsm.fire(st.fsm, Trigger.HOLD, 0.5))
     ack = refused(held, cmd(m.Reset), tick(pitch=DEG(70)))
     assert ack.code is RefusalCode.NOT_LEVEL and "attitude_limit" in ack.text
 
@@ -236,7 +238,7 @@ def test_take_and_release_control():
 
 def test_manual_override_is_refused_while_holding_and_disarms():
     st = armed()
-    held = dataclasses.replace(st, supervisor=SupervisorState(holding=True, reason=m.HoldReason.ABORT),
+    held = msgspec.structs.replace(st, supervisor=SupervisorState(holding=True, reason=m.HoldReason.ABORT),
                                fsm=fsm.fire(st.fsm, Trigger.HOLD, 0.5))
     ack = refused(held, cmd(m.ManualOverride, enable=True))
     assert ack.code is RefusalCode.HOLD_ACTIVE

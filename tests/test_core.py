@@ -5,6 +5,8 @@ condition lands on a known tick; the story is in the comments."""
 from __future__ import annotations
 
 import dataclasses
+
+import msgspec
 import itertools
 import math
 
@@ -30,14 +32,14 @@ class ScriptedEstimator:
 
     def __init__(self) -> None:
         self.est = Estimate(flipper_front_rad=FOLDED, flipper_rear_rad=FOLDED)
-        self.last = dataclasses.replace(self.est, valid=False)
+        self.last = msgspec.structs.replace(self.est, valid=False)
         self.incline = 0.0
 
     def update(self, frame: m.SensorFrame) -> Estimate:
         if not all(math.isfinite(v) for v in (*frame.accel_mps2, *frame.gyro_radps)):
-            self.last = dataclasses.replace(self.last, valid=False)
+            self.last = msgspec.structs.replace(self.last, valid=False)
         else:
-            self.last = dataclasses.replace(self.est, t_s=frame.stamp_s)
+            self.last = msgspec.structs.replace(self.est, t_s=frame.stamp_s)
         return self.last
 
     def set_stairs_incline(self, theta_s: float) -> None:
@@ -77,7 +79,7 @@ class Rig:
         f = frame(t, nan) if frame_ok else None
         out = self.core.step(f, OperatorInputs(tuple(commands), beats, manual, "rig"), t, loop_overrun=overrun)
         if self.follow and math.isfinite(out.flipper_front_rad) and math.isfinite(out.flipper_rear_rad):
-            self.est.est = dataclasses.replace(self.est.est, flipper_front_rad=out.flipper_front_rad,
+            self.est.est = msgspec.structs.replace(self.est.est, flipper_front_rad=out.flipper_front_rad,
                                                flipper_rear_rad=out.flipper_rear_rad)
         return out
 
@@ -131,7 +133,7 @@ def test_normal_climbing_steers_a_robot_yawed_left_to_the_right():
     rig = Rig()
     rig.climbing()
     # the scripted body lies on the flight, yawed 5° left: eq. (9) hands over to normal climbing
-    rig.est.est = dataclasses.replace(rig.est.est, pitch_rad=S30.incline, heading_error_rad=DEG(5.0))
+    rig.est.est = msgspec.structs.replace(rig.est.est, pitch_rad=S30.incline, heading_error_rad=DEG(5.0))
     out = rig.tick()
     assert rig.phase is Phase.NORMAL_CLIMBING_UP
     # eq. (6): Ω = −k_φ ϕ < 0, a right turn: the left belt runs faster than the right
@@ -183,7 +185,7 @@ def test_a_non_finite_frame_holds_at_once():
 
 
 def _tilt(rig: Rig, pitch_deg: float) -> None:
-    rig.est.est = dataclasses.replace(rig.est.est, pitch_rad=DEG(pitch_deg))
+    rig.est.est = msgspec.structs.replace(rig.est.est, pitch_rad=DEG(pitch_deg))
 
 
 def test_attitude_limit_holds_only_after_the_debounce():

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -208,6 +209,16 @@ def test_ground_height_under_floors_treads_and_nosings():
     assert sg.ground_height(s, 2.5 * t) == pytest.approx(3 * r)
     assert sg.ground_height(s, t) == pytest.approx(2 * r)  # at the riser: the nosing's side
     assert sg.ground_height(s, 50.0) == pytest.approx(sg.upper_floor_height(s))
+
+
+def test_ground_heights_of_an_array_are_the_scalar_heights():
+    s = load_stairs("paper-30-200")
+    t = sg.tread_depth(s)
+    risers = [k * t for k in range(-1, s.steps + 2)]  # exactly at each riser: the nosing's side
+    xs = np.array([-0.5, 0.0, 0.5 * t, 2.5 * t, 50.0, *risers, *np.linspace(-0.3, 2.0, 501)])
+    heights = sg.ground_heights(s, xs)
+    assert heights.tolist() == [sg.ground_height(s, float(x)) for x in xs]
+    assert heights[0] == 0.0 and heights[3] == pytest.approx(3 * sg.riser_height(s))
 
 
 def test_signed_clearance_is_negative_inside_the_steps():

@@ -26,3 +26,23 @@ def test_bench_refuses_bad_values_with_one_line():
     assert "--runs 0 is not allowed" in out.stderr and "Traceback" not in out.stderr
     out = run("nope")
     assert out.returncode == 2 and "invalid choice: 'nope'" in out.stderr
+
+
+def test_bench_lockstep_times_a_mission_of_at_least_a_minute():
+    out = run("lockstep", "--json", "--runs", "1")
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["target"] == "lockstep" and result["outcomes"] == ["completed"]
+    assert result["sim_seconds_median"] >= 60.0 and result["stairs"] == "paper-30-200, 10 steps"
+    rtf = result["rtf_median"]
+    assert rtf > 1.0 and result["rtf_runs"] == [rtf]
+    # the per-tick cost is the same figure seen from the other side: 1 / (rtf x 200 Hz)
+    assert abs(result["us_per_tick"] - 1e6 / (rtf * 200.0)) < 0.01 * result["us_per_tick"]
+    assert result["meets_target"] == (rtf >= 20.0)
+
+
+def test_bench_lockstep_refuses_a_mission_shorter_than_the_duration():
+    out = run("lockstep", "--runs", "1", "--duration", "600")
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "under --duration 600 s" in lines[0] and "Traceback" not in out.stderr

@@ -183,8 +183,9 @@ class KalmanAttitude:
         # filterpy's predict() with alpha = 1, minus its x_prior/P_prior copies
         # (nothing here reads them): the same numbers at a third of the cost,
         # which matters 200 times a simulated second in lockstep missions.
-        kf.x = F @ kf.x + kf.B @ self._u
-        kf.P = F @ kf.P @ F.T + kf.Q
+        # (np.dot: the matmul operator costs a fifth more on 5x5 arrays)
+        kf.x = np.dot(F, kf.x) + np.dot(kf.B, self._u)
+        kf.P = np.dot(np.dot(F, kf.P), F.T) + kf.Q
 
     def _correct(self, accel: Vec3) -> None:
         tilt = tilt_from_specific_force(accel)

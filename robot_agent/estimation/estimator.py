@@ -8,10 +8,10 @@ filter is the Kalman one.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
 from typing import Literal
 
 import msgspec
+from msgspec.structs import replace
 
 from shared.messages import SensorFrame
 from shared.profiles import RobotProfile
@@ -34,8 +34,7 @@ STILL_GYRO_RADPS = math.radians(2.0)
 STILL_ACCEL_MPS2 = 0.3  # |‖f‖ − g|
 
 
-@dataclass(frozen=True, slots=True)
-class Estimate:
+class Estimate(msgspec.Struct, frozen=True):
     """What the robot knows about itself at one frame (SI). The defaults are a
     level robot at rest, for scripted tests."""
 
