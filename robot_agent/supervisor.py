@@ -263,11 +263,12 @@ def supervise(state: SupervisorState, inputs: SupervisorInputs,
     err_rear = _tracking_error(inputs.flipper_rear_ref_rad, inputs.flipper_rear_meas_rad)
     front_since = _since(state.front_tracking_since_s, err_front > limits.tracking_error_limit_rad, t)
     rear_since = _since(state.rear_tracking_since_s, err_rear > limits.tracking_error_limit_rad, t)
-    lagging = [f"{name} flipper {math.degrees(err):.1f}° off its reference for {t - since:.3f} s"
-               for name, err, since in (("front", err_front, front_since), ("rear", err_rear, rear_since))
-               if _lasted(since, t, limits.tracking_error_time_s)]
-    if lagging:
-        conditions[HoldReason.FLIPPER_TRACKING] = "; ".join(lagging)
+    if front_since is not None or rear_since is not None:  # (most ticks neither lags)
+        lagging = [f"{name} flipper {math.degrees(err):.1f}° off its reference for {t - since:.3f} s"
+                   for name, err, since in (("front", err_front, front_since), ("rear", err_rear, rear_since))
+                   if _lasted(since, t, limits.tracking_error_time_s)]
+        if lagging:
+            conditions[HoldReason.FLIPPER_TRACKING] = "; ".join(lagging)
 
     streak = state.overrun_streak + 1 if inputs.loop_overrun else 0
     if streak >= limits.overrun_ticks:
@@ -278,7 +279,7 @@ def supervise(state: SupervisorState, inputs: SupervisorInputs,
     last_front = front if _finite(front) else state.last_finite_front_rad
     last_rear = rear if _finite(rear) else state.last_finite_rear_rad
 
-    active = _sorted(set(conditions))
+    active = _sorted(set(conditions)) if conditions else ()
     new = replace(
         state,
         active=active,

@@ -22,13 +22,18 @@ whose innovation is beyond ``gate_sigma`` standard deviations is further
 down-weighted (R scaled by d²/gate², a Huber-like robust update that never
 rejects outright, so the filter cannot lock itself out).
 
-Rate: predict every frame; update every ``correct_every`` frames (default 4:
-50 Hz at 200 Hz) with the information-weighted mean of the window's
+Rate: the state is predicted every frame; the covariance and the update run
+once per window of ``correct_every`` frames (default 4: 50 Hz at 200 Hz).
+The window's transition is exact: each frame's F = I + Eₖ has Eₖ only in the
+attitude rows and bias columns, so Eⱼ Eₖ = 0 and Π Fₖ = I + Σ Eₖ; its noise
+is Σ Q = Q(Σ dt), leaving out only the terms Eₖ Q Eₖᵀ, of order (rate·dt)²
+smaller. The update uses the information-weighted mean of the window's
 innovations, e = Σ wᵢ (zᵢ − x̂ᵢ) / Σ wᵢ against the prediction x̂ᵢ at each
 sample (so a fast pitch does not make the window lag) and variance σ²/Σ wᵢ
 (wᵢ = accel_trust). For a gain this small that is nearly the filter with one
 update per frame (within 0.2°; the gate sees the fused innovation) at a
-quarter of filterpy's update cost.
+quarter of filterpy's update cost; the state between updates lives in plain
+floats, since numpy's per-call cost on a 5-vector is most of a predict.
 """
 
 from __future__ import annotations
@@ -58,8 +63,6 @@ DEFAULT_CORRECT_EVERY = 4  # frames per accelerometer update
 MIN_INITIAL_TILT_SIGMA_RAD = 1e-3  # a noiseless profile still starts with some doubt
 DEFAULT_MODEL_NOISE_RADPS = 0.002  # rad/√s of attitude random walk beyond the gyro's noise
 
-
-DT_TOLERANCE_S = 1e-6  # a frame period within this of the last one reuses F and Q
 
 
 def inv2(S: np.ndarray) -> np.ndarray:
@@ -111,12 +114,19 @@ class KalmanAttitude:
         p0 = max(tilt_white, MIN_INITIAL_TILT_SIGMA_RAD) ** 2
         kf.P = np.diag([p0, p0] + [max(self.imu.gyro_bias, 1e-6) ** 2] * 3)
         kf.inv = inv2  # numpy's general inverse costs more than the rest of the update
+        kf.F, kf.Q = np.eye(5), np.zeros((5, 5))  # set per window by _propagate_covariance
         self.kf = kf
-        self._u = np.zeros((2, 1))
+        # Q per second of prediction (rad²/s, (rad/s)²/s): the window's Q is this times its length
+        self._angle_var_rate = self.imu.gyro_noise_density**2 + self.model_noise_radps**2
+        self._bias_var_rate = self.imu.gyro_bias_walk**2
         self._z = np.zeros((2, 1))
         self._R = np.eye(2)
-        self._dt: float | None = None
         self.last_stamp_s: float | None = None
+        # the state x = [θp, θR, bx, by, bz] as floats; kf.x holds it at each update
+        self._pitch = self._roll = self._bx = self._by = self._bz = 0.0
+        # this window: Σ Eₖ (F entries [0,3], [0,4], [1,2], [1,4]), Σ dt, frames
+        self._e03 = self._e04 = self._e12 = self._e14 = self._window_dt = 0.0
+        self._frames = 0
         # innovation window: Σw, Σw·e_pitch, Σw·e_roll, samples
         self._sum_w = self._sum_we0 = self._sum_we1 = 0.0
         self._n = 0
@@ -127,24 +137,15 @@ class KalmanAttitude:
 
     def attitude(self) -> tuple[float, float]:
         """Current (pitch, roll), rad."""
-        return float(self.kf.x[0, 0]), float(self.kf.x[1, 0])
+        return self._pitch, self._roll
 
     def set_level(self) -> None:
         """The robot is known to be level now (Estimator.calibrate_level)."""
-        self.kf.x[0, 0] = self.kf.x[1, 0] = 0.0
+        self._pitch = self._roll = 0.0
 
     def gyro_bias(self) -> Vec3:
         """Estimated gyro bias (rad/s, body axes)."""
-        x = self.kf.x
-        return float(x[2, 0]), float(x[3, 0]), float(x[4, 0])
-
-    def _set_noise(self, dt: float) -> None:
-        # Q depends only on dt: rebuilt when the frame period changes.
-        angle_var = (self.imu.gyro_noise_density**2 + self.model_noise_radps**2) * dt
-        bias_var = self.imu.gyro_bias_walk**2 * dt
-        self.kf.Q = np.diag([angle_var, angle_var, bias_var, bias_var, bias_var])
-        self.kf.B = np.vstack([np.eye(2) * dt, np.zeros((3, 2))])
-        self._dt = dt
+        return self._bx, self._by, self._bz
 
     def update(self, frame: SensorFrame) -> tuple[float, float]:
         """Fold in one frame; return (pitch, roll) in rad."""
@@ -155,49 +156,59 @@ class KalmanAttitude:
             tilt = tilt_from_specific_force(accel)
             if tilt is None:
                 return self.attitude()
-            self.kf.x[0, 0], self.kf.x[1, 0] = tilt
+            self._pitch, self._roll = tilt
             self.last_stamp_s = t
             return tilt
         dt = t - self.last_stamp_s
         if dt <= 0.0:
             return self.attitude()
         self.last_stamp_s = t
-        dt = min(dt, self.max_dt_s)
-        # stamp jitter of float rounding must not rebuild F and Q every frame
-        if self._dt is None or abs(dt - self._dt) > DT_TOLERANCE_S:
-            self._set_noise(dt)
-        self._predict(gyro, dt)
+        self._predict(gyro, min(dt, self.max_dt_s))
         self._correct(accel)
-        return self.attitude()
+        return self._pitch, self._roll
 
     def _predict(self, gyro: Vec3, dt: float) -> None:
-        kf = self.kf
-        up = up_in_body(kf.x[0, 0], kf.x[1, 0])
-        gx, gy, gz = up
+        """x⁺ = F x + B u for one frame; F's entries join the window's Σ Eₖ."""
+        gx, gy, gz = up = up_in_body(self._pitch, self._roll)
         cos_p = math.sqrt(max(1e-12, 1.0 - gx * gx))
         cos_r = math.sqrt(max(1e-12, 1.0 - gy * gy))
-        F = kf.F
-        F[0, 3], F[0, 4] = gz * dt / cos_p, -gy * dt / cos_p
-        F[1, 2], F[1, 4] = -gz * dt / cos_r, gx * dt / cos_r
-        self._u[0, 0], self._u[1, 0] = tilt_rates(gyro, up)
-        # filterpy's predict() with alpha = 1, minus its x_prior/P_prior copies
-        # (nothing here reads them): the same numbers at a third of the cost,
-        # which matters 200 times a simulated second in lockstep missions.
-        # (np.dot: the matmul operator costs a fifth more on 5x5 arrays)
-        kf.x = np.dot(F, kf.x) + np.dot(kf.B, self._u)
-        kf.P = np.dot(np.dot(F, kf.P), F.T) + kf.Q
+        f03, f04 = gz * dt / cos_p, -gy * dt / cos_p
+        f12, f14 = -gz * dt / cos_r, gx * dt / cos_r
+        rate_p, rate_r = tilt_rates(gyro, up)
+        self._pitch += f03 * self._by + f04 * self._bz + dt * rate_p
+        self._roll += f12 * self._bx + f14 * self._bz + dt * rate_r
+        self._e03 += f03
+        self._e04 += f04
+        self._e12 += f12
+        self._e14 += f14
+        self._window_dt += dt
+        self._frames += 1
+
+    def _propagate_covariance(self) -> None:
+        """P⁺ = F_w P F_wᵀ + Q_w over the window so far (module docstring), then a new window."""
+        kf = self.kf
+        F, Q = kf.F, kf.Q  # kf's own arrays, rewritten in place (the off-model entries stay 0)
+        F[0, 3], F[0, 4], F[1, 2], F[1, 4] = self._e03, self._e04, self._e12, self._e14
+        Q[0, 0] = Q[1, 1] = self._angle_var_rate * self._window_dt
+        Q[2, 2] = Q[3, 3] = Q[4, 4] = self._bias_var_rate * self._window_dt
+        kf.P = np.dot(np.dot(F, kf.P), F.T) + Q
+        self._e03 = self._e04 = self._e12 = self._e14 = self._window_dt = 0.0
+        self._frames = 0
 
     def _correct(self, accel: Vec3) -> None:
         tilt = tilt_from_specific_force(accel)
         if tilt is not None:
-            kf = self.kf
             w = accel_trust(accel, self.gravity_mps2, self.accel_tolerance_mps2)
             self._sum_w += w
-            self._sum_we0 += w * (tilt[0] - kf.x[0, 0])
-            self._sum_we1 += w * (tilt[1] - kf.x[1, 0])
+            self._sum_we0 += w * (tilt[0] - self._pitch)
+            self._sum_we1 += w * (tilt[1] - self._roll)
             self._n += 1
-        if self._n < self.correct_every or self._sum_w <= 0.0:
+        due = self._n >= self.correct_every and self._sum_w > 0.0
+        if not due:
+            if self._frames >= self.correct_every:  # no usable tilt (free fall): P still grows
+                self._propagate_covariance()
             return
+        self._propagate_covariance()
         kf = self.kf
         e0, e1 = self._sum_we0 / self._sum_w, self._sum_we1 / self._sum_w
         var = self.accel_sigma_rad**2 / self._sum_w
@@ -210,7 +221,10 @@ class KalmanAttitude:
         gate2 = self.gate_sigma**2
         if d2 > gate2:
             var *= d2 / gate2
-        self._z[0, 0], self._z[1, 0] = kf.x[0, 0] + e0, kf.x[1, 0] + e1
+        x = kf.x
+        x[0, 0], x[1, 0], x[2, 0], x[3, 0], x[4, 0] = self._pitch, self._roll, self._bx, self._by, self._bz
+        self._z[0, 0], self._z[1, 0] = self._pitch + e0, self._roll + e1
         R = self._R
         R[0, 0] = R[1, 1] = var
         kf.update(self._z, R=R)
+        self._pitch, self._roll, self._bx, self._by, self._bz = (float(v) for v in kf.x[:, 0])
