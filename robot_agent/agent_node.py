@@ -51,7 +51,7 @@ from robot_agent.supervisor import LOOP_OVERRUN_TICKS
 from shared import keys
 from shared import messages as m
 from shared.errors import UserError
-from shared.messages import EventKind, RefusalCode
+from shared.messages import RefusalCode
 from shared.profiles import RobotProfile
 from shared.wire import WireError, encode
 from shared.zenoh_config import open_local_session, open_session
@@ -169,7 +169,7 @@ class AgentNode:
         stop = m.ActuatorCommand(seq=self._last_seq + 1, stamp_s=self.clock(), track_left_mps=0.0,
                                  track_right_mps=0.0, flipper_front_rad=refs.front, flipper_rear_rad=refs.rear)
         self._put_actuator(stop)
-        self.core._event(EventKind.INFO, SHUTDOWN_TEXT)  # the core's event seq: clients see no gap
+        self.core.info(SHUTDOWN_TEXT)  # the core's event seq: clients see no gap
         for ev in self.core.events[-1:]:
             self._put_event(ev)
 
@@ -298,7 +298,7 @@ class AgentNode:
                 f"{self._sensors.dropped} frames overflowed, {c.heartbeats_dropped} heartbeats, "
                 f"{c.manual_dropped} manual setpoints, {c.commands_refused} commands refused unread, "
                 f"{self._queries.dropped} command queries overflowed; {self.missed_deadlines} missed deadlines")
-        self.core._event(EventKind.INFO, text)  # the core's event seq: clients see no gap
+        self.core.info(text)  # the core's event seq: clients see no gap
         self.say(text)
 
     @property

@@ -64,7 +64,7 @@ def check_port(value: object, *, source: str) -> int:
     return port
 
 
-def resolve_port(flag: int | None = None, env: Mapping[str, str] | None = None) -> int:
+def resolve_port(flag: int | str | None = None, env: Mapping[str, str] | None = None) -> int:
     """The rendezvous port: ``--zenoh-port`` if given, else ``$STAIRPILOT_ZENOH_PORT``, else the default."""
     if flag is not None:
         return check_port(flag, source="--zenoh-port")
@@ -171,8 +171,7 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
     x = g.add_mutually_exclusive_group()
     x.add_argument(
         "--zenoh-port",
-        type=int,
-        metavar="PORT",
+        metavar="PORT",  # checked by resolve_port: one line saying what is allowed, not argparse's usage
         help=f"loopback rendezvous port of this machine's stairpilot peers "
         f"(default ${PORT_ENV} or {DEFAULT_PORT})",
     )

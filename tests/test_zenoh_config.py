@@ -148,14 +148,17 @@ def test_cli_flags_are_exclusive_and_a_bad_file_is_a_user_error(tmp_path):
         p.parse_args(["--zenoh-port", "7001", "--zenoh-config", str(f)])
 
 
-def test_stairpilot_discover_reports_a_bad_port_in_one_line():
+@pytest.mark.parametrize(("command", "bad"), [(["discover"], "99999"), (["agent"], "abc"),
+                                              (["sim", "--stairs", "paper-30-200"], "7.5")])
+def test_a_bad_port_flag_is_reported_in_one_line(command, bad):
     out = subprocess.run(
-        [sys.executable, "-m", "shared.cli", "discover", "--zenoh-port", "99999"],
+        [sys.executable, "-m", "shared.cli", *command, "--zenoh-port", bad],
         capture_output=True, text=True, timeout=60,
     )
     assert out.returncode == 2
-    assert "--zenoh-port: zenoh port 99999 is not allowed; use an integer 1-65535" in out.stderr
-    assert "Traceback" not in out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr  # no argparse usage block
+    assert f"--zenoh-port: zenoh port '{bad}' is not allowed; use an integer 1-65535" in lines[0]
 
 
 # ---------------------------------------------------------------- rendezvous topology
