@@ -217,8 +217,8 @@ def bench_lockstep(args: argparse.Namespace) -> dict[str, Any]:
 
     robot = load_robot(args.robot)
     base = load_stairs(args.stairs)
-    stairs = dataclasses.replace(base, steps=max(base.steps, LOCKSTEP_STEPS),
-                                 name=f"{base.name}, {max(base.steps, LOCKSTEP_STEPS)} steps")
+    steps = max(base.steps, LOCKSTEP_STEPS)
+    stairs = dataclasses.replace(base, steps=steps, name=f"{base.name}, {steps} steps")
     runs = [run_mission(MissionConfig(robot, stairs, Direction.ASCEND, seed=seed, noise=args.noise))
             for seed in range(args.runs)]
     short = [r.duration_s for r in runs if r.duration_s < args.duration]

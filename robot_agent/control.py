@@ -10,6 +10,7 @@ last tick, so no phase change, pause or hold ever makes a reference jump.
 from __future__ import annotations
 
 import math
+
 import msgspec
 
 from robot_agent import laws, phase_refs

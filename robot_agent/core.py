@@ -23,6 +23,7 @@ One tick, in order (docs/autonomy.md):
 from __future__ import annotations
 
 import math
+
 import msgspec
 from msgspec.structs import replace
 

@@ -64,7 +64,6 @@ MIN_INITIAL_TILT_SIGMA_RAD = 1e-3  # a noiseless profile still starts with some 
 DEFAULT_MODEL_NOISE_RADPS = 0.002  # rad/√s of attitude random walk beyond the gyro's noise
 
 
-
 def inv2(S: np.ndarray) -> np.ndarray:
     """Inverse of a 2x2 matrix (the innovation covariance, never singular: R > 0)."""
     a, b, c, d = S[0, 0], S[0, 1], S[1, 0], S[1, 1]
