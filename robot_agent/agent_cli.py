@@ -9,13 +9,12 @@ zenoh config, a flag) is one line on stderr, exit 2.
 from __future__ import annotations
 
 import argparse
-import signal
-import threading
 
 from robot_agent.rerun_target import RERUN_CHOICES, parse_rerun
 from shared import keys, profiles
 from shared.errors import UserError
-from shared.zenoh_config import add_zenoh_arguments, load_config_file, resolve_port
+from shared.proc import stop_on_signals
+from shared.zenoh_config import add_zenoh_arguments, zenoh_target
 
 ACTUATOR_QOS = ("drop", "block")
 
@@ -45,15 +44,8 @@ def run(args: argparse.Namespace) -> int:
     if args.actuator_qos not in ACTUATOR_QOS:
         raise UserError(f"--actuator-qos must be one of {', '.join(ACTUATOR_QOS)}, got {args.actuator_qos!r}")
     target = parse_rerun(args.rerun)
-    config = load_config_file(args.zenoh_config) if args.zenoh_config else None
-    port = None if config is not None else resolve_port(args.zenoh_port)
-
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
+    config, port = zenoh_target(args)
+    with stop_on_signals() as stop:
         return main(config, robot, robot_id, target, zenoh_port=port, recording_id=args.recording_id,
                     shock_mitigation=not args.no_shock_mitigation, actuator_congestion=args.actuator_qos,
                     stop=stop)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)

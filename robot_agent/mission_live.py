@@ -50,7 +50,7 @@ from shared.discovery import wait_for_queryable
 from shared.errors import UserError
 from shared.messages import Direction, EventKind, Phase, SupervisorState, WireError
 from shared.proc import ChildProcess, stairpilot_argv
-from shared.zenoh_config import add_zenoh_arguments, load_config_file, open_local_session, open_session, resolve_port
+from shared.zenoh_config import add_zenoh_arguments, open_local_session, open_session, zenoh_target
 
 POLL_S = 0.01  # the operator loop's period (heartbeats are paced by HeartbeatPacer)
 READY_TIMEOUT_S = 90.0  # child start-up: imports alone take seconds on a loaded machine
@@ -277,11 +277,10 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
         except keys.BadRobotId as exc:
             raise UserError(f"--robot-id: {exc}") from None
     robot_id = args.robot_id or f"mission-{os.getpid()}"
-    if args.zenoh_config:
-        config = load_config_file(args.zenoh_config)
+    config, port = zenoh_target(args)
+    if config is not None:
         zenoh_flags, opener = ["--zenoh-config", args.zenoh_config], lambda: open_session(config)
     else:
-        port = resolve_port(args.zenoh_port)
         zenoh_flags, opener = ["--zenoh-port", str(port)], lambda: open_local_session(port)
     with ExitStack() as stack:
         session = stack.enter_context(opener())

@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
-import threading
 
 from robot_agent.rerun_target import RERUN_CHOICES, parse_rerun
 from shared import profiles
 from shared.cli_args import number, seed as parse_seed
 from shared.errors import UserError
-from shared.zenoh_config import add_zenoh_arguments, load_config_file, resolve_port
+from shared.proc import stop_on_signals
+from shared.zenoh_config import add_zenoh_arguments, zenoh_target
 
 NOISE_PRESETS = ("none", "default", "harsh")
 PLACEMENTS = ("ascend", "descend")
@@ -64,15 +63,8 @@ def run(args: argparse.Namespace) -> int:
         if duration <= 0:
             raise UserError(f"--duration must be more than 0 s, got {args.duration!r}")
     target = parse_rerun(args.rerun)
-    config = load_config_file(args.zenoh_config) if args.zenoh_config else None
-    port = None if config is not None else resolve_port(args.zenoh_port)
-
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
+    config, port = zenoh_target(args)
+    with stop_on_signals() as stop:
         return main(config, robot, stairs, args.robot_id or robot.name, seed, noise=noise, placement=placement,
                     heading_error_rad=math.radians(heading_deg), zenoh_port=port, rerun=target,
                     recording_id=args.recording_id, duration_s=duration, stop=stop)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)

@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
-import threading
 from contextlib import ExitStack, closing
 from pathlib import Path
 
@@ -23,6 +21,7 @@ from shared import keys
 from shared.errors import UserError
 from shared.monitor import run_monitor
 from shared.monitor_record import JsonlEventLog, RerunLog
+from shared.proc import stop_on_signals
 from shared.zenoh_config import add_zenoh_arguments, session_from_args
 
 READY_LINE = "monitor: ready"  # on stderr once subscribed (tests and scripts wait for it)
@@ -66,11 +65,6 @@ def _checked_args(args: argparse.Namespace) -> tuple[str | None, float | None]:
 
 def run(args: argparse.Namespace) -> int:
     robot_id, duration = _checked_args(args)
-    stop = threading.Event()
-
-    def on_signal(signum: int, _frame: object) -> None:
-        stop.set()  # the loop ends within POLL_S and the recordings are closed
-
     with ExitStack() as stack:
         sinks = []
         if args.events is not None:
@@ -78,8 +72,7 @@ def run(args: argparse.Namespace) -> int:
         if args.record is not None:
             sinks.append(stack.enter_context(closing(RerunLog(args.record))))
         session = stack.enter_context(session_from_args(args))
-        previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
-        stack.callback(lambda: [signal.signal(s, h) for s, h in previous.items()])
+        stop = stack.enter_context(stop_on_signals())  # the loop ends within POLL_S, the recordings close
         what = f"robot {robot_id}" if robot_id else "every robot"
         result = run_monitor(
             session, robot_id=robot_id, stop=stop, out=sys.stdout, sinks=sinks, duration_s=duration,

@@ -13,6 +13,7 @@ channel) or any predicate, e.g. a liveliness token (shared.discovery.wait_for_to
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import re
@@ -21,8 +22,9 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 
 DEFAULT_STOP_TIMEOUT_S = 5.0  # SIGTERM grace before SIGKILL
@@ -33,6 +35,19 @@ TAIL_CHARS = 2000  # of a failed child's stderr, quoted in the error
 
 class ChildFailed(RuntimeError):
     """A child exited, or did not become ready in time; the text quotes its stderr tail."""
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[threading.Event]:
+    """An event that SIGTERM and SIGINT set (a CLI's loop polls it and ends cleanly);
+    the previous handlers come back on exit."""
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield stop
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def stairpilot_argv(*args: str) -> list[str]:

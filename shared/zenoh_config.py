@@ -182,9 +182,16 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def session_from_args(args: argparse.Namespace) -> zenoh.Session:
-    """Open the session the zenoh flags ask for (see :func:`add_zenoh_arguments`)."""
+def zenoh_target(args: argparse.Namespace) -> tuple[zenoh.Config | None, int | None]:
+    """What the zenoh flags ask for: (the --zenoh-config file's config, None), or
+    (None, the loopback rendezvous port). Bad values raise UserError."""
     config_file = getattr(args, "zenoh_config", None)
     if config_file:
-        return open_session(load_config_file(config_file))
-    return open_local_session(resolve_port(getattr(args, "zenoh_port", None)))
+        return load_config_file(config_file), None
+    return None, resolve_port(getattr(args, "zenoh_port", None))
+
+
+def session_from_args(args: argparse.Namespace) -> zenoh.Session:
+    """Open the session the zenoh flags ask for (see :func:`add_zenoh_arguments`)."""
+    config, port = zenoh_target(args)
+    return open_session(config) if config is not None else open_local_session(port)
