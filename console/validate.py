@@ -3,7 +3,7 @@
 Each field is checked on its own against the robot profile (the ranges an
 operator can fix in that field); what needs the fields together (falling
 backward, flipper ranges, ...) is the plan's job: :func:`local_plan` runs
-``robot_agent.plan.plan`` on the form so the preview shows it while typing.
+``robot_agent.laws.plan.plan`` on the form so the preview shows it while typing.
 The agent re-checks everything on SetStairs; its Ack is the authority.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from robot_agent.plan import Plan, plan
+from robot_agent.laws.plan import Plan, plan
 from shared.messages import Direction, PlanPreview
 from shared.profiles import ProfileError, RobotProfile, stairs_from_values
 
@@ -145,7 +145,7 @@ def numbers_of(incline: str, pitch: str, steps: str, direction: str) -> StairsFo
 
 
 def local_plan(robot: RobotProfile, form: StairsForm) -> Plan | PlanPreview:
-    """The plan the robot would make of the form (robot_agent.plan), or a refused
+    """The plan the robot would make of the form (robot_agent.laws.plan), or a refused
     preview when the values are not even stairs (a ProfileError)."""
     try:
         stairs = stairs_from_values(math.degrees(form.incline_rad), form.pitch_m * 1000.0, form.steps,

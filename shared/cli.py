@@ -16,15 +16,15 @@ from shared.errors import UserError
 # name -> (module, one-line help). Declaration order is the order in --help.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "profiles": ("shared.profiles_cli", "list and show robot and stair profiles"),
-    "bench": ("robot_agent.bench", "benchmarks: sim, missions, latency"),
-    "discover": ("shared.discover_cli", "list the robots whose agent is alive on zenoh"),
-    "plan": ("robot_agent.plan_cli", "check stairs against a robot and show the plan"),
-    "mission": ("robot_agent.mission_cli", "run a scripted stair mission on the simulated robot"),
+    "bench": ("robot_agent.bench.cli", "benchmarks: sim, missions, latency"),
+    "discover": ("console.monitor.discover_cli", "list the robots whose agent is alive on zenoh"),
+    "plan": ("robot_agent.laws.plan_cli", "check stairs against a robot and show the plan"),
+    "mission": ("robot_agent.mission.cli", "run a scripted stair mission on the simulated robot"),
     "console": ("console.cli", "open the operator console (Textual TUI)"),
-    "sim": ("robot_agent.sim_cli", "run the simulated robot as a zenoh driver node (real time)"),
-    "agent": ("robot_agent.agent_cli", "run the robot agent (autonomy core) as a zenoh node"),
-    "monitor": ("shared.monitor_cli", "headless remote monitoring: status line per second, events, recording"),
-    "demo": ("shared.demo_cli", "start the simulated robot and agent, and open the console on them"),
+    "sim": ("robot_agent.drivers.sim.cli", "run the simulated robot as a zenoh driver node (real time)"),
+    "agent": ("robot_agent.node.cli", "run the robot agent (autonomy core) as a zenoh node"),
+    "monitor": ("console.monitor.cli", "headless remote monitoring: status line per second, events, recording"),
+    "demo": ("console.demo.cli", "start the simulated robot and agent, and open the console on them"),
 }
 
 

@@ -94,7 +94,7 @@ class Live:
         self.declared.append(s.declare_subscriber(keys.truth(rid), self._on_truth))
 
     def _on_truth(self, sample: zenoh.Sample) -> None:
-        from robot_agent.sim_messages import decode_truth
+        from robot_agent.drivers.sim.messages import decode_truth
 
         self.truth.append((time.monotonic(), decode_truth(sample.payload)))
 
@@ -141,8 +141,8 @@ def start_live(start_child: Callable[..., ChildProcess], open_session: Callable[
         child.wait_for_line(r"ready", READY_TIMEOUT_S)
     assert wait_for_queryable(session, keys.command(robot_id, "abort"), 10.0)
     live = Live(port, robot_id, session, agent, sim)
-    if sim is None:  # a level robot at rest that follows its flipper targets (robot_agent.bench_latency)
-        live.driver = start_child(realtime_prefix() + [sys.executable, "-m", "robot_agent.bench_latency", "standin", str(port),
+    if sim is None:  # a level robot at rest that follows its flipper targets (robot_agent.bench.latency)
+        live.driver = start_child(realtime_prefix() + [sys.executable, "-m", "robot_agent.bench.latency", "standin", str(port),
                                         robot_id], name=f"standin-{robot_id}")
         live.driver.wait_for_line("stand-in ready", READY_TIMEOUT_S)
     live.record()

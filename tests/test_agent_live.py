@@ -22,7 +22,7 @@ from agent_live_helpers import (
     wait_until,
 )
 
-from robot_agent.mission import MissionConfig, initial_heading_error, run_mission
+from robot_agent.mission.lockstep import MissionConfig, initial_heading_error, run_mission
 from shared import keys
 from shared import messages as m
 from shared.client import Outcome

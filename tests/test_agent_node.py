@@ -12,15 +12,15 @@ import time
 import msgspec
 import pytest
 
-from robot_agent.agent_inbox import (
+from robot_agent.node.inbox import (
     newest_manual,
     read_command,
     read_heartbeat,
     read_sensor_frame,
     split_frames,
 )
-from robot_agent.agent_node import AgentNode
-from robot_agent.agent_schedule import ControlSchedule
+from robot_agent.node.agent_node import AgentNode
+from robot_agent.node.schedule import ControlSchedule
 from shared import keys
 from shared import messages as m
 from shared.client import StairpilotClient

@@ -11,7 +11,7 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from robot_agent.agent_rerun import (
+from robot_agent.node.rerun_log import (
     PHASE_INDEX,
     START_GAP_M,
     AgentLogger,
@@ -21,7 +21,7 @@ from robot_agent.agent_rerun import (
     robot_strips,
     series_values,
 )
-from robot_agent.rerun_target import RerunTarget
+from shared.rerun_target import RerunTarget
 from shared import messages as m
 from shared.messages import Direction, Phase
 from shared.profiles import load_robot, load_stairs

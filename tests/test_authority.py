@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from robot_agent.authority import (
+from robot_agent.core.authority import (
     Authority,
     expire,
     may_command,

@@ -10,11 +10,12 @@ import math
 
 import pytest
 
-from robot_agent import commands, fsm
-from robot_agent.authority import Authority
-from robot_agent.commands import AgentState, Tick, handle
-from robot_agent.fsm import FsmState, Trigger
-from robot_agent.supervisor import SupervisorInputs, SupervisorLimits, SupervisorState
+from robot_agent.core import commands
+from robot_agent.core import fsm
+from robot_agent.core.authority import Authority
+from robot_agent.core.commands import AgentState, Tick, handle
+from robot_agent.core.fsm import FsmState, Trigger
+from robot_agent.core.supervisor import SupervisorInputs, SupervisorLimits, SupervisorState
 from shared import messages as m
 from shared import wire
 from shared.messages import Direction, EventKind, Phase, RefusalCode
@@ -260,7 +261,7 @@ def test_an_unknown_command_is_refused_by_name():
 
 
 def test_merged_preview_prefixes_the_refused_direction():
-    from robot_agent.plan import plan
+    from robot_agent.laws.plan import plan
 
     up = plan(KENAF, S30, Direction.ASCEND)
     bad = plan(KENAF, dataclasses.replace(S30, pitch=0.45), Direction.DESCEND)

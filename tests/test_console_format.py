@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 from console import format as fmt
-from robot_agent.commands import merged_preview
-from robot_agent.plan import plan
+from robot_agent.core.commands import merged_preview
+from robot_agent.laws.plan import plan
 from shared.messages import Direction, Phase
 from shared.profiles import load_robot, stairs_from_values
 

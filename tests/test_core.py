@@ -12,7 +12,7 @@ import math
 
 import pytest
 
-from robot_agent.core import AgentCore, OperatorInputs
+from robot_agent.core.agent_core import AgentCore, OperatorInputs
 from robot_agent.estimation import Estimate
 from shared import messages as m
 from shared import wire
@@ -391,9 +391,10 @@ def test_telemetry_and_events_go_over_the_wire():
 
 
 def test_pitch_down_ascend_landing_folds_back_in_line_slowly_and_the_baseline_never_leaves_it():
-    from robot_agent import control, fsm
-    from robot_agent.laws import FlipperRefs
-    from robot_agent.plan import plan
+    from robot_agent.core import control
+    from robot_agent.core import fsm
+    from robot_agent.laws.common import FlipperRefs
+    from robot_agent.laws.plan import plan
 
     c = fsm.course_for(KENAF, plan(KENAF, S30, Direction.ASCEND))
     d_f, d_r = c.plan.delta_f, c.plan.delta_r
@@ -415,8 +416,8 @@ def test_pitch_down_ascend_landing_folds_back_in_line_slowly_and_the_baseline_ne
 
 
 def test_manual_command_clamps_to_the_profile():
-    from robot_agent import control
-    from robot_agent.laws import FlipperRefs
+    from robot_agent.core import control
+    from robot_agent.laws.common import FlipperRefs
 
     tracks, refs = control.manual_command(sp(speed=5.0, yaw=0.0, front=10.0, rear=-10.0), FlipperRefs(0.0, 0.0),
                                           KENAF, DT)

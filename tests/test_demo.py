@@ -14,8 +14,8 @@ from types import SimpleNamespace
 import pytest
 
 from shared.command_result import CommandResult, Outcome
-from shared.demo import SETTLE_S, SETTLE_TIMEOUT_S, NotSettled, settle
-from shared.demo_cli import DemoStopped, Narrator, SignalGate
+from console.demo.launcher import SETTLE_S, SETTLE_TIMEOUT_S, NotSettled, settle
+from console.demo.cli import DemoStopped, Narrator, SignalGate
 from shared.messages import Event, EventKind, HoldReason, Phase, SupervisorState
 from shared.proc import stairpilot_argv
 
@@ -227,7 +227,7 @@ def test_headless_demo_climbs_up_and_down_and_leaves_no_process(tmp_path):
     # the ascent's sim and agent, then the descent's: four processes, each reported with its PID
     assert set(pids) == {"sim-ascend", "agent-ascend", "sim-descend", "agent-descend"}, out.stderr
     assert "demo: both missions completed (ascend completed, descend completed)" in out.stdout
-    # a summary per mission (robot_agent.mission_cli.format_result): the outcome and the figures
+    # a summary per mission (robot_agent.mission.cli.format_result): the outcome and the figures
     assert "kenaf ascend on paper-30-200" in out.stdout and "kenaf descend on paper-30-200" in out.stdout
     assert out.stdout.count("COMPLETED: ") == 2, out.stdout
     # phase changes were printed as they happened, in the paper's order for each direction

@@ -25,7 +25,7 @@ from shared.messages import ActuatorCommand
 from shared.profiles import load_robot, load_stairs
 from robot_agent.estimation import Estimator
 
-sim_module = pytest.importorskip("robot_agent.sim")
+sim_module = pytest.importorskip("robot_agent.drivers.sim")
 
 ROBOT = load_robot("kenaf")
 STAIRS = load_stairs("paper-30-200")

@@ -15,9 +15,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from robot_agent import fsm
-from robot_agent.fsm import FsmState, Snapshot, Trigger
-from robot_agent.plan import plan
+from robot_agent.core import fsm
+from robot_agent.core.fsm import FsmState, Snapshot, Trigger
+from robot_agent.laws.plan import plan
 from shared import robot_geometry as rg
 from shared import stair_geometry as sg
 from shared.messages import Direction, Phase

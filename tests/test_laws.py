@@ -8,8 +8,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robot_agent import laws, laws_ascend, laws_descend
-from robot_agent.plan import plan
+from robot_agent.laws import common as laws
+from robot_agent.laws import ascend as laws_ascend
+from robot_agent.laws import descend as laws_descend
+from robot_agent.laws.plan import plan
 from shared import robot_geometry as rg
 from shared import stair_geometry as sg
 from shared.messages import Direction

@@ -6,8 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robot_agent import laws, laws_descend
-from robot_agent.plan import plan
+from robot_agent.laws import common as laws
+from robot_agent.laws import descend as laws_descend
+from robot_agent.laws.plan import plan
 from shared import robot_geometry as rg
 from shared import stair_geometry as sg
 from shared.messages import Direction

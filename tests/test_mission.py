@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from robot_agent.mission import (
+from robot_agent.mission.lockstep import (
     RESULT_KEYS,
     AbortAt,
     HeartbeatStop,

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from robot_agent.mission import RESULT_KEYS
+from robot_agent.mission.lockstep import RESULT_KEYS
 from shared.cli import main
 
 

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 from agent_live_helpers import realtime_prefix, wait_until
 
-from robot_agent.mission import RESULT_KEYS, MissionConfig
-from robot_agent.mission_live import failures_in_log, run_live, stairs_toml
+from robot_agent.mission.lockstep import RESULT_KEYS, MissionConfig
+from robot_agent.mission.live import failures_in_log, run_live, stairs_toml
 from shared import keys
 from shared.discovery import wait_for_token
 from shared.messages import Direction

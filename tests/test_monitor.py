@@ -30,8 +30,8 @@ from shared.messages import (
     SupervisorState,
     Telemetry,
 )
-from shared.monitor import NO_ROBOT_LINE, STALE_AFTER_S, MonitorState, RobotView, format_event, format_status
-from shared.monitor_record import telemetry_scalars
+from console.monitor.monitor import NO_ROBOT_LINE, STALE_AFTER_S, MonitorState, RobotView, format_event, format_status
+from console.monitor.record import telemetry_scalars
 from shared.proc import ChildProcess, stairpilot_argv
 from shared.wire import decode, decode_json, encode
 
@@ -252,7 +252,7 @@ needs_nodes = pytest.mark.skipif(not all((REPO / n).exists() for n in NODES),
 
 
 class PlainFifo:
-    """The test's own subscriber, independent of shared.monitor: every event payload, in order."""
+    """The test's own subscriber, independent of console.monitor.monitor: every event payload, in order."""
 
     def __init__(self, session: zenoh.Session, key: str) -> None:
         self.payloads: list[bytes] = []
@@ -273,7 +273,7 @@ class PlainFifo:
 @needs_nodes
 def test_monitor_records_every_event_of_a_scripted_mission(tmp_path, zenoh_sessions, zenoh_port):
     from shared.client import StairpilotClient
-    from shared.demo import DemoNodes
+    from console.demo.launcher import DemoNodes
     from shared.profiles import load_stairs
 
     session = zenoh_sessions(listen_port=zenoh_port)  # the test is the hub; everyone else joins it

@@ -7,9 +7,10 @@ import math
 import msgspec
 import pytest
 
-from robot_agent import laws, phase_refs
-from robot_agent.laws_descend import PIState
-from robot_agent.plan import plan, support_margin
+from robot_agent.laws import common as laws
+from robot_agent.laws import phase_refs
+from robot_agent.laws.descend import PIState
+from robot_agent.laws.plan import plan, support_margin
 from shared import robot_geometry as rg
 from shared import stair_geometry as sg
 from shared.cli import main

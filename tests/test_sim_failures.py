@@ -7,9 +7,9 @@ import math
 
 import pytest
 
-from robot_agent.sim import Simulator
-from robot_agent.sim import openloop as ol
-from robot_agent.sim.failures import FailureJudge, JudgeInput
+from robot_agent.drivers.sim import Simulator
+from robot_agent.drivers.sim import openloop as ol
+from robot_agent.drivers.sim.failures import FailureJudge, JudgeInput
 from shared.messages import ActuatorCommand
 from shared.profiles import load_robot, load_stairs, stairs_from_values
 

@@ -12,8 +12,8 @@ import time
 import msgspec
 import pytest
 
-from robot_agent.sim_messages import SimStatus, decode_status, decode_truth, encode_status
-from robot_agent.sim_node_core import (
+from robot_agent.drivers.sim.messages import SimStatus, decode_status, decode_truth, encode_status
+from robot_agent.drivers.sim.node_core import (
     COMMAND_TIMEOUT_S,
     CommandGate,
     CommandLimits,

@@ -8,10 +8,10 @@ import math
 
 import pytest
 
-from robot_agent.sim import Simulator
-from robot_agent.sim import openloop as ol
-from robot_agent.sim.stairs_body import stair_edges
-from robot_agent.sim.world import World, outline_extent
+from robot_agent.drivers.sim import Simulator
+from robot_agent.drivers.sim import openloop as ol
+from robot_agent.drivers.sim.stairs_body import stair_edges
+from robot_agent.drivers.sim.world import World, outline_extent
 from shared.messages import ActuatorCommand
 from shared.profiles import load_robot, load_stairs
 from shared.robot_geometry import centre_of_gravity

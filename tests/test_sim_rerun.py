@@ -11,9 +11,9 @@ import msgspec
 import numpy as np
 import pytest
 
-from robot_agent.rerun_target import DEFAULT_VIEWER_URL, RerunTarget, parse_rerun
-from robot_agent.sim.truth import Truth
-from robot_agent.sim_rerun import contact_points, open_recording, robot_strips, sagittal_pitch, stairs_strips
+from shared.rerun_target import DEFAULT_VIEWER_URL, RerunTarget, parse_rerun
+from robot_agent.drivers.sim.truth import Truth
+from robot_agent.drivers.sim.rerun_log import contact_points, open_recording, robot_strips, sagittal_pitch, stairs_strips
 from shared.errors import UserError
 from shared.proc import stairpilot_argv
 from shared.profiles import load_robot, load_stairs
@@ -204,7 +204,7 @@ def test_a_saved_recording_holds_the_stairs_and_the_truth_on_the_robot_time_line
 
 
 def test_truth_round_trips_through_msgpack():
-    from robot_agent.sim_messages import decode_truth, encode_truth
+    from robot_agent.drivers.sim.messages import decode_truth, encode_truth
 
     t = truth(contacts=[(0.1, 0.0)], region="flight", steps_passed=2)
     assert decode_truth(encode_truth(t)) == t

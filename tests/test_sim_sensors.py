@@ -10,8 +10,8 @@ import statistics
 import msgspec
 import pytest
 
-from robot_agent.sim import Simulator
-from robot_agent.sim import openloop as ol
+from robot_agent.drivers.sim import Simulator
+from robot_agent.drivers.sim import openloop as ol
 from shared.messages import ActuatorCommand, SensorFrame
 from shared.profiles import load_robot, load_stairs
 from shared.units import G_MPS2

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robot_agent.supervisor import (
+from robot_agent.core.supervisor import (
     HoldCommand,
     SupervisorInputs,
     SupervisorLimits,

@@ -1,0 +1,91 @@
+"""``stairpilot monitor``: headless remote monitoring over zenoh (docs/monitor.md).
+
+Prints one status line per robot per second and every event as it arrives on
+stdout; notes (ready, robots, the closing summary) go to stderr. Optionally
+records every event (``--events FILE.jsonl``) and every telemetry message and
+event (``--record FILE.rrd``). Runs until ``--duration`` has passed, Ctrl-C or
+SIGTERM; the recordings are flushed and closed on every one of these.
+
+Exit 0 when it ran, 2 for bad arguments (one line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from contextlib import ExitStack, closing
+from pathlib import Path
+
+from shared import keys
+from shared.errors import UserError
+from console.monitor.monitor import run_monitor
+from console.monitor.record import JsonlEventLog, RerunLog
+from shared.proc import stop_on_signals
+from shared.zenoh_config import add_zenoh_arguments, session_from_args
+
+READY_LINE = "monitor: ready"  # on stderr once subscribed (tests and scripts wait for it)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot-id", metavar="ID", help="monitor only this robot (default: every robot found)")
+    p.add_argument("--record", metavar="FILE.rrd", help="record telemetry and events to a rerun file")
+    p.add_argument("--events", metavar="FILE.jsonl", help="record every event, one JSON line each")
+    p.add_argument("--duration", metavar="S", help="stop after S seconds (default: until Ctrl-C or SIGTERM)")
+    add_zenoh_arguments(p)
+
+
+def _duration(raw: str | None) -> float | None:
+    if raw is None:
+        return None
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise UserError(f"--duration {raw!r} is not allowed; use a positive number of seconds")
+    return value
+
+
+def _checked_args(args: argparse.Namespace) -> tuple[str | None, float | None]:
+    robot_id = args.robot_id
+    if robot_id is not None:
+        try:
+            keys.check_robot_id(robot_id)
+        except keys.BadRobotId as exc:
+            raise UserError(f"--robot-id: {exc}") from None
+    duration = _duration(args.duration)
+    if args.record is not None and Path(args.record).suffix != ".rrd":
+        raise UserError(f"--record {args.record!r} is not allowed; name a rerun file ending in .rrd")
+    if args.record is not None and args.events is not None \
+            and Path(args.record).resolve() == Path(args.events).resolve():
+        raise UserError("--record and --events name the same file; give two files")
+    return robot_id, duration
+
+
+def run(args: argparse.Namespace) -> int:
+    robot_id, duration = _checked_args(args)
+    with ExitStack() as stack:
+        sinks = []
+        if args.events is not None:
+            sinks.append(stack.enter_context(closing(JsonlEventLog(args.events))))
+        if args.record is not None:
+            sinks.append(stack.enter_context(closing(RerunLog(args.record))))
+        session = stack.enter_context(session_from_args(args))
+        stop = stack.enter_context(stop_on_signals())  # the loop ends within POLL_S, the recordings close
+        what = f"robot {robot_id}" if robot_id else "every robot"
+        result = run_monitor(
+            session, robot_id=robot_id, stop=stop, out=sys.stdout, sinks=sinks, duration_s=duration,
+            on_ready=lambda: print(f"{READY_LINE} (watching {what})", file=sys.stderr, flush=True),
+        )
+    for line in result.state.summary_lines():
+        print(f"monitor: {line}", file=sys.stderr)
+    if result.tap_overflows:
+        print(f"monitor: {result.tap_overflows} message(s) dropped: the loop fell behind", file=sys.stderr)
+    for sink in sinks:
+        if isinstance(sink, JsonlEventLog):
+            print(f"monitor: {sink.written} event(s) written to {sink.path}", file=sys.stderr)
+        elif isinstance(sink, RerunLog):
+            print(f"monitor: {sink.logged} message(s) recorded to {sink.path}", file=sys.stderr)
+    return 0
+

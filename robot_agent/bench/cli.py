@@ -1,0 +1,291 @@
+"""``stairpilot bench TARGET``: benchmarks, one registered function per target.
+
+Each target takes the parsed arguments and returns a JSON-able dict; ``--json``
+prints it as one JSON object, otherwise as ``key: value`` lines. Register a
+new target by adding it to :data:`TARGETS`.
+
+Target ``missions``: the acceptance sweep (robot_agent.mission.lockstep): the paper's
+three stair conditions x ascend/descend x ``--seeds``, with completed counts
+and the shock figures (peak 20 ms acceleration, free fall) per condition.
+
+Target ``latency``: abort latency from the client's ``abort()`` call to the
+stop command a stand-in driver receives, through a real ``stairpilot agent``
+child, p50/p99 over ``--aborts``, beside zenoh's one-way latency measured in
+the same run (robot_agent.bench.latency).
+
+Target ``lockstep``: real-time factor of a lockstep mission (simulator + agent
+core, one thread, robot_agent.mission.lockstep) of at least ``--duration`` simulated
+seconds: an ascent of the ``--stairs`` flight lengthened to LOCKSTEP_STEPS
+steps (paper-30-200: 62 s), median over ``--runs`` seeds, wall-clock and CPU.
+
+Target ``sim``: real-time factor of the mock robot (physics + sensors + truth,
+one thread) over an open-loop ascent of the paper's stairs, median of ``--runs``:
+wall-clock and process-CPU figures (on a shared machine the CPU figure is the
+one that says what one core can do).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+from shared.errors import UserError
+
+SIM_TARGET_RTF = 50.0  # the issue's target: ≥ 50x real time at ≥ 500 Hz physics
+LOCKSTEP_TARGET_RTF = 20.0  # the autonomy issue's target for a 60 s mission in lockstep
+LOCKSTEP_STEPS = 10  # 30°/200 mm with 10 steps: a 62 s ascent, the shortest past 60 s
+MIN_RUNS = 1
+
+Target = Callable[[argparse.Namespace], dict[str, Any]]
+
+
+def bench_sim(args: argparse.Namespace) -> dict[str, Any]:
+    from robot_agent.drivers.sim import Simulator
+    from robot_agent.drivers.sim import openloop as ol
+    from shared.messages import ActuatorCommand
+    from shared.profiles import load_robot, load_stairs
+
+    robot = load_robot(args.robot)
+    stairs = load_stairs(args.stairs)
+    script = ol.ascent_script(robot, ol.in_line_angles(robot))
+    runs: list[dict[str, float]] = []
+    outcome: dict[str, Any] = {}
+    for run in range(args.runs):
+        sim = Simulator(robot, stairs, seed=run, noise="default")
+        sim.reset(placement="ascend")
+        steps = round(args.duration / sim.dt)
+        commands = []
+        for i in range(steps):
+            speed, theta_f, theta_r = script(i * sim.dt, None)  # type: ignore[arg-type]
+            commands.append(
+                ActuatorCommand(
+                    seq=i,
+                    stamp_s=i * sim.dt,
+                    track_left_mps=speed,
+                    track_right_mps=speed,
+                    flipper_front_rad=theta_f,
+                    flipper_rear_rad=theta_r,
+                )
+            )
+        world = sim.world
+        advance = world.advance
+        physics = [0.0]
+
+        def timed_advance(n: int, dt: float, **kw: Any) -> None:
+            t0 = time.perf_counter()
+            advance(n, dt, **kw)
+            physics[0] += time.perf_counter() - t0
+
+        world.advance = timed_advance  # type: ignore[method-assign]
+        truth_time = 0.0
+        perf = time.perf_counter
+        wall0, cpu0 = perf(), time.process_time()
+        for cmd in commands:
+            sim.step(cmd)
+            t0 = perf()
+            sim.truth()
+            truth_time += perf() - t0
+        wall, cpu = perf() - wall0, time.process_time() - cpu0
+        sim_s = steps * sim.dt
+        runs.append(
+            {
+                "wall_s": wall,
+                "cpu_s": cpu,
+                "rtf_wall": sim_s / wall,
+                "rtf_cpu": sim_s / cpu if cpu > 0 else math.inf,
+                "us_per_sensor_step": wall / steps * 1e6,
+                "physics_share": physics[0] / wall,
+                "truth_share": truth_time / wall,
+            }
+        )
+        final = sim.truth()
+        outcome = {
+            "final_region": final.region,
+            "accel_peak_g": round(final.accel_peak_g, 2),
+            "failures": sorted({f.mode for f in sim.failures()}),
+        }
+    median = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+    return {
+        "target": "sim",
+        "robot": robot.name,
+        "stairs": stairs.name,
+        "sim_seconds": args.duration,
+        "runs": args.runs,
+        "physics_rate_hz": robot.sim.physics_rate,
+        "physics_steps_per_sensor_step": round(robot.sim.physics_rate / robot.imu.rate),
+        "sensor_rate_hz": robot.imu.rate,
+        "threads": 1,  # pymunk and the sensor models run in this one Python thread
+        "rtf_median": round(median["rtf_wall"], 1),
+        "rtf_cpu_median": round(median["rtf_cpu"], 1),
+        "rtf_runs": [round(r["rtf_wall"], 1) for r in runs],
+        "us_per_sensor_step": round(median["us_per_sensor_step"], 1),
+        "physics_share": round(median["physics_share"], 3),
+        "truth_share": round(median["truth_share"], 3),
+        "target_rtf": SIM_TARGET_RTF,
+        "meets_target": median["rtf_wall"] >= SIM_TARGET_RTF,
+        "outcome": outcome,
+    }
+
+
+PAPER_CONDITIONS = ("paper-30-200", "paper-30-300", "paper-45-200")  # the paper's §6.2 stairs, n = 4
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'0-19' or '3' or '0,2,5-7' -> the seeds (whole numbers ≥ 0)."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, _, hi = part.strip().partition("-")
+            a, b = int(lo), int(hi) if hi else int(lo)
+            if a < 0 or b < a:
+                raise ValueError
+            seeds.extend(range(a, b + 1))
+    except ValueError:
+        raise UserError(f"--seeds {text!r} is not allowed; expected seeds like 0-19, 3 or 0,2,5-7") from None
+    return seeds
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    return {"median": round(statistics.median(values), 3), "max": round(max(values), 3)}
+
+
+def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
+    """The acceptance sweep: every paper condition x both directions x the seeds, in lockstep."""
+    from robot_agent.mission.lockstep import MissionConfig, run_mission
+    from shared.messages import Direction
+    from shared.profiles import load_robot, load_stairs
+
+    robot = load_robot(args.robot)
+    seeds = parse_seeds(args.seeds)
+    mitigation = not args.no_shock_mitigation
+    conditions: list[dict[str, Any]] = []
+    not_completed: list[dict[str, Any]] = []
+    rtfs: list[float] = []
+    cpu_rtfs: list[float] = []
+    wall0 = time.perf_counter()
+    for name in PAPER_CONDITIONS:
+        stairs = load_stairs(name)
+        for direction in Direction:
+            results = []
+            for seed in seeds:
+                r = run_mission(MissionConfig(robot, stairs, direction, seed=seed, noise=args.noise,
+                                              shock_mitigation=mitigation))
+                results.append(r)
+                rtfs.append(r.realtime_factor)
+                cpu_rtfs.append(r.cpu_realtime_factor)
+                if r.outcome != "completed" or r.failures:
+                    not_completed.append({"stairs": name, "direction": direction.value, "seed": seed,
+                                          "outcome": r.outcome, "reason": r.reason})
+            shock_failures = sum(1 for r in results if any(f["mode"] == "excessive_shock" for f in r.failures))
+            conditions.append({
+                "stairs": name, "direction": direction.value, "missions": len(results),
+                "completed": sum(1 for r in results if r.outcome == "completed" and not r.failures),
+                "excessive_shock": shock_failures,
+                "peak_accel_g": _stats([r.peak_accel_g for r in results]),
+                "max_free_fall_mm": _stats([r.max_free_fall_mm for r in results]),
+                "duration_s": _stats([r.duration_s for r in results]),
+                "clearance_mm_min": min(r.clearance_mm for r in results),  # truth: outline past the last edge
+            })
+    return {
+        "target": "missions",
+        "robot": robot.name,
+        "seeds": f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else args.seeds,
+        "noise": args.noise,
+        "shock_mitigation": mitigation,
+        "missions": sum(c["missions"] for c in conditions),
+        "completed": sum(c["completed"] for c in conditions),
+        "conditions": conditions,
+        "not_completed": not_completed,
+        "realtime_factor_median": round(statistics.median(rtfs), 1),
+        "cpu_realtime_factor_median": round(statistics.median(cpu_rtfs), 1),
+        "realtime_factor_min": round(min(rtfs), 1),
+        "wall_s": round(time.perf_counter() - wall0, 1),
+    }
+
+
+def bench_lockstep(args: argparse.Namespace) -> dict[str, Any]:
+    """Real-time factor of one long mission in lockstep, median over ``--runs`` seeds."""
+    from robot_agent.mission.lockstep import MissionConfig, run_mission
+    from shared.messages import Direction
+    from shared.profiles import load_robot, load_stairs
+
+    robot = load_robot(args.robot)
+    base = load_stairs(args.stairs)
+    steps = max(base.steps, LOCKSTEP_STEPS)
+    stairs = dataclasses.replace(base, steps=steps, name=f"{base.name}, {steps} steps")
+    runs = [run_mission(MissionConfig(robot, stairs, Direction.ASCEND, seed=seed, noise=args.noise))
+            for seed in range(args.runs)]
+    short = [r.duration_s for r in runs if r.duration_s < args.duration]
+    if short:
+        raise UserError(f"the lockstep mission on {stairs.name} lasted {min(short):.1f} s, under --duration "
+                        f"{args.duration:g} s; pick longer stairs with --stairs")
+    median = statistics.median(r.realtime_factor for r in runs)
+    return {
+        "target": "lockstep",
+        "robot": robot.name,
+        "stairs": stairs.name,
+        "direction": "ascend",
+        "runs": args.runs,
+        "outcomes": sorted({r.outcome for r in runs}),
+        "sim_seconds_median": round(statistics.median(r.duration_s for r in runs), 2),
+        "ticks_per_sim_second": robot.supervisor.control_rate,
+        "threads": 1,  # the simulator and the agent core step in turn in this one thread
+        "rtf_median": round(median, 1),
+        "rtf_cpu_median": round(statistics.median(r.cpu_realtime_factor for r in runs), 1),
+        "rtf_runs": [r.realtime_factor for r in runs],
+        "us_per_tick": round(1e6 / (median * robot.supervisor.control_rate), 1),
+        "target_rtf": LOCKSTEP_TARGET_RTF,
+        "meets_target": median >= LOCKSTEP_TARGET_RTF,
+    }
+
+
+def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
+    """Abort latency through the real agent, beside zenoh's one-way latency (robot_agent.bench.latency)."""
+    from robot_agent.bench.latency import bench_latency as run_latency
+
+    return run_latency(args)
+
+
+TARGETS: dict[str, Target] = {
+    "sim": bench_sim,
+    "latency": bench_latency,
+    "missions": bench_missions,
+    "lockstep": bench_lockstep,
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("target", choices=sorted(TARGETS), help="what to benchmark")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--runs", type=int, default=3, help="repetitions; the median is reported (default 3)")
+    parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
+    parser.add_argument("--robot", default="kenaf", help="robot profile name or TOML path")
+    parser.add_argument("--stairs", default="paper-30-200", help="stair profile name or TOML path")
+    parser.add_argument("--aborts", type=int, default=200, help="latency: aborts to time (default 200)")
+    parser.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
+                        help="latency: the agent's actuator congestion control (default drop)")
+    parser.add_argument("--seeds", default="0-19", help="missions: seeds, e.g. 0-19 or 0,3,5-7 (default 0-19)")
+    parser.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
+                        help="missions: sensor noise preset (default: default)")
+    parser.add_argument("--no-shock-mitigation", action="store_true",
+                        help="missions: keep eq. (5) through the pitch-down phases (the paper's baseline)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.runs < MIN_RUNS:
+        raise UserError(f"--runs {args.runs} is not allowed; expected a whole number ≥ {MIN_RUNS}")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise UserError(f"--duration {args.duration} is not allowed; expected a time > 0 s")
+    result = TARGETS[args.target](args)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")
+    return 0

@@ -1,0 +1,282 @@
+"""``stairpilot bench latency``: how long an abort takes to stop the tracks, through the real agent.
+
+Set-up, all on loopback with a port of its own: ``stairpilot agent`` as a child
+process; in this process a stand-in driver (:class:`StandInDriver`: frames of a
+level robot at the IMU rate, an ideal flipper servo, subscribed to the
+actuator key) and an operator client.
+
+One trial: reset (after the first), arm, start; wait until the driver has been
+sent a moving command (tracks ≠ 0); then ``client.abort()`` and time it until
+the driver receives the first command with both tracks at 0 — the agent's hold
+output. So every figure includes the query's trip, the agent's wake-up and its
+core step, the publish and the actuator command's trip. The abort's Ack round
+trip is reported beside it.
+
+Next to it, zenoh's own one-way latency in the same run: ping-pong with an
+echo child process (``python -m robot_agent.bench.latency echo``), one way =
+round trip / 2, same payload size as a sensor frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import math
+import os
+import signal
+import statistics
+import sys
+import threading
+import time
+from contextlib import ExitStack
+from typing import Any
+
+LATENCY_TARGET_P99_S = 0.005  # the issue's target: abort to actuator, p99 ≤ 5 ms
+PING_COUNT = 1000
+PING_WARMUP = 50
+PING_PAYLOAD_BYTES = 160  # about a msgpack SensorFrame
+TRIAL_TIMEOUT_S = 1.0  # bound on every wait inside a trial
+READY_TIMEOUT_S = 90.0
+STAND_IN_FLIPPER_RAD = 0.5  # the stand-in robot's flippers start here (rad)
+
+
+def _quantiles(values: list[float]) -> dict[str, float]:
+    s = sorted(values)
+
+    def q(p: float) -> float:  # nearest rank
+        return s[min(len(s) - 1, max(0, math.ceil(p * len(s)) - 1))]
+
+    return {"p50_ms": round(q(0.5) * 1e3, 3), "p99_ms": round(q(0.99) * 1e3, 3),
+            "max_ms": round(s[-1] * 1e3, 3), "mean_ms": round(statistics.fmean(s) * 1e3, 3), "n": len(s)}
+
+
+class StandInDriver:
+    """A level robot at rest for the agent: frames at ``rate_hz``, flippers follow their
+    targets at once, belts integrate the commanded speeds. Records actuator arrivals."""
+
+    def __init__(self, session: Any, robot: Any, robot_id: str) -> None:
+        import zenoh
+
+        from shared import keys
+
+        self.rate_hz = robot.imu.rate
+        self._pub = session.declare_publisher(keys.sensors(robot_id), congestion_control=zenoh.CongestionControl.DROP,
+                                              priority=zenoh.Priority.REAL_TIME, express=True)
+        self._sub = session.declare_subscriber(keys.actuators(robot_id), self._on_command)
+        self._lock = threading.Lock()
+        self._flippers = (STAND_IN_FLIPPER_RAD, STAND_IN_FLIPPER_RAD)
+        self._speeds = (0.0, 0.0)
+        self._tracks = [0.0, 0.0]
+        self._watch_from: float | None = None
+        self.stopped_at: float | None = None  # first all-stop command after watch_stop()
+        self.moving = False  # the newest command drives the tracks
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="stand-in-driver", daemon=True)
+
+    def _on_command(self, sample: Any) -> None:  # zenoh thread
+        from shared.messages import ActuatorCommand
+        from shared.wire import decode
+
+        now = time.perf_counter()
+        cmd = decode(sample.payload, ActuatorCommand)
+        still = cmd.track_left_mps == 0.0 and cmd.track_right_mps == 0.0
+        with self._lock:
+            self._flippers = (cmd.flipper_front_rad, cmd.flipper_rear_rad)
+            self._speeds = (cmd.track_left_mps, cmd.track_right_mps)
+            self.moving = not still
+            if still and self._watch_from is not None and self.stopped_at is None and now >= self._watch_from:
+                self.stopped_at = now
+
+    def watch_stop(self, from_s: float) -> None:
+        with self._lock:
+            self._watch_from, self.stopped_at = from_s, None
+
+    def _run(self) -> None:
+        from shared.messages import SensorFrame
+        from shared.wire import encode
+
+        period = 1.0 / self.rate_hz
+        start = time.monotonic()
+        k = 0
+        while not self._stop.is_set():
+            k += 1
+            with self._lock:
+                front, rear = self._flippers
+                self._tracks[0] += self._speeds[0] * period
+                self._tracks[1] += self._speeds[1] * period
+                left, right = self._tracks
+            self._pub.put(encode(SensorFrame(seq=k, stamp_s=time.monotonic(), accel_mps2=(0.0, 0.0, 9.80665),
+                                             gyro_radps=(0.0, 0.0, 0.0), track_left_m=left, track_right_m=right,
+                                             flipper_front_rad=front, flipper_rear_rad=rear)))
+            self._stop.wait(max(0.0, start + k * period - time.monotonic()))
+
+    def start(self) -> StandInDriver:
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self._sub.undeclare()
+        self._pub.undeclare()
+
+
+def _wait(predicate: Any, timeout_s: float, beat: Any) -> bool:
+    deadline = time.perf_counter() + timeout_s
+    while not predicate():
+        if time.perf_counter() > deadline:
+            return False
+        beat()
+        time.sleep(0.0002)
+    return True
+
+
+def ping_pong(session: Any, key: str, count: int = PING_COUNT) -> list[float]:
+    """One-way latencies (s) = round trip / 2 to the echo child on ``key``/ping → ``key``/pong."""
+    import zenoh
+
+    got = threading.Event()
+    sub = session.declare_subscriber(f"{key}/pong", lambda _s: got.set())
+    pub = session.declare_publisher(f"{key}/ping", congestion_control=zenoh.CongestionControl.BLOCK,
+                                    priority=zenoh.Priority.REAL_TIME, express=True)
+    payload = bytes(PING_PAYLOAD_BYTES)
+    out: list[float] = []
+    try:
+        for i in range(count + PING_WARMUP):
+            got.clear()
+            t0 = time.perf_counter()
+            pub.put(payload)
+            if not got.wait(TRIAL_TIMEOUT_S):
+                continue
+            if i >= PING_WARMUP:
+                out.append((time.perf_counter() - t0) / 2.0)
+    finally:
+        sub.undeclare()
+        pub.undeclare()
+    return out
+
+
+def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
+
+    from robot_agent.mission.live import wait_for_link
+    from shared.client import HeartbeatPacer, StairpilotClient
+    from shared.discovery import wait_for_subscriber
+    from shared.errors import UserError
+    from shared.messages import Direction
+    from shared.proc import ChildProcess, free_port, stairpilot_argv
+    from shared.profiles import load_robot, load_stairs
+    from shared.zenoh_config import make_config, open_session
+
+    aborts = args.aborts
+    if aborts < 1:
+        raise UserError(f"--aborts {aborts} is not allowed; expected a whole number ≥ 1")
+    robot, stairs = load_robot(args.robot), load_stairs(args.stairs)
+    port, robot_id = free_port(), f"bench-{os.getpid()}"
+    qos = getattr(args, "actuator_qos", "drop")
+    zenoh_flags = ["--zenoh-port", str(port)]
+    with ExitStack() as stack:
+        session = stack.enter_context(open_session(make_config(listen_port=port)))
+        echo = stack.enter_context(ChildProcess(
+            [sys.executable, "-m", "robot_agent.bench.latency", "echo", str(port), f"bench/{robot_id}"], name="echo"))
+        agent = stack.enter_context(ChildProcess(stairpilot_argv(
+            "agent", "--robot", args.robot, "--robot-id", robot_id, "--actuator-qos", qos, *zenoh_flags), name="agent"))
+        echo.wait_for_line("echo ready", READY_TIMEOUT_S)
+        agent.wait_for_line("ready", READY_TIMEOUT_S)
+        driver = StandInDriver(session, robot, robot_id).start()
+        stack.callback(driver.close)
+        client = stack.enter_context(StairpilotClient(session, robot_id, "bench"))
+        wait_for_link(session, client, robot_id)
+        wait_for_subscriber(session, f"bench/{robot_id}/ping", 5.0)
+        pacer = HeartbeatPacer()
+
+        def beat() -> None:
+            if pacer.due(time.monotonic()):
+                client.beat()
+
+        beat()
+        for setup in (client.take_control(), client.set_stairs(stairs.incline, stairs.pitch, stairs.steps)):
+            if not setup.accepted:
+                raise UserError(f"bench latency: {setup.describe()}")
+        stops: list[float] = []
+        acks: list[float] = []
+        failed: list[str] = []
+        for i in range(aborts):
+            beat()
+            steps = ([client.reset] if i else []) + [lambda: client.arm(Direction.ASCEND), client.start]
+            results = [step() for step in steps]
+            bad = [r.describe() for r in results if not r.accepted]
+            if bad or not _wait(lambda: driver.moving, TRIAL_TIMEOUT_S, beat):
+                failed.append("; ".join(bad) or "the tracks were never commanded to move")
+                client.abort()
+                continue
+            t0 = time.perf_counter()
+            driver.watch_stop(t0)
+            result = client.abort()
+            if not result.accepted or not _wait(lambda: driver.stopped_at is not None, TRIAL_TIMEOUT_S, beat):
+                failed.append(result.describe() if not result.accepted else "no stop command arrived")
+                continue
+            stops.append(driver.stopped_at - t0)  # type: ignore[operator]
+            acks.append(result.elapsed_s)
+        one_way = ping_pong(session, f"bench/{robot_id}")
+    if not stops:
+        raise UserError(f"bench latency: no abort was timed ({failed[:3]})")
+    stop_q = _quantiles(stops)
+    return {
+        "target": "latency",
+        "robot": robot.name,
+        "aborts": aborts,
+        "timed": len(stops),
+        "failed": len(failed),
+        "failures": failed[:5],
+        "actuator_qos": qos,
+        "control_rate_hz": robot.supervisor.control_rate,
+        "abort_to_actuator": stop_q,
+        "abort_ack_round_trip": _quantiles(acks),
+        "zenoh_one_way": _quantiles(one_way) if one_way else None,
+        "target_p99_ms": LATENCY_TARGET_P99_S * 1e3,
+        "meets_target": stop_q["p99_ms"] <= LATENCY_TARGET_P99_S * 1e3,
+        "zenoh_version": importlib.metadata.version("eclipse-zenoh"),
+    }
+
+
+def echo_main(port: int, key: str) -> int:
+    """The ping-pong partner: every payload on ``key``/ping is put back on ``key``/pong, from
+    the subscriber callback itself (as zenoh's own z_pong does: the least work per trip)."""
+    import zenoh
+
+    from shared.zenoh_config import make_config, open_session
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    with open_session(make_config(connect_ports=[port])) as session:
+        pub = session.declare_publisher(f"{key}/pong", congestion_control=zenoh.CongestionControl.BLOCK,
+                                        priority=zenoh.Priority.REAL_TIME, express=True)
+        session.declare_subscriber(f"{key}/ping", lambda s: pub.put(s.payload))
+        print("echo ready", file=sys.stderr, flush=True)
+        stop.wait()
+    return 0
+
+
+def stand_in_main(port: int, robot_id: str) -> int:
+    """The stand-in driver as a process of its own (live tests run it at real-time priority)."""
+    from shared.profiles import load_robot
+    from shared.zenoh_config import make_config, open_session
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    with open_session(make_config(connect_ports=[port])) as session:
+        driver = StandInDriver(session, load_robot("kenaf"), robot_id).start()
+        print("stand-in ready", file=sys.stderr, flush=True)
+        stop.wait()
+        driver.close()
+    return 0
+
+
+USAGE = "usage: python -m robot_agent.bench.latency echo PORT KEY | standin PORT ROBOT_ID"
+
+if __name__ == "__main__":  # the bench's helper children
+    if len(sys.argv) == 4 and sys.argv[1] in ("echo", "standin"):
+        main = echo_main if sys.argv[1] == "echo" else stand_in_main
+        sys.exit(main(int(sys.argv[2]), sys.argv[3]))
+    print(USAGE, file=sys.stderr)
+    sys.exit(2)

@@ -1,0 +1,334 @@
+"""The agent's pure core: ``step(sensor_frame, operator_inputs, t) -> ActuatorCommand``.
+
+No I/O, no clock of its own: the edge (the zenoh node, or the lockstep mission
+runner) calls :meth:`AgentCore.step` once per control tick with the newest
+sensor frame (None if none arrived), the operator inputs that arrived since the
+last tick, and the agent-clock time t (s). After each step it reads
+``core.acks`` (one Ack per command, in the order given), ``core.events`` (what
+happened in this step; both lists are replaced at every step) and
+:meth:`AgentCore.telemetry`.
+
+One tick, in order (docs/autonomy.md):
+
+1. heartbeats refresh the authority; a holder whose heartbeat is too old is dropped;
+2. the frame (if any) updates the estimate;
+3. the supervisor runs — every tick, every phase — and a new hold pre-empts the
+   phase (→ safe hold); an abort in this tick's commands is part of its input;
+4. the commands, in order (an abort wins over the rest of its tick);
+5. auto-disarm; the climbing FSM takes at most one transition;
+6. the output: the hold output whenever motion is not allowed, else the
+   phase's control (rate-limited flipper references, track speeds).
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+from msgspec.structs import replace
+
+from robot_agent.core import authority as auth
+from robot_agent.core import commands
+from robot_agent.core import control
+from robot_agent.core import fsm
+from robot_agent.estimation import Estimate, Estimator
+from robot_agent.estimation.estimator import frame_is_finite
+from robot_agent.core.fsm import Trigger
+from robot_agent.laws.common import FlipperRefs
+from robot_agent.core.supervisor import (
+    SupervisorInputs,
+    SupervisorLimits,
+    hold_output,
+    motion_allowed,
+    supervise,
+)
+from shared import messages as m
+from shared.messages import ActuatorCommand, EventKind, Phase, RefusalCode, Telemetry
+from shared.profiles import RobotProfile
+
+
+class OperatorInputs(msgspec.Struct, frozen=True):
+    """What arrived from operators since the last tick (arrival = this tick's t)."""
+
+    commands: tuple[m.Command, ...] = ()
+    heartbeats: tuple[m.Heartbeat, ...] = ()
+    manual: m.ManualSetpoint | None = None  # the newest manual setpoint, if one arrived
+    robot_id: str | None = None  # for telemetry and events; None keeps the core's own
+
+
+NO_INPUTS = OperatorInputs()
+
+
+class AgentCore:
+    """Estimator + FSM + control + supervisor for one robot (see the module docstring).
+
+    ``shock_mitigation=False`` keeps eq. (5)'s flipper angles through the
+    pitch-down phases: the paper's baseline, for comparison.
+    """
+
+    def __init__(self, robot: RobotProfile, *, robot_id: str = "robot", shock_mitigation: bool = True,
+                 estimator: Estimator | None = None) -> None:
+        self.robot = robot
+        self.robot_id = robot_id
+        self.shock_mitigation = shock_mitigation
+        self.limits = SupervisorLimits.from_profile(robot)
+        self.dt = 1.0 / robot.supervisor.control_rate
+        self.estimator = estimator or Estimator(robot)
+        self.state = commands.AgentState()
+        self.control = control.ControlState()
+        self.estimate: Estimate = self.estimator.last
+        self.acks: list[m.Ack] = []
+        self.events: list[m.Event] = []
+        self.refs: FlipperRefs | None = None  # flipper targets sent last tick
+        self.tracks = control.STOPPED
+        self.t_s = 0.0
+        self._incline_set = 0.0
+        self.last_course: fsm.Course | None = None  # the latest armed course (telemetry after completion)
+        self._newest_frame_t: float | None = None
+        self._frame_finite = True
+        self._manual: m.ManualSetpoint | None = None
+        self._manual_t: float | None = None
+        self._seq = self._event_seq = self._telemetry_seq = 0
+
+    # ------------------------------------------------------------ the tick
+
+    def step(self, frame: m.SensorFrame | None, inputs: OperatorInputs = NO_INPUTS, t: float = 0.0,
+             *, loop_overrun: bool = False) -> ActuatorCommand:
+        self.acks, self.events = [], []
+        self.t_s = t
+        if inputs.robot_id is not None:
+            self.robot_id = inputs.robot_id
+        st = self.state
+        a = st.authority
+        for hb in inputs.heartbeats:
+            a = auth.on_heartbeat(a, hb.operator_id, t)
+        a, lost = auth.expire(a, t, self.limits.heartbeat_timeout_s)
+        if lost:
+            self._event(EventKind.CONTROL, f"'{st.authority.holder}' lost control: heartbeat older than "
+                        f"{self.limits.heartbeat_timeout_s:.3f} s")
+        if inputs.manual is not None:
+            self._manual, self._manual_t = inputs.manual, t
+
+        if frame is not None:
+            self._newest_frame_t = t
+            self._frame_finite = frame_is_finite(frame)
+            self.estimate = self.estimator.update(frame)
+        est = self.estimate
+
+        abort = False
+        for c in inputs.commands:
+            abort = abort or isinstance(c, m.Abort)
+        sup_in = self._supervisor_inputs(st.fsm, a, est, t, abort, loop_overrun)
+        before = st.supervisor
+        sup = supervise(before, sup_in, self.limits)
+        st = commands.AgentState(st.fsm, sup, a, st.stairs, st.course, st.plans)
+        if sup.holding:
+            st = self._on_hold(before, st, est)
+
+        if inputs.commands:
+            tick = commands.Tick(t, self.robot, self.limits, sup_in, est.pitch_rad, est.roll_rad,
+                                 est.distance_m, self._sensors_problem(est, t), abort, self.shock_mitigation)
+            for cmd in inputs.commands:
+                new, ack, notes = commands.handle(st, cmd, tick)
+                if ack.accepted and isinstance(cmd, m.Arm):
+                    why = self._calibrate_level()
+                    if why:  # the arm is refused after all, and changes nothing
+                        new, ack, notes = commands.refuse(
+                            st, cmd, RefusalCode.NOT_LEVEL,
+                            f"arm {cmd.direction.value} refused: level calibration failed: {why}")
+                st = new
+                self.acks.append(ack)
+                for n in notes:
+                    self._event(n.kind, n.text, n.code, st.fsm.phase)
+        st = self._automatic(st, est, t)
+        self.state = st
+        if st.course is not None:
+            self.last_course = st.course
+        self._sync_incline()
+        return self._output(st, est, t)
+
+    def _supervisor_inputs(self, f: fsm.FsmState, a: auth.Authority, est: Estimate, t: float, abort: bool,
+                           overrun: bool) -> SupervisorInputs:
+        refs = self.refs
+        return SupervisorInputs(
+            t_s=t,
+            newest_frame_t_s=self._newest_frame_t,
+            frame_finite=self._frame_finite,
+            estimate_valid=est.valid,
+            pitch_rad=est.pitch_rad,
+            roll_rad=est.roll_rad,
+            flipper_front_ref_rad=refs.front if refs is not None else None,
+            flipper_front_meas_rad=est.flipper_front_rad,
+            flipper_rear_ref_rad=refs.rear if refs is not None else None,
+            flipper_rear_meas_rad=est.flipper_rear_rad,
+            last_heartbeat_t_s=a.heartbeat_t_s,
+            armed_or_moving=f.phase not in fsm.AT_REST_PHASES,
+            abort_requested=abort,
+            loop_overrun=overrun,
+        )
+
+    def _on_hold(self, before, st: commands.AgentState, est: Estimate) -> commands.AgentState:
+        """A new hold pre-empts whatever phase is running; a worse reason is reported."""
+        sup = st.supervisor
+        if not sup.holding:
+            return st
+        if not before.holding or sup.reason is not before.reason:
+            self._event(EventKind.HOLD, f"safe hold: {sup.reason.value} ({sup.detail})", sup.reason.value)
+        if fsm.may_fire(st.fsm, Trigger.HOLD):
+            new_fsm = fsm.fire(st.fsm, Trigger.HOLD, self.t_s, est.distance_m)
+            self._event(EventKind.PHASE, f"{st.fsm.phase.value} → safe_hold: {sup.reason.value}",
+                        sup.reason.value, Phase.SAFE_HOLD)
+            st = replace(st, fsm=new_fsm)
+        return st
+
+    def _calibrate_level(self) -> str | None:
+        """At arming the robot stands on a horizontal floor (paper §2.2): the estimator learns
+        its accelerometer bias there (docs/estimation.md). Returns why not, or None."""
+        calibrate = getattr(self.estimator, "calibrate_level", None)
+        return calibrate(self.robot.supervisor.level_tolerance) if calibrate is not None else None
+
+    def _sensors_problem(self, est: Estimate, t: float) -> str:
+        if self._newest_frame_t is None:
+            return "no sensor frame has arrived"
+        age = t - self._newest_frame_t
+        if age > self.limits.stale_after_s + 1e-9:
+            return f"sensors stale: newest frame {age:.3f} s old (limit {self.limits.stale_after_s:.3f} s)"
+        if not self._frame_finite or not est.valid:
+            return "sensors unusable: the newest frame is non-finite or the estimate is invalid"
+        return ""
+
+    def _automatic(self, st: commands.AgentState, est: Estimate, t: float) -> commands.AgentState:
+        """Auto-disarm, then at most one climbing transition (only while motion is allowed)."""
+        f = st.fsm
+        if f.phase is Phase.ARMED and t - f.phase_t_s >= self.robot.supervisor.auto_disarm - 1e-9:
+            new = fsm.fire(f, Trigger.DISARM, t, est.distance_m)
+            self._event(EventKind.PHASE, f"armed → idle: not started within "
+                        f"{self.robot.supervisor.auto_disarm:.0f} s (auto-disarm)", "", new.phase)
+            return replace(st, fsm=new, course=None)
+        if f.phase not in fsm.CLIMBING_PHASES or st.course is None or not motion_allowed(st.supervisor):
+            return st
+        snap = fsm.snapshot(f, st.course, t, est.pitch_rad, est.roll_rad, est.flipper_front_rad,
+                            est.flipper_rear_rad, est.distance_m)
+        new, tr = fsm.climb_step(f, st.course, snap, est.distance_m)
+        if new is f:
+            return st
+        if tr is not None:
+            self._event(EventKind.PHASE, f"{tr.source.value} → {tr.target.value}: {tr.why}", "", tr.target)
+        return replace(st, fsm=new, course=st.course if new.armed else None)
+
+    def _sync_incline(self) -> None:
+        """The estimator's θs for eq. (8): the armed stairs' inclination, 0 when disarmed."""
+        course = self.state.course
+        incline = course.plan.incline if course is not None else 0.0
+        if incline != self._incline_set:
+            self.estimator.set_stairs_incline(incline)
+            self._incline_set = incline
+
+    # ------------------------------------------------------------ the output
+
+    def _output(self, st: commands.AgentState, est: Estimate, t: float) -> ActuatorCommand:
+        measured = FlipperRefs(est.flipper_front_rad, est.flipper_rear_rad)
+        known = self._newest_frame_t is not None
+        previous = self.refs if self.refs is not None else (measured if known else None)
+        phase = st.fsm.phase
+        if not motion_allowed(st.supervisor):
+            hold = hold_output(st.supervisor)
+            fallback = previous or FlipperRefs(math.nan, math.nan)
+            refs = FlipperRefs(hold.flipper_front_rad if hold.flipper_front_rad is not None else fallback.front,
+                               hold.flipper_rear_rad if hold.flipper_rear_rad is not None else fallback.rear)
+            tracks = control.STOPPED
+        elif previous is None:
+            refs, tracks = FlipperRefs(math.nan, math.nan), control.STOPPED  # no target until measured
+        elif phase in fsm.CLIMBING_PHASES and st.course is not None:
+            landing = phase is Phase.PITCH_DOWN_ASCEND and fsm.cog_over_upper_floor(st.course, fsm.snapshot(
+                st.fsm, st.course, t, est.pitch_rad, est.roll_rad, est.flipper_front_rad, est.flipper_rear_rad,
+                est.distance_m))
+            target, self.control = control.climb_targets(phase, st.course, est.pitch_rad, landing, previous,
+                                                         self.control, st.fsm.climb_t_s, self.dt)
+            refs = control.limited(previous, target, self.robot, self.dt)
+            tracks = control.climb_tracks(phase, st.course, est.heading_error_rad, self.robot.tracks.max_speed)
+        elif phase is Phase.MANUAL:
+            tracks, refs = control.manual_command(self._fresh_manual(st, t), previous, self.robot, self.dt)
+        else:  # idle, armed, completed, paused: stand still, flippers where they were sent
+            refs, tracks = previous, control.STOPPED
+        if math.isfinite(refs.front) and math.isfinite(refs.rear):
+            self.refs = refs
+        self.tracks = tracks
+        self._seq += 1
+        return ActuatorCommand(seq=self._seq, stamp_s=t, track_left_mps=tracks.left, track_right_mps=tracks.right,
+                               flipper_front_rad=refs.front, flipper_rear_rad=refs.rear)
+
+    def _fresh_manual(self, st: commands.AgentState, t: float) -> m.ManualSetpoint | None:
+        """The manual setpoint if the holder sent it with the deadman held within the timeout."""
+        sp, arrived = self._manual, self._manual_t
+        if sp is None or arrived is None or not sp.deadman:
+            return None
+        if t - arrived > self.robot.supervisor.deadman_timeout + 1e-9:
+            return None
+        allowed, _code, _text = auth.may_command(st.authority, sp.operator_id, "manual_setpoint")
+        return sp if allowed else None
+
+    # ------------------------------------------------------------ what the edge reads
+
+    def _event(self, kind: EventKind, text: str, code: str = "", phase: Phase | None = None) -> None:
+        self._event_seq += 1
+        self.events.append(m.Event(robot_id=self.robot_id, seq=self._event_seq, stamp_s=self.t_s, kind=kind,
+                                   phase=phase or self.state.fsm.phase, text=text, code=code))
+
+    def info(self, text: str) -> None:
+        """An INFO event from the edge (e.g. the node shutting down), in the core's event sequence;
+        it appears in ``events`` until the next step."""
+        self._event(EventKind.INFO, text)
+
+    @property
+    def phase(self) -> Phase:
+        return self.state.fsm.phase
+
+    def telemetry(self) -> Telemetry:
+        """The robot's state after the last step (every number finite, as the wire wants)."""
+        st, est = self.state, self.estimate
+        refs = self.refs or FlipperRefs(est.flipper_front_rad, est.flipper_rear_rad)
+        link = self.t_s - self._newest_frame_t if self._newest_frame_t is not None else self.t_s
+        self._telemetry_seq += 1
+        return Telemetry(
+            robot_id=self.robot_id, seq=self._telemetry_seq, stamp_s=self.t_s, phase=st.fsm.phase,
+            direction=st.fsm.direction, armed=st.fsm.armed, manual=st.fsm.phase is Phase.MANUAL,
+            pitch_rad=_finite(est.pitch_rad), roll_rad=_finite(est.roll_rad),
+            heading_error_rad=est.heading_error_rad if est.heading_error_rad is None
+            else _finite(est.heading_error_rad),
+            flipper_front_rad=_finite(est.flipper_front_rad), flipper_rear_rad=_finite(est.flipper_rear_rad),
+            flipper_front_ref_rad=_finite(refs.front), flipper_rear_ref_rad=_finite(refs.rear),
+            track_left_mps=_finite(self.tracks.left), track_right_mps=_finite(self.tracks.right),
+            distance_m=_finite(est.distance_m), steps_passed=self.steps_passed(),
+            supervisor=st.supervisor.status, hold_reason=st.supervisor.reason,
+            controller=st.authority.holder or "", link_age_s=_finite(link),
+        )
+
+    def steps_passed(self) -> int:
+        """Step edges the CoG has passed in the climbing direction, from the phases and odometry."""
+        st, course = self.state, self.state.course
+        f = st.fsm
+        if f.phase is Phase.COMPLETED and self.last_course is not None:
+            return self.last_course.plan.steps
+        if course is None:
+            return 0
+        plan, n = course.plan, course.plan.steps
+        phase = f.climb_phase if f.phase in (Phase.PAUSED, Phase.SAFE_HOLD) else f.phase
+        travel = (self.estimate.distance_m - f.climb_travel0_m) * (1.0 if plan.speed >= 0 else -1.0)
+        if phase is Phase.NORMAL_CLIMBING_UP and plan.ascend is not None:
+            first = plan.ascend.cog_over_edge_travel + plan.ascend.normal_entry_offset - (n - 1) * plan.pitch
+            return max(0, min(n, sum(1 for k in range(n) if travel >= first + k * plan.pitch)))
+        if phase is Phase.PITCH_DOWN_ASCEND:
+            return n
+        if phase is Phase.NORMAL_CLIMBING_DOWN:
+            return max(1, min(n - 1, 1 + int(travel // plan.pitch)))
+        if phase is Phase.PITCH_DOWN_DESCEND:
+            return n - 1
+        return 0
+
+
+def _finite(x: float) -> float:
+    return x if math.isfinite(x) else 0.0
+
+
+__all__ = ["NO_INPUTS", "AgentCore", "OperatorInputs"]

@@ -1,0 +1,301 @@
+"""Operator commands → Ack (docs/autonomy.md, "Commands").
+
+Pure: :func:`handle` takes the agent's state, one command and what the tick
+knows, and returns the new state, the Ack and the notes the core turns into
+events. A refused command returns the very same state object: it changes
+nothing. Authority (robot_agent.core.authority) is checked first: moving commands
+only from the holder, abort and pause from anyone. An abort wins over every
+other command in its tick, whatever the order in which they arrived.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import msgspec
+from msgspec.structs import replace
+
+from robot_agent.core import authority as auth
+from robot_agent.core import fsm
+from robot_agent.core.fsm import Course, FsmState, Trigger
+from robot_agent.laws.plan import Plan, plan
+from robot_agent.core.supervisor import (
+    SupervisorInputs,
+    SupervisorLimits,
+    SupervisorState,
+    motion_allowed,
+    request_reset,
+    reset_refusal,
+)
+from shared import messages as m
+from shared.messages import Ack, Direction, EventKind, Phase, PlanPreview, RefusalCode
+from shared.profiles import ProfileError, RobotProfile, StairProfile, stairs_from_values
+
+
+class AgentState(msgspec.Struct, frozen=True):
+    """Everything the commands may change. ``AgentState()`` is the start."""
+
+    fsm: FsmState = msgspec.field(default_factory=FsmState)
+    supervisor: SupervisorState = msgspec.field(default_factory=SupervisorState)
+    authority: auth.Authority = msgspec.field(default_factory=auth.Authority)
+    stairs: StairProfile | None = None  # accepted by set_stairs
+    course: Course | None = None  # the armed plan; None when disarmed
+    plans: dict[Direction, Plan] | None = None  # both directions' plans of the stairs (set_stairs)
+
+
+class Tick(msgspec.Struct, frozen=True):
+    """What a command may look at in this tick (agent clock, SI)."""
+
+    t_s: float
+    robot: RobotProfile
+    limits: SupervisorLimits
+    sup_inputs: SupervisorInputs  # this tick's, as given to supervise (a reset uses the same)
+    pitch_rad: float
+    roll_rad: float
+    distance_m: float  # odometry, signed
+    sensors_problem: str = ""  # why the sensors are unusable for arming, "" when fresh and valid
+    abort_this_tick: bool = False
+    shock_mitigation: bool = True
+
+
+class Note(NamedTuple):
+    """Something for the event stream."""
+
+    kind: EventKind
+    text: str
+    code: str = ""
+
+
+Outcome = tuple[AgentState, Ack, list[Note]]
+
+
+def tag_of(cmd: object) -> str:
+    cfg = getattr(type(cmd), "__struct_config__", None)
+    tag = getattr(cfg, "tag", None)
+    return tag if isinstance(tag, str) else type(cmd).__name__
+
+
+def _ack(cmd: object, accepted: bool, code: RefusalCode, text: str, plan_: PlanPreview | None = None) -> Ack:
+    request_id = getattr(cmd, "request_id", "")
+    return Ack(request_id=request_id if isinstance(request_id, str) else "", command=tag_of(cmd)[:64],
+               accepted=accepted, code=code, text=text, plan=plan_)
+
+
+def refuse(state: AgentState, cmd: object, code: RefusalCode, text: str,
+           plan_: PlanPreview | None = None) -> Outcome:
+    """The refusal: the same state, an Ack with the code, a refusal event."""
+    return state, _ack(cmd, False, code, text, plan_), [Note(EventKind.REFUSAL, text, code.value)]
+
+
+def accept(state: AgentState, cmd: object, text: str, notes: list[Note] | None = None,
+           plan_: PlanPreview | None = None) -> Outcome:
+    return state, _ack(cmd, True, RefusalCode.NONE, text, plan_), notes or []
+
+
+def _to(state: AgentState, trigger: Trigger, tick: Tick, why: str,
+        direction: Direction | None = None) -> tuple[AgentState, Note]:
+    new_fsm = fsm.fire(state.fsm, trigger, tick.t_s, tick.distance_m, direction)
+    course = state.course if new_fsm.armed else None
+    note = Note(EventKind.PHASE, f"{state.fsm.phase.value} → {new_fsm.phase.value}: {why}")
+    return replace(state, fsm=new_fsm, course=course), note
+
+
+def _deg(rad: float) -> str:
+    return f"{math.degrees(rad):.1f}°"
+
+
+# ---------------------------------------------------------------- set stairs
+
+
+def merged_preview(ascend: Plan, descend: Plan) -> PlanPreview:
+    """One preview for both directions: feasible if either is; the reasons of a refused
+    direction prefixed with it; values of both (speed as ascend_/descend_speed_mps)."""
+    a, d = ascend.preview(), descend.preview()
+    if not ascend.feasible and not descend.feasible:
+        common = [r for r in a.reasons if r in d.reasons]
+        reasons = common + [f"ascend: {r}" for r in a.reasons if r not in common] \
+            + [f"descend: {r}" for r in d.reasons if r not in common]
+    else:
+        reasons = [f"{name}: {r}" for name, p in (("ascend", a), ("descend", d)) if not p.feasible
+                   for r in p.reasons]
+    values = {k: v for k, v in a.values.items() if k != "speed_mps"}
+    values.update({k: v for k, v in d.values.items() if k not in values and k != "speed_mps"})
+    values["ascend_speed_mps"] = ascend.speed
+    values["descend_speed_mps"] = descend.speed
+    return PlanPreview(feasible=ascend.feasible or descend.feasible, reasons=reasons, values=values)
+
+
+def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
+    if state.fsm.phase not in fsm.AT_REST_PHASES:
+        return refuse(state, cmd, RefusalCode.NOT_IDLE,
+                      f"set_stairs refused: the stairs can only change at rest (idle or completed), "
+                      f"not in {state.fsm.phase.value}")
+    values = (cmd.incline_rad, cmd.pitch_m)
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+        return refuse(state, cmd, RefusalCode.INVALID_STAIRS,
+                      f"set_stairs refused: incline {cmd.incline_rad!r} rad and pitch {cmd.pitch_m!r} m "
+                      "must be finite numbers")
+    try:
+        stairs = stairs_from_values(math.degrees(cmd.incline_rad), cmd.pitch_m * 1000.0, cmd.steps,
+                                    name="operator")
+    except ProfileError as exc:
+        return refuse(state, cmd, RefusalCode.INVALID_STAIRS, f"set_stairs refused: {exc}")
+    up, down = plan(tick.robot, stairs, Direction.ASCEND), plan(tick.robot, stairs, Direction.DESCEND)
+    preview = merged_preview(up, down)
+    shown = f"θs {_deg(stairs.incline)}, p {stairs.pitch * 1000:.0f} mm, n {stairs.steps}"
+    if not preview.feasible:
+        return refuse(state, cmd, RefusalCode.INVALID_STAIRS,
+                      f"set_stairs refused ({shown}): " + "; ".join(preview.reasons), preview)
+    ways = [d.value for d, p in ((Direction.ASCEND, up), (Direction.DESCEND, down)) if p.feasible]
+    text = f"stairs set ({shown}); feasible to {' and '.join(ways)}"
+    if len(ways) == 1:
+        text += "; " + "; ".join(preview.reasons)
+    plans = {Direction.ASCEND: up, Direction.DESCEND: down}
+    return accept(replace(state, stairs=stairs, plans=plans), cmd, text, [Note(EventKind.INFO, text)], preview)
+
+
+# ---------------------------------------------------------------- arm, start, pause, resume
+
+
+def _level_problem(tick: Tick) -> str:
+    tol = tick.robot.supervisor.level_tolerance
+    parts = [f"|{name}| {_deg(abs(v))} beyond {_deg(tol)}"
+             for name, v in (("pitch", tick.pitch_rad), ("roll", tick.roll_rad)) if not abs(v) <= tol]
+    return ", ".join(parts)
+
+
+def _arm(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
+    problems: list[tuple[RefusalCode, str]] = []
+    if state.fsm.phase not in fsm.AT_REST_PHASES:
+        problems.append((RefusalCode.NOT_IDLE, f"the robot is in {state.fsm.phase.value}, not idle"))
+    if not motion_allowed(state.supervisor):
+        problems.append((RefusalCode.HOLD_ACTIVE, "the supervisor holds the robot"
+                         + (f" ({state.supervisor.reason.value})" if state.supervisor.holding else
+                            " until it has seen the robot disarmed after the reset")))
+    planned: Plan | None = None
+    if state.stairs is None:
+        problems.append((RefusalCode.NO_STAIRS, "no stairs are set (send set_stairs first)"))
+    else:
+        cached = state.plans.get(cmd.direction) if state.plans is not None else None
+        planned = cached if cached is not None else plan(tick.robot, state.stairs, cmd.direction)
+        if not planned.feasible:
+            problems.append((RefusalCode.INVALID_STAIRS, "; ".join(planned.reasons)))
+    if tick.sensors_problem:
+        problems.append((RefusalCode.SENSORS_STALE, tick.sensors_problem))
+    level = _level_problem(tick)
+    if level:
+        problems.append((RefusalCode.NOT_LEVEL, f"not level: {level}"))
+    if problems:
+        text = f"arm {cmd.direction.value} refused: " + "; ".join(t for _c, t in problems)
+        return refuse(state, cmd, problems[0][0], text)
+    assert planned is not None
+    course = fsm.course_for(tick.robot, planned, tick.shock_mitigation)
+    new, note = _to(replace(state, course=course), Trigger.ARM, tick, f"armed to {cmd.direction.value}",
+                    cmd.direction)
+    return accept(new, cmd, f"armed to {cmd.direction.value}; send start within "
+                  f"{tick.robot.supervisor.auto_disarm:.0f} s", [note])
+
+
+def _start(state: AgentState, cmd: m.Start, tick: Tick) -> Outcome:
+    if not fsm.may_fire(state.fsm, Trigger.START):
+        return refuse(state, cmd, RefusalCode.NOT_ARMED,
+                      f"start refused: the robot is in {state.fsm.phase.value}, not armed")
+    if not motion_allowed(state.supervisor):
+        return refuse(state, cmd, RefusalCode.HOLD_ACTIVE, "start refused: the supervisor holds the robot")
+    new, note = _to(state, Trigger.START, tick, "started")
+    return accept(new, cmd, f"started: {new.fsm.phase.value}", [note])
+
+
+def _pause(state: AgentState, cmd: m.Pause, tick: Tick) -> Outcome:
+    if not fsm.may_fire(state.fsm, Trigger.PAUSE):
+        return refuse(state, cmd, RefusalCode.NOT_RUNNING,
+                      f"pause refused: the robot is in {state.fsm.phase.value}, not climbing")
+    new, note = _to(state, Trigger.PAUSE, tick, f"paused by {cmd.operator_id}")
+    return accept(new, cmd, f"paused in {state.fsm.phase.value}: tracks stopped, flippers held", [note])
+
+
+def _resume(state: AgentState, cmd: m.Resume, tick: Tick) -> Outcome:
+    if not fsm.may_fire(state.fsm, Trigger.RESUME):
+        return refuse(state, cmd, RefusalCode.NOT_PAUSED,
+                      f"resume refused: the robot is in {state.fsm.phase.value}, not paused")
+    if not motion_allowed(state.supervisor):
+        return refuse(state, cmd, RefusalCode.HOLD_ACTIVE, "resume refused: the supervisor holds the robot")
+    new, note = _to(state, Trigger.RESUME, tick, "resumed")
+    return accept(new, cmd, f"resumed {new.fsm.phase.value}", [note])
+
+
+# ---------------------------------------------------------------- abort, reset
+
+
+def _abort(state: AgentState, cmd: m.Abort, tick: Tick) -> Outcome:
+    # The core told the supervisor (abort_requested) before any command ran: it holds already.
+    return accept(state, cmd, f"abort from {cmd.operator_id}: safe hold, tracks stopped, flippers held; "
+                  "reset to clear")
+
+
+def _reset(state: AgentState, cmd: m.Reset, tick: Tick) -> Outcome:
+    sup: SupervisorState = state.supervisor
+    if not sup.holding or state.fsm.phase is not Phase.SAFE_HOLD:
+        return refuse(state, cmd, RefusalCode.NOT_HOLDING, "reset refused: the robot is not in safe hold")
+    code, why = reset_refusal(sup, tick.sup_inputs, tick.limits)
+    new_sup, accepted, text = request_reset(sup, tick.sup_inputs, tick.limits)
+    if not accepted:
+        return refuse(state, cmd, code, why or text)
+    new, note = _to(replace(state, supervisor=new_sup), Trigger.RESET, tick, "reset: disarmed")
+    return accept(new, cmd, text, [Note(EventKind.RESET, text), note])
+
+
+# ---------------------------------------------------------------- manual override, control
+
+
+def _manual(state: AgentState, cmd: m.ManualOverride, tick: Tick) -> Outcome:
+    if not cmd.enable:
+        if state.fsm.phase is not Phase.MANUAL:
+            return accept(state, cmd, "manual override was not on")
+        new, note = _to(state, Trigger.MANUAL_OFF, tick, "manual override off: disarmed")
+        return accept(new, cmd, "manual override off: idle, arm again to climb", [note])
+    if state.fsm.phase is Phase.MANUAL:
+        return accept(state, cmd, "manual override is already on")
+    if not motion_allowed(state.supervisor) or not fsm.may_fire(state.fsm, Trigger.MANUAL_ON):
+        return refuse(state, cmd, RefusalCode.HOLD_ACTIVE,
+                      "manual_override refused: the supervisor holds the robot; reset first")
+    new, note = _to(state, Trigger.MANUAL_ON, tick, f"manual override by {cmd.operator_id}")
+    return accept(new, cmd, "manual override on: drive with the deadman held", [note])
+
+
+def _take(state: AgentState, cmd: m.TakeControl, tick: Tick) -> Outcome:
+    d = auth.take_control(state.authority, cmd.operator_id, tick.t_s, tick.limits.heartbeat_timeout_s)
+    if not d.accepted:
+        return refuse(state, cmd, d.code, d.text)
+    return accept(replace(state, authority=d.state), cmd, d.text, [Note(EventKind.CONTROL, d.text)])
+
+
+def _release(state: AgentState, cmd: m.ReleaseControl, tick: Tick) -> Outcome:
+    d = auth.release_control(state.authority, cmd.operator_id, tick.t_s)
+    if not d.accepted:
+        return refuse(state, cmd, d.code, d.text)
+    return accept(replace(state, authority=d.state), cmd, d.text, [Note(EventKind.CONTROL, d.text)])
+
+
+_HANDLERS = {
+    m.SetStairs: _set_stairs, m.Arm: _arm, m.Start: _start, m.Pause: _pause, m.Resume: _resume,
+    m.Abort: _abort, m.Reset: _reset, m.ManualOverride: _manual, m.TakeControl: _take,
+    m.ReleaseControl: _release,
+}
+
+
+def handle(state: AgentState, cmd: object, tick: Tick) -> Outcome:
+    """One command: authority first, then abort-wins, then the command's own rules."""
+    handler = _HANDLERS.get(type(cmd))
+    if handler is None:
+        return refuse(state, cmd, RefusalCode.UNKNOWN_COMMAND,
+                      f"unknown command {tag_of(cmd)!r}; known: {', '.join(sorted(m.COMMANDS))}")
+    name = tag_of(cmd)
+    allowed, code, text = auth.may_command(state.authority, cmd.operator_id, name)  # type: ignore[attr-defined]
+    if not allowed:
+        return refuse(state, cmd, code, text)
+    if tick.abort_this_tick and not isinstance(cmd, m.Abort):
+        return refuse(state, cmd, RefusalCode.HOLD_ACTIVE,
+                      f"{name} refused: an abort arrived in the same tick and wins")
+    return handler(state, cmd, tick)

@@ -1,0 +1,96 @@
+"""``stairpilot mission``: one scripted stair mission on the simulated robot, in lockstep.
+
+Exit 0 completed, 1 failed / aborted / timeout, 2 refused or bad arguments (a
+one-line reason). ``--json`` prints one JSON object with exactly the keys of
+:data:`robot_agent.mission.lockstep.RESULT_KEYS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from robot_agent.mission.lockstep import (
+    HEADING_SPREAD_DEG,
+    MissionConfig,
+    MissionResult,
+    run_mission,
+)
+from shared import profiles
+from shared.cli_args import number, stairs_from_args, whole
+from shared.errors import UserError
+from shared.messages import Direction
+
+EXIT_CODES = {"completed": 0, "failed": 1, "aborted": 1, "timeout": 1, "refused": 2}
+DEFAULT_TIMEOUT_S = 180.0
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", default="kenaf", help="robot profile name or path (default: kenaf)")
+    p.add_argument("--stairs", help="stair profile name or path (or give --incline, --pitch, --steps)")
+    p.add_argument("--incline", metavar="DEG", help="stair inclination θs in degrees")
+    p.add_argument("--pitch", metavar="MM", help="distance between step edges p in millimetres")
+    p.add_argument("--steps", metavar="N", help="number of steps n")
+    p.add_argument("--direction", required=True, metavar="ascend|descend", help="climb up or down")
+    p.add_argument("--seed", default="0", metavar="N", help="seed of the simulator and the start heading (default 0)")
+    p.add_argument("--noise", default="default", metavar="|".join(HEADING_SPREAD_DEG),
+                   help="sensor noise and start heading spread (default: default)")
+    p.add_argument("--no-shock-mitigation", action="store_true",
+                   help="keep eq. (5)'s flipper angles through the pitch-down phases (the paper's baseline)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--timeout", default=str(DEFAULT_TIMEOUT_S), metavar="S",
+                   help=f"simulated seconds before giving up (default {DEFAULT_TIMEOUT_S:g})")
+    from robot_agent.mission import live as mission_live
+
+    mission_live.add_arguments(p)
+
+
+def config_from_args(args: argparse.Namespace) -> MissionConfig:
+    try:
+        direction = Direction(args.direction)
+    except ValueError:
+        raise UserError(f"--direction must be ascend or descend, got {args.direction!r}") from None
+    if args.noise not in HEADING_SPREAD_DEG:
+        raise UserError(f"--noise must be one of {', '.join(HEADING_SPREAD_DEG)}, got {args.noise!r}")
+    seed = whole("--seed", args.seed, 0)
+    timeout = number("--timeout", args.timeout, "seconds")
+    if timeout <= 0:
+        raise UserError(f"--timeout must be more than 0 s, got {args.timeout!r}")
+    robot = profiles.load_robot(args.robot)
+    stairs = stairs_from_args(args)
+    return MissionConfig(robot, stairs, direction, seed=seed, noise=args.noise,
+                         shock_mitigation=not args.no_shock_mitigation, timeout_s=timeout)
+
+
+def format_result(cfg: MissionConfig, r: MissionResult) -> str:
+    """A few lines for a person (degrees, millimetres, g)."""
+    s = cfg.stairs
+    head = (f"{cfg.robot.name} {cfg.direction.value} on {s.name} (θs {math.degrees(s.incline):.0f}°, "
+            f"p {s.pitch * 1000:.0f} mm, n {s.steps}), seed {cfg.seed}, noise {cfg.noise}"
+            + ("" if cfg.shock_mitigation else ", no shock mitigation"))
+    lines = [head, f"{r.outcome.upper()}: {r.reason}"]
+    if r.outcome == "refused":
+        return "\n".join(lines)
+    lines.append("phases: " + " → ".join(f"{p['phase']} ({p['t_s']:.1f} s)" for p in r.phases))
+    lines += [f"failure: {f['mode']} at {f['t_s']:.2f} s: {f['detail']}" for f in r.failures]
+    lines.append(
+        f"duration {r.duration_s:.1f} s simulated ({r.realtime_factor:.0f}x real time); "
+        f"peak acceleration {r.peak_accel_g:.2f} g (20 ms mean); free fall {r.max_free_fall_mm:.0f} mm; "
+        f"max |roll| {r.max_abs_roll_deg:.1f}°; max |heading error| {r.max_abs_heading_error_deg:.1f}°; "
+        f"final pitch {r.final_pitch_deg:.1f}°")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "live", False):
+        from robot_agent.mission import live as mission_live
+
+        return mission_live.run(args)
+    cfg = config_from_args(args)
+    result = run_mission(cfg)
+    if args.json:
+        print(json.dumps(result.as_dict()))
+    else:
+        print(format_result(cfg, result))
+    return EXIT_CODES[result.outcome]

@@ -1,0 +1,322 @@
+"""``stairpilot mission --live``: the scripted mission of the lockstep runner, over zenoh in real time.
+
+The same operator script (:func:`robot_agent.mission.lockstep.default_script`: take
+control and set the stairs at 0 s, arm at 0.5 s, start at 1 s, a heartbeat every
+0.1 s) and the same result (:class:`robot_agent.mission.lockstep.MissionResult`, printed
+by ``mission_cli.format_result`` or as JSON with the keys of ``RESULT_KEYS``),
+but sent through :class:`shared.client.StairpilotClient` to a real-time
+``stairpilot sim`` and ``stairpilot agent``. Without ``--robot-id`` the command
+starts both as child processes (stopped on exit, Ctrl-C included); with it, it
+drives the robot already running under that id.
+
+Figures come from the simulator's truth topic when it is there (peak
+acceleration, free fall, roll, heading, final pitch, clearance) and are NaN
+(null in JSON) when not; failure events from its log when it is our child.
+Times are seconds since the script started, on this process's clock (events
+are placed with the agent-to-local clock offset seen in telemetry).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import tempfile
+import time
+from collections.abc import Callable
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from robot_agent.mission.lockstep import (
+    HEARTBEAT_PERIOD_S,
+    OPERATOR_ID,
+    MissionConfig,
+    MissionResult,
+    Outcome,
+    clearance_past_last_edge,
+    default_script,
+    initial_heading_error,
+)
+from shared.rerun_target import RERUN_CHOICES, parse_rerun
+from shared import keys
+from shared.client import HeartbeatPacer, StairpilotClient
+from shared.discovery import wait_for_queryable
+from shared.errors import UserError
+from shared.messages import Direction, EventKind, Phase, SupervisorState, WireError
+from shared.proc import ChildProcess, stairpilot_argv
+from shared.zenoh_config import add_zenoh_arguments, open_local_session, open_session, zenoh_target
+
+POLL_S = 0.01  # the operator loop's period (heartbeats are paced by HeartbeatPacer)
+READY_TIMEOUT_S = 90.0  # child start-up: imports alone take seconds on a loaded machine
+LINK_TIMEOUT_S = 10.0  # then until commands are served and telemetry shows fresh sensors
+FRESH_LINK_S = 0.05  # telemetry link age that says the agent hears the driver
+FAILURE_LINE = re.compile(r"failure (?P<mode>\w+) at t = (?P<t>[-\d.]+) s: (?P<detail>.*)$")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The --live flags, added to ``stairpilot mission``'s own."""
+    g = p.add_argument_group("live (over zenoh, in real time)")
+    g.add_argument("--live", action="store_true",
+                   help="run through zenoh against a real-time simulator and agent (started here "
+                        "unless --robot-id names running ones)")
+    g.add_argument("--robot-id", metavar="ID", help="live: drive this already running robot instead")
+    g.add_argument("--rerun", default="off", metavar="MODE",
+                   help=f"live: rerun logging of the children: {RERUN_CHOICES} (save=F.rrd: agent F.rrd, "
+                        "simulator F.sim.rrd)")
+    add_zenoh_arguments(p)
+
+
+# ---------------------------------------------------------------- truth and failures
+
+
+@dataclass
+class TruthWatch:
+    """The simulator's truth topic: the newest sample and the extremes seen."""
+
+    latest: Any = None
+    first: Any = None
+    max_abs_roll: float = 0.0
+    max_abs_heading: float = 0.0
+    count: int = 0
+
+    def on_sample(self, sample: zenoh.Sample) -> None:  # zenoh thread: decode, store
+        from robot_agent.drivers.sim.messages import decode_truth
+
+        try:
+            truth = decode_truth(sample.payload)
+        except WireError:
+            return
+        self.first = self.first or truth
+        self.latest = truth
+        self.max_abs_roll = max(self.max_abs_roll, abs(truth.roll_rad))
+        self.max_abs_heading = max(self.max_abs_heading, abs(truth.heading_rad))
+        self.count += 1
+
+
+def failures_in_log(text: str) -> list[dict[str, Any]]:
+    """Failure events in a ``stairpilot sim`` log (mode, sim time s, detail), oldest first."""
+    out = []
+    for line in text.splitlines():
+        if mt := FAILURE_LINE.search(line):
+            out.append({"mode": mt["mode"], "t_s": float(mt["t"]), "detail": mt["detail"]})
+    return out
+
+
+# ---------------------------------------------------------------- the operator loop
+
+
+@dataclass
+class _Run:
+    outcome: Outcome | None = None
+    reason: str = ""
+    hold_t: float | None = None
+    stop_at: float = math.inf
+    phases: list[dict[str, Any]] = field(default_factory=list)
+    acks: list[Any] = field(default_factory=list)
+    events: list[Any] = field(default_factory=list)
+
+
+def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | None = None,
+          failures: Callable[[], list[dict[str, Any]]] = list, clock: Callable[[], float] = time.monotonic,
+          sleep: Callable[[float], None] = time.sleep) -> MissionResult:
+    """Run the scripted operator through ``client`` until the mission ends; see the module doc."""
+    script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction, OPERATOR_ID))
+    script.sort(key=lambda s: s.t_s)
+    pacer = HeartbeatPacer(HEARTBEAT_PERIOD_S)
+    run = _Run()
+    first = client.latest_telemetry()
+    run.phases.append({"phase": first.telemetry.phase.value if first else Phase.IDLE.value, "t_s": 0.0})
+    offset = math.inf  # local arrival − agent stamp, its minimum: the clock offset plus the least transit
+    truth0 = truth.latest if truth is not None else None
+    t0 = clock()
+    t = 0.0
+    while True:
+        now = clock()
+        t = now - t0
+        if pacer.due(now):
+            client.beat()
+        while script and script[0].t_s <= t and run.outcome is None:
+            result = client.send(script.pop(0).command)
+            if result.ack is not None:
+                run.acks.append(result.ack)
+            if not result.accepted:
+                run.outcome, run.reason = "refused", result.describe()
+        sample = client.latest_telemetry()
+        if sample is not None:
+            offset = min(offset, sample.received_s - sample.telemetry.stamp_s)
+        for ev in client.events():
+            run.events.append(ev)
+            if ev.kind is EventKind.PHASE and ev.phase.value != run.phases[-1]["phase"]:
+                at = ev.stamp_s + offset - t0 if math.isfinite(offset) else t
+                run.phases.append({"phase": ev.phase.value, "t_s": round(max(0.0, at), 3)})
+        tel = sample.telemetry if sample is not None else None
+        if tel is not None and run.hold_t is None and (tel.phase is Phase.SAFE_HOLD
+                                                       or tel.supervisor is SupervisorState.HOLD):
+            run.hold_t = t
+            if run.outcome is None:
+                run.outcome, run.reason = "aborted", f"safe hold: {tel.hold_reason.value}"
+            run.stop_at = min(run.stop_at, t + cfg.hold_linger_s)
+        if run.outcome is None and tel is not None and tel.phase is Phase.COMPLETED:
+            run.outcome, run.reason = "completed", "completed: level past the last edge"
+        if run.outcome not in ("failed", "refused") and (found := failures()):
+            f0 = found[0]
+            run.outcome, run.reason = "failed", f"{f0['mode']} at {f0['t_s']:.2f} s: {f0['detail']}"
+            run.stop_at = min(cfg.timeout_s, t + cfg.failure_linger_s)
+        if run.outcome in ("completed", "refused"):
+            break
+        if run.outcome in ("aborted", "failed") and t >= run.stop_at:
+            break
+        if t >= cfg.timeout_s:
+            if run.outcome is None:
+                phase = tel.phase.value if tel is not None else "unknown"
+                run.outcome, run.reason = "timeout", f"no completion within {cfg.timeout_s:g} s (in {phase})"
+            break
+        sleep(POLL_S)
+    return _result(cfg, run, t, truth, truth0, failures())
+
+
+def _result(cfg: MissionConfig, run: _Run, wall_s: float, truth: TruthWatch | None, truth0: Any,
+            found: list[dict[str, Any]]) -> MissionResult:
+    nan = float("nan")
+    last = truth.latest if truth is not None else None
+    sim_s = (last.t_s - truth0.t_s) if last is not None and truth0 is not None else nan
+    t_sim0 = truth0.t_s if truth0 is not None else 0.0
+    assert run.outcome is not None
+    return MissionResult(
+        outcome=run.outcome, reason=run.reason,
+        failures=[{**f, "t_s": round(f["t_s"] - t_sim0, 3)} for f in found],
+        phases=run.phases, duration_s=round(wall_s, 3),
+        peak_accel_g=round(last.accel_peak_g, 3) if last is not None else nan,
+        max_free_fall_mm=round(last.free_fall_m * 1000.0, 1) if last is not None else nan,
+        max_abs_roll_deg=round(math.degrees(truth.max_abs_roll), 2) if last is not None else nan,
+        max_abs_heading_error_deg=round(math.degrees(truth.max_abs_heading), 2) if last is not None else nan,
+        final_pitch_deg=round(math.degrees(last.pitch_rad), 2) if last is not None else nan,
+        realtime_factor=round(sim_s / wall_s, 2) if wall_s > 0 and math.isfinite(sim_s) else nan,
+        hold_t_s=run.hold_t,
+        clearance_mm=round(clearance_past_last_edge(cfg.robot, cfg.stairs, cfg.direction, last) * 1000.0, 1)
+        if last is not None else nan,
+        acks=run.acks, events=run.events,
+    )
+
+
+# ---------------------------------------------------------------- children and the command
+
+
+def stairs_toml(stairs: Any) -> str:
+    """A stair profile file for the simulator child (file units: degrees, millimetres)."""
+    return (f'name = "{stairs.name}"\nincline_deg = {math.degrees(stairs.incline)!r}\n'
+            f"pitch_mm = {stairs.pitch * 1000.0!r}\nsteps = {stairs.steps}\nwidth_mm = {stairs.width * 1000.0!r}\n"
+            f'riser = "{stairs.riser}"\ntread_friction = {stairs.tread_friction!r}\n'
+            f"nosing_friction = {stairs.nosing_friction!r}\n")
+
+
+def _rerun_args(text: str, recording_id: str) -> tuple[list[str], list[str]]:
+    """(agent's, simulator's) --rerun flags: one recording id, a file each when saving."""
+    target = parse_rerun(text)
+    if target.kind == "off":
+        return [], []
+    if target.kind == "save":
+        path = Path(target.where)
+        sim_path = path.with_name(path.stem + ".sim" + (path.suffix or ".rrd"))
+        return (["--rerun", f"save={path}", "--recording-id", recording_id],
+                ["--rerun", f"save={sim_path}", "--recording-id", recording_id])
+    sim_target = "connect" if target.kind == "spawn" else f"connect={target.where}"  # one viewer for both
+    return (["--rerun", text, "--recording-id", recording_id], ["--rerun", sim_target, "--recording-id", recording_id])
+
+
+def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfig, robot_id: str,
+                   zenoh_flags: list[str], log_dir: Path) -> ChildProcess:
+    """Start the simulator and the agent (stopped when ``stack`` closes); the simulator is returned."""
+    if args.stairs:
+        stairs_arg = args.stairs
+    else:
+        stairs_file = log_dir / "stairs.toml"
+        stairs_file.write_text(stairs_toml(cfg.stairs))
+        stairs_arg = str(stairs_file)
+    heading = cfg.heading_error_rad if cfg.heading_error_rad is not None else initial_heading_error(cfg.seed, cfg.noise)
+    agent_rerun, sim_rerun = _rerun_args(args.rerun, f"mission-{robot_id}")
+    sim = ChildProcess(stairpilot_argv(
+        "sim", "--robot", args.robot, "--stairs", stairs_arg, "--seed", str(cfg.seed), "--noise", cfg.noise,
+        "--placement", cfg.direction.value, "--heading-error", repr(math.degrees(heading)), "--robot-id", robot_id,
+        *sim_rerun, *zenoh_flags), name="sim", log_dir=log_dir)
+    agent = ChildProcess(stairpilot_argv(
+        "agent", "--robot", args.robot, "--robot-id", robot_id, *agent_rerun, *zenoh_flags,
+        *([] if cfg.shock_mitigation else ["--no-shock-mitigation"])), name="agent", log_dir=log_dir)
+    for child in (sim, agent):
+        stack.enter_context(child)
+    for child in (sim, agent):
+        child.wait_for_line(r"ready", READY_TIMEOUT_S)
+    return sim
+
+
+def wait_for_link(session: zenoh.Session, client: StairpilotClient, robot_id: str) -> None:
+    """Until the agent serves commands and its telemetry shows fresh sensor frames; UserError if not."""
+    if not wait_for_queryable(session, keys.command(robot_id, "abort"), LINK_TIMEOUT_S):
+        raise UserError(f"no agent serves robot {robot_id!r} (nothing answers on its command keys)")
+    deadline = time.monotonic() + LINK_TIMEOUT_S
+    while time.monotonic() < deadline:
+        sample = client.latest_telemetry()
+        if sample is not None and sample.telemetry.link_age_s < FRESH_LINK_S:
+            return
+        time.sleep(POLL_S)
+    raise UserError(f"robot {robot_id!r}: the agent's telemetry shows no fresh sensor frames "
+                    f"within {LINK_TIMEOUT_S:g} s (is its driver running?)")
+
+
+def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
+    """The live mission for ``stairpilot mission --live`` (children started unless --robot-id)."""
+    if args.robot_id is not None:
+        try:
+            keys.check_robot_id(args.robot_id)
+        except keys.BadRobotId as exc:
+            raise UserError(f"--robot-id: {exc}") from None
+    robot_id = args.robot_id or f"mission-{os.getpid()}"
+    config, port = zenoh_target(args)
+    if config is not None:
+        zenoh_flags, opener = ["--zenoh-config", args.zenoh_config], lambda: open_session(config)
+    else:
+        zenoh_flags, opener = ["--zenoh-port", str(port)], lambda: open_local_session(port)
+    with ExitStack() as stack:
+        session = stack.enter_context(opener())
+        truth = TruthWatch()
+        stack.callback(session.declare_subscriber(keys.truth(robot_id), truth.on_sample).undeclare)
+        client = stack.enter_context(StairpilotClient(session, robot_id, OPERATOR_ID))
+        failures: Callable[[], list[dict[str, Any]]] = list
+        if args.robot_id is None:
+            log_dir = Path(tempfile.mkdtemp(prefix="stairpilot-mission-"))
+            sim = start_children(stack, args, cfg, robot_id, zenoh_flags, log_dir)
+            failures = lambda: failures_in_log(sim.stderr_text())
+        wait_for_link(session, client, robot_id)
+        return drive(client, cfg, truth=truth, failures=failures)
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """``stairpilot mission --live``: exit codes as the lockstep mission's."""
+    from robot_agent.mission.cli import EXIT_CODES, config_from_args, format_result
+
+    cfg = config_from_args(args)
+    result = run_live(args, cfg)
+    if args.json:
+        print(json.dumps(_json_safe(result.as_dict())))
+    else:
+        print(format_result(cfg, result).replace("simulated", "live"))
+    return EXIT_CODES[result.outcome]
+
+
+__all__ = ["Direction", "TruthWatch", "add_arguments", "drive", "failures_in_log", "run", "run_live"]

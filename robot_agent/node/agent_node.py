@@ -1,0 +1,409 @@
+"""The robot agent as a zenoh node (``stairpilot agent``): the pure core behind a thin edge.
+
+One control loop on the monotonic clock at ``supervisor.control_rate`` with
+absolute deadlines (``start + k·period``, :class:`TickSchedule`). Each tick
+drains what the zenoh callbacks queued (they only enqueue raw payloads and
+query objects), decodes it (:mod:`robot_agent.node.inbox`), folds every sensor
+frame that arrived into the estimator and runs :meth:`AgentCore.step` once,
+then publishes the actuator command, the tick's events (every one) and, every
+``telemetry_every`` ticks, the telemetry; it replies each command query with
+the core's Ack for it, so a reply comes within one tick.
+
+An abort does not wait for the next tick: its query wakes the loop, which steps
+the core at once with the commands queued so far (the abort wins over the rest
+of its tick, so the extra step never adds motion).
+
+Time: the core's ``t`` is ``time.monotonic()`` of this process (on Linux the
+system-wide monotonic clock, the same one the client library stamps heartbeats
+with), so telemetry ``stamp_s`` compares with a local client's clock. The rerun
+timeline ``robot_time`` is the sensor stamps instead (the simulator logs truth
+on it). See docs/agent.md for the QoS choices and the figures.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import zenoh
+
+from robot_agent.node.inbox import (
+    InputCounts,
+    newest_manual,
+    read_command,
+    read_heartbeat,
+    read_manual,
+    read_sensor_frame,
+    refusal,
+    split_frames,
+)
+from robot_agent.node.report import PREFIX, NodeReport
+from robot_agent.node.schedule import ControlSchedule
+from robot_agent.core.agent_core import AgentCore, OperatorInputs
+from robot_agent.estimation.estimator import frame_is_finite
+from shared.rerun_target import RerunTarget
+from robot_agent.drivers.sim.node_core import CommandQueue, Histogram, RateLimiter
+from robot_agent.core.supervisor import LOOP_OVERRUN_TICKS
+from shared import keys
+from shared import messages as m
+from shared.errors import UserError
+from shared.messages import RefusalCode
+from shared.profiles import RobotProfile
+from shared.wire import WireError, encode
+from shared.zenoh_config import open_local_session, open_session
+
+if TYPE_CHECKING:
+    from robot_agent.node.rerun_log import AgentLogger
+
+TELEMETRY_RATE_HZ = 50.0
+SENSOR_QUEUE_LENGTH = 64  # 0.32 s of frames at 200 Hz: beyond that the oldest go (counted)
+OPERATOR_QUEUE_LENGTH = 256  # heartbeats / setpoints between two ticks; a flood drops the oldest
+QUERY_QUEUE_LENGTH = 256  # command queries waiting for a tick; beyond it the oldest goes unanswered
+SILENCE_PERIODS = 3  # frames resuming after this many periods of silence re-align the ticks
+ALIGN_OFFSET = 0.5  # ticks this many periods after the frames' arrival
+INFO_PERIOD_S = 5.0  # at most one "inputs dropped" info event per this long, only when counts changed
+LOG_INTERVAL_S = 1.0  # at most one line of each kind on stderr per second
+CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}
+SHUTDOWN_TEXT = "agent stopping: tracks stopped, flippers held; the robot is unattended"
+
+
+def _say(line: str) -> None:
+    print(f"{PREFIX} {line}", file=sys.stderr, flush=True)
+
+
+class AgentNode:
+    """One robot's agent on an open session. ``open()`` declares, ``run(stop)`` loops, ``close()``."""
+
+    def __init__(self, session: zenoh.Session, robot: RobotProfile, robot_id: str, *,
+                 shock_mitigation: bool = True, clock: Callable[[], float] = time.monotonic,
+                 telemetry_rate_hz: float = TELEMETRY_RATE_HZ, actuator_congestion: str = "drop",
+                 logger: AgentLogger | None = None, say: Callable[[str], None] = _say) -> None:
+        if actuator_congestion not in CONGESTION:
+            raise UserError(f"actuator congestion {actuator_congestion!r} is not allowed; use drop or block")
+        self.session, self.robot, self.robot_id = session, robot, keys.check_robot_id(robot_id)
+        self.core = AgentCore(robot, robot_id=robot_id, shock_mitigation=shock_mitigation)
+        self.clock, self.logger, self.say = clock, logger, say
+        self.period_s = 1.0 / robot.supervisor.control_rate
+        self.stall_hold_s = robot.supervisor.heartbeat_timeout
+        self.telemetry_every = max(1, round(robot.supervisor.control_rate / telemetry_rate_hz))
+        self._actuator_congestion = CONGESTION[actuator_congestion]
+        self.counts = InputCounts()
+        self._sensors, self._beats, self._manual = (CommandQueue(SENSOR_QUEUE_LENGTH),
+                                                    CommandQueue(OPERATOR_QUEUE_LENGTH),
+                                                    CommandQueue(OPERATOR_QUEUE_LENGTH))
+        self._queries = CommandQueue(QUERY_QUEUE_LENGTH)  # the oldest dropped query is finalised: NO_REPLY
+        self._pending: list[tuple[Any, m.Command]] = []  # decoded, waiting for the core
+        self._urgent = threading.Event()  # an abort query arrived
+        self._frame_came = threading.Event()  # a sensor frame arrived since the last tick
+        self._declared: list[Any] = []
+        self.ticks, self.late = Histogram(), Histogram()
+        self.tick_count = self.urgent_steps = self.actuator_unsent = 0
+        self.schedule: ControlSchedule | None = None
+        self._last_arrival_s: float | None = None
+        self._align_to_s: float | None = None
+        self.frame_age = Histogram()  # newest frame's age when its tick took it
+        self._info_next_s = 0.0
+        self._last_seq = 0
+        self._info_reported = 0
+        self._log_late = RateLimiter(LOG_INTERVAL_S)
+
+    # ------------------------------------------------------------ zenoh edge
+
+    def open(self) -> AgentNode:
+        s, rid = self.session, self.robot_id
+        self._pub_actuators = s.declare_publisher(
+            keys.actuators(rid), congestion_control=self._actuator_congestion,
+            priority=zenoh.Priority.REAL_TIME, express=True)
+        self._pub_telemetry = s.declare_publisher(
+            keys.telemetry(rid), congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.DATA_HIGH)
+        self._pub_events = s.declare_publisher(
+            keys.events(rid), congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_LOW, reliability=zenoh.Reliability.RELIABLE)
+        self._declared = [
+            self._pub_actuators, self._pub_telemetry, self._pub_events,
+            s.declare_subscriber(keys.sensors(rid), self._on_frame),
+            s.declare_subscriber(keys.heartbeat(rid), lambda smp: self._beats.put(smp.payload.to_bytes())),
+            s.declare_subscriber(keys.manual(rid), lambda smp: self._manual.put(smp.payload.to_bytes())),
+            s.declare_queryable(keys.all_commands(rid), self._on_query, complete=True),
+        ]
+        # declared last: a client that sees the token finds every key served
+        self._token = s.liveliness().declare_token(keys.alive(rid))
+        return self
+
+    def _on_frame(self, sample: zenoh.Sample) -> None:  # zenoh thread: stamp the arrival, enqueue
+        self._sensors.put((self.clock(), sample.payload.to_bytes()))
+        self._frame_came.set()
+
+    def _on_query(self, query: zenoh.Query) -> None:  # zenoh thread: enqueue only (kept until replied)
+        self._queries.put(query)
+        if str(query.key_expr).endswith("/abort"):
+            self._urgent.set()
+
+    def close(self) -> None:
+        """Tell the driver to stop, answer what is still queued, undeclare (idempotent)."""
+        if not self._declared:
+            return
+        self._send_stop()
+        for query in self._queries.drain():
+            self._reply_err(query, b"the agent is stopping")
+        for query, _cmd in self._pending:
+            self._reply_err(query, b"the agent is stopping")
+        self._pending = []
+        declared, self._declared = self._declared, []
+        for entity in [self._token, *declared]:
+            try:
+                entity.undeclare()
+            except zenoh.ZError:
+                pass
+
+    def _send_stop(self) -> None:
+        """One last command: tracks 0, flippers at the last targets (the driver would stop
+        on its own after its command timeout; this stops it now)."""
+        refs = self.core.refs
+        if refs is None:
+            return
+        stop = m.ActuatorCommand(seq=self._last_seq + 1, stamp_s=self.clock(), track_left_mps=0.0,
+                                 track_right_mps=0.0, flipper_front_rad=refs.front, flipper_rear_rad=refs.rear)
+        self._put_actuator(stop)
+        self.core.info(SHUTDOWN_TEXT)  # the core's event seq: clients see no gap
+        for ev in self.core.events[-1:]:
+            self._put_event(ev)
+
+    # ------------------------------------------------------------ one step
+
+    def _take_inputs(self) -> tuple[list[m.SensorFrame], tuple[m.Heartbeat, ...], list[m.ManualSetpoint]]:
+        c = self.counts
+        frames: list[m.SensorFrame] = []
+        for arrived_s, payload in self._sensors.drain():
+            try:
+                frames.append(read_sensor_frame(payload))
+            except WireError:
+                c.sensor_dropped += 1
+                continue
+            if self._last_arrival_s is None or arrived_s - self._last_arrival_s > SILENCE_PERIODS * self.period_s:
+                self._align_to_s = arrived_s  # the first frame after a silence sets the tick phase
+            self._last_arrival_s = arrived_s
+        beats: list[m.Heartbeat] = []
+        for payload in self._beats.drain():
+            try:
+                beats.append(read_heartbeat(payload))
+            except WireError:
+                c.heartbeats_dropped += 1
+        setpoints: list[m.ManualSetpoint] = []
+        for payload in self._manual.drain():
+            try:
+                setpoints.append(read_manual(payload))
+            except WireError:
+                c.manual_dropped += 1
+        c.sensor_frames += len(frames)
+        c.heartbeats += len(beats)
+        c.manual += len(setpoints)
+        return frames, tuple(beats), setpoints
+
+    def _take_commands(self) -> None:
+        """Decode the queued queries: refusals are replied now, commands wait for the core."""
+        for query in self._queries.drain():
+            payload = query.payload
+            read = read_command(str(query.key_expr), payload.to_bytes() if payload is not None else None)
+            if isinstance(read, m.Ack):
+                self.counts.commands_refused += 1
+                self._reply(query, read)
+            else:
+                self._pending.append((query, read))
+
+    def step(self, now: float, *, overrun: bool = False, telemetry: bool = False, urgent: bool = False) -> bool:
+        """Run the core once at ``now`` (s, agent clock) and publish; False if an urgent
+        wake-up found no abort to act on (then nothing ran and everything waits)."""
+        self._urgent.clear()  # before draining: an abort queued after this wakes us again
+        self._take_commands()
+        if urgent:
+            if not any(isinstance(cmd, m.Abort) for _q, cmd in self._pending):
+                return False
+            self.urgent_steps += 1  # counted before the Ack goes out
+        self._frame_came.clear()  # before draining, as above
+        frames, beats, setpoints = self._take_inputs()
+        fold, frame = split_frames(frames)
+        core = self.core
+        for f in fold:  # every IMU sample reaches the filters; the step itself runs once
+            core.estimator.update(f)
+        self.counts.sensor_nonfinite += sum(1 for f in frames if not frame_is_finite(f))
+        pending, self._pending = self._pending, []
+        self.counts.commands += len(pending)
+        holder = core.state.authority.holder
+        inputs = OperatorInputs(commands=tuple(cmd for _q, cmd in pending), heartbeats=beats,
+                                manual=newest_manual(setpoints, holder), robot_id=self.robot_id)
+        command = core.step(frame, inputs, now, loop_overrun=overrun)
+        self._put_actuator(command)
+        for (query, cmd), ack in zip(pending, core.acks):
+            self._reply(query, ack if ack.request_id == cmd.request_id else _mismatch(cmd, ack))
+        self._maybe_info(now)
+        for ev in core.events:
+            self._put_event(ev)
+        robot_time = core.estimate.t_s
+        if telemetry:
+            tel = core.telemetry()
+            self._pub_telemetry.put(encode(tel))
+            if self.logger is not None:
+                self.logger.offer_telemetry(robot_time, tel, core.state.stairs)
+        if self.logger is not None and core.events:
+            self.logger.offer_events(robot_time, list(core.events))
+        return True
+
+    def _put_actuator(self, command: m.ActuatorCommand) -> None:
+        try:
+            payload = encode(command)
+        except WireError as exc:  # NaN flipper targets: nothing measured yet, no target to give
+            self.actuator_unsent += 1
+            if self.actuator_unsent == 1:  # normal until the first frame: said once, counted at exit
+                self.say(f"no actuator command sent until the flippers are measured ({exc})")
+            return
+        self._pub_actuators.put(payload)
+        self._last_seq = command.seq
+
+    def _put_event(self, ev: m.Event) -> None:
+        try:
+            self._pub_events.put(encode(ev))
+        except WireError as exc:
+            self.say(f"event not sent: {exc}")
+
+    def _reply(self, query: Any, ack: m.Ack) -> None:
+        try:  # a reply travels with its query's priority and congestion control (zenoh 1.10)
+            query.reply(query.key_expr, encode(ack), express=ack.command == "abort")
+        except (zenoh.ZError, WireError) as exc:  # the client is gone, or a bug in an Ack
+            self.say(f"could not reply to {ack.command!r}: {exc}")
+        finally:
+            query.drop()  # finalises the query: the client's get() returns now
+
+    def _reply_err(self, query: Any, text: bytes) -> None:
+        try:
+            query.reply_err(text)
+        except zenoh.ZError:
+            pass
+        finally:
+            query.drop()
+
+    def _maybe_info(self, now: float) -> None:
+        """A periodic info event when inputs were dropped since the last one (there is no
+        telemetry field for it); the same line on stderr."""
+        dropped = self.counts.dropped_total() + self._queries.dropped + self._sensors.dropped
+        if now < self._info_next_s or dropped == self._info_reported:
+            return
+        self._info_next_s, self._info_reported = now + INFO_PERIOD_S, dropped
+        c = self.counts
+        text = (f"inputs dropped since the agent started: {c.sensor_dropped} undecodable sensor frames, "
+                f"{self._sensors.dropped} frames overflowed, {c.heartbeats_dropped} heartbeats, "
+                f"{c.manual_dropped} manual setpoints, {c.commands_refused} commands refused unread, "
+                f"{self._queries.dropped} command queries overflowed; {self.missed_deadlines} missed deadlines")
+        self.core.info(text)  # the core's event seq: clients see no gap
+        self.say(text)
+
+    @property
+    def missed_deadlines(self) -> int:
+        return self.schedule.late if self.schedule is not None else 0
+
+    # ------------------------------------------------------------ the loop
+
+    def run(self, stop: threading.Event, *, on_ready: Callable[[], None] = lambda: None) -> NodeReport:
+        """Tick until ``stop`` is set (checked at least once per period).
+
+        Missed deadlines are skipped, not caught up in a burst (a controller gains
+        nothing from stale ticks): the tick after a stall is reported to the core as an
+        overrun, so only a loop that keeps missing (LOOP_OVERRUN_TICKS in a row) holds.
+        A stall of ``stall_hold_s`` or more (the heartbeat timeout: the loop was as
+        absent as a lost operator, and the driver may have stopped on its own) is
+        reported as LOOP_OVERRUN_TICKS overruns, so the robot holds until reset.
+        """
+        clock = self.clock
+        sched = self.schedule = ControlSchedule(self.period_s, clock())
+        forced = 0  # ticks still to report as overrun after a long stall
+        on_ready()
+        while not stop.is_set():
+            wait = sched.wait_s(clock())
+            if wait > 0.0:
+                if self._urgent.wait(wait):
+                    self.step(clock(), urgent=True)
+                    continue
+            elif not self._frame_came.is_set() and self._last_arrival_s is not None:
+                # late, and no frame queued: a long step (numpy holds the GIL) may have kept the
+                # callbacks out; wait for one, at most a period, so that it is not judged stale
+                self._frame_came.wait(self.period_s)
+            t0 = clock()
+            start = sched.start_tick(t0)
+            late_s = start.late_s
+            self.late.add(max(0.0, late_s))
+            if late_s >= self.stall_hold_s:
+                forced = LOOP_OVERRUN_TICKS
+            overrun = start.missed or forced > 0
+            forced = max(0, forced - 1)
+            if start.missed and (held := self._log_late.admit(t0)) is not None:
+                self.say(f"tick started {late_s * 1e3:.1f} ms late ({sched.late} late ticks, "
+                         f"{sched.skipped} deadlines skipped so far; {held} more late since the last line)")
+            self.tick_count += 1
+            self.step(t0, overrun=overrun, telemetry=self.tick_count % self.telemetry_every == 0)
+            if self._last_arrival_s is not None:
+                self.frame_age.add(max(0.0, t0 - self._last_arrival_s))
+            if self._align_to_s is not None:  # ticks half a period after the frames: jitter both ways
+                sched.align(self._align_to_s, ALIGN_OFFSET * self.period_s, clock())
+                self._align_to_s = None
+            self.ticks.add(clock() - t0)
+        return self.report()
+
+    def report(self) -> NodeReport:
+        sched = self.schedule
+        return NodeReport(
+            ticks=self.tick_count, urgent_steps=self.urgent_steps, missed_deadlines=self.missed_deadlines,
+            skipped_ticks=sched.skipped if sched is not None else 0, tick_p50_s=self.ticks.quantile(0.5),
+            tick_p99_s=self.ticks.quantile(0.99), tick_max_s=self.ticks.max_s,
+            late_p99_s=self.late.quantile(0.99), frame_age_p50_s=self.frame_age.quantile(0.5),
+            frame_age_p99_s=self.frame_age.quantile(0.99), counts=self.counts.as_dict(), actuator_unsent=self.actuator_unsent,
+            queries_dropped=self._queries.dropped,
+            rerun_dropped=self.logger.dropped if self.logger is not None else 0)
+
+
+def _mismatch(cmd: Any, ack: m.Ack) -> m.Ack:
+    """Never hand one client another's Ack: a core that broke its one-Ack-per-command order."""
+    return refusal(cmd.request_id, type(cmd).__struct_config__.tag, RefusalCode.MALFORMED,
+                   f"internal error: the core answered request {ack.request_id!r} here")
+
+
+RERUN_OFF = RerunTarget("off")
+
+
+def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun: RerunTarget = RERUN_OFF,
+         *, zenoh_port: int | None = None, recording_id: str | None = None, shock_mitigation: bool = True,
+         actuator_congestion: str = "drop", stop: threading.Event | None = None) -> int:
+    """Run the agent until ``stop`` is set. ``config``: a zenoh configuration (a
+    ``--zenoh-config`` file), or None to join this machine's loopback peers through the
+    rendezvous ``zenoh_port``. Bad arguments raise UserError. Returns the exit status."""
+    try:
+        robot_id = keys.check_robot_id(robot_id)
+    except keys.BadRobotId as exc:
+        raise UserError(str(exc)) from None
+    stop = stop or threading.Event()
+    recording_id = recording_id or f"agent-{robot_id}-{uuid.uuid4().hex[:12]}"
+    logger = None
+    if rerun.kind != "off":  # rerun takes a second to import: only when asked for
+        from robot_agent.node.rerun_log import open_logger
+
+        logger = open_logger(rerun, recording_id, robot, warn=lambda line: print(line, file=sys.stderr, flush=True))
+    try:
+        session = open_session(config) if config is not None else open_local_session(zenoh_port)
+        with session:
+            node = AgentNode(session, robot, robot_id, shock_mitigation=shock_mitigation,
+                             actuator_congestion=actuator_congestion, logger=logger).open()
+            where = f"; rerun recording {recording_id} ({rerun.kind} {rerun.where})".rstrip() if logger else ""
+            ready = (f"ready: robot {robot.name} as {robot_id!r} at {robot.supervisor.control_rate:g} Hz; "
+                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.all_commands(robot_id)}{where}")
+            try:
+                report = node.run(stop, on_ready=lambda: _say(ready))
+            finally:
+                node.close()
+    finally:
+        if logger is not None:
+            logger.close()
+    print(report.line(), file=sys.stderr, flush=True)
+    return 0

@@ -1,0 +1,51 @@
+"""``stairpilot agent``: the robot agent (autonomy core) as a zenoh node.
+
+Argument parsing only; the node is :func:`robot_agent.node.agent_node.main`. SIGTERM
+and SIGINT stop it cleanly (one last stop command to the driver, session
+closed, rerun flushed), exit 0. Bad input (the robot profile, the robot id, the
+zenoh config, a flag) is one line on stderr, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from shared.rerun_target import RERUN_CHOICES, parse_rerun
+from shared import keys, profiles
+from shared.errors import UserError
+from shared.proc import stop_on_signals
+from shared.zenoh_config import add_zenoh_arguments, zenoh_target
+
+ACTUATOR_QOS = ("drop", "block")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", default="kenaf", help="robot profile name or path (default: kenaf)")
+    p.add_argument("--robot-id", metavar="ID", help="zenoh robot id (default: the robot profile's name)")
+    p.add_argument("--rerun", default="off", metavar="MODE", help=f"rerun logging: {RERUN_CHOICES} (default off)")
+    p.add_argument("--recording-id", metavar="ID",
+                   help="rerun recording id (give the simulator the same one to log into one recording)")
+    p.add_argument("--no-shock-mitigation", action="store_true",
+                   help="keep eq. (5)'s flipper angles through the pitch-down phases (the paper's baseline)")
+    p.add_argument("--actuator-qos", default="drop", metavar="|".join(ACTUATOR_QOS),
+                   help="congestion control of the actuator commands (default drop: the newest wins)")
+    add_zenoh_arguments(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from robot_agent.node.agent_node import main  # zenoh loads only when the node runs
+
+    robot = profiles.load_robot(args.robot)
+    robot_id = args.robot_id or robot.name
+    try:
+        keys.check_robot_id(robot_id)
+    except keys.BadRobotId as exc:
+        raise UserError(f"--robot-id: {exc}") from None
+    if args.actuator_qos not in ACTUATOR_QOS:
+        raise UserError(f"--actuator-qos must be one of {', '.join(ACTUATOR_QOS)}, got {args.actuator_qos!r}")
+    target = parse_rerun(args.rerun)
+    config, port = zenoh_target(args)
+    with stop_on_signals() as stop:
+        return main(config, robot, robot_id, target, zenoh_port=port, recording_id=args.recording_id,
+                    shock_mitigation=not args.no_shock_mitigation, actuator_congestion=args.actuator_qos,
+                    stop=stop)
