@@ -2,7 +2,11 @@
 
 Each subcommand lives in its own module exposing ``add_arguments(parser)`` and
 ``run(args) -> int``; it is imported only when chosen, so ``--help`` is quick
-and one subcommand's dependencies never slow another.
+and one subcommand's dependencies never slow another. The table names those
+modules as strings and this module imports them by name (``importlib``) only
+when chosen: that is how the bottom layer can offer every command without
+importing the layers above it (docs/architecture.md). Every subcommand takes
+``--log-level`` (:mod:`shared.logs`).
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import argparse
 import importlib
 import sys
 
+from shared import logs
 from shared.errors import UserError
 
 # name -> (module, one-line help). Declaration order is the order in --help.
@@ -53,7 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     module = importlib.import_module(SUBCOMMANDS[name][0])
     parser = argparse.ArgumentParser(prog=f"stairpilot {name}", description=SUBCOMMANDS[name][1])
     module.add_arguments(parser)
+    logs.add_log_arguments(parser)
     args = parser.parse_args(argv[1:])
+    logs.setup(args.log_level)
     try:
         return int(module.run(args) or 0)
     except UserError as exc:

@@ -16,6 +16,7 @@ SENSORS = "hw/sensors"
 ACTUATORS = "hw/actuators"
 TRUTH = "sim/truth"
 SIM_STATUS = "sim/status"
+SIM_FAILURES = "sim/failures"  # ground-truth failures the simulator judged (GroundTruthFailure)
 TELEMETRY = "telemetry"
 EVENTS = "events"
 COMMAND = "cmd"  # queryables: stairpilot/<id>/cmd/<command name>
@@ -55,6 +56,10 @@ def truth(robot_id: str) -> str:
 
 def sim_status(robot_id: str) -> str:
     return key(robot_id, SIM_STATUS)
+
+
+def sim_failures(robot_id: str) -> str:
+    return key(robot_id, SIM_FAILURES)
 
 
 def telemetry(robot_id: str) -> str:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import enum
 import re
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import msgspec
 
@@ -39,6 +39,9 @@ __all__ = [
     "ActuatorCommand",
     "Telemetry",
     "Event",
+    "FAILURE_MODES",
+    "FailureMode",
+    "GroundTruthFailure",
     "SetStairs",
     "Arm",
     "Start",
@@ -245,6 +248,29 @@ class Event(_Wire, kw_only=True):
     code: str = ""  # a HoldReason or RefusalCode value, where one applies (EVENT_CODES)
 
 
+# ---------------------------------------------------------------- simulator ground truth -> tests, monitors
+
+# The paper's four failure modes (§3.3), as the simulator's ground-truth judges name them.
+FailureMode = Literal["slipping", "falling_backward", "direction_error", "excessive_shock"]
+FAILURE_MODES: tuple[str, ...] = ("slipping", "falling_backward", "direction_error", "excessive_shock")
+MAX_FAILURE_DETAIL = 200  # characters of a failure's description
+
+
+class GroundTruthFailure(_Wire, kw_only=True):
+    """Simulator driver -> missions, monitors, consoles: one failure its ground-truth judges saw.
+
+    Never read by the agent (it runs on internal sensors only). ``t_s`` is the
+    simulation time (s) the failure began; ``seq`` counts this driver's failures from 0.
+    """
+
+    schema: int = SCHEMA_VERSION
+    robot_id: str
+    seq: Seq
+    mode: FailureMode
+    t_s: float
+    detail: Annotated[str, msgspec.Meta(max_length=MAX_FAILURE_DETAIL)]
+
+
 # ---------------------------------------------------------------- operator -> agent
 
 
@@ -358,6 +384,7 @@ MESSAGE_TYPES: tuple[Any, ...] = (
     ActuatorCommand,
     Telemetry,
     Event,
+    GroundTruthFailure,
     *COMMANDS.values(),
     Command,
     Ack,

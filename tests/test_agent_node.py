@@ -20,7 +20,6 @@ from robot_agent.node.inbox import (
     split_frames,
 )
 from robot_agent.node.agent_node import AgentNode
-from robot_agent.node.schedule import ControlSchedule
 from shared import keys
 from shared import messages as m
 from shared.client import StairpilotClient
@@ -128,45 +127,6 @@ def test_the_holders_setpoint_wins_over_a_newer_one_from_an_observer():
     assert newest_manual([mine, theirs], "holder") is mine
     assert newest_manual([mine, theirs], None) is theirs
     assert newest_manual([], "holder") is None
-
-
-# ---------------------------------------------------------------- the tick schedule (counted, no clock)
-
-
-def test_ticks_keep_absolute_deadlines():
-    s = ControlSchedule(DT, 100.0)
-    for k in range(1, 1001):
-        assert s.deadline_s == pytest.approx(100.0 + k * DT, abs=1e-12)
-        start = s.start_tick(s.deadline_s + 0.3 * DT)  # every tick a bit late: no drift, no miss
-        assert not start.missed and start.skipped == 0
-    assert s.late == s.skipped == 0 and s.ticks == 1000
-
-
-def test_a_stall_skips_the_lost_slots_instead_of_bursting():
-    s = ControlSchedule(DT, 0.0)
-    s.start_tick(DT)  # tick 1 on time
-    start = s.start_tick(2 * DT + 7.5 * DT)  # tick 2 starts 7.5 periods late
-    assert start.missed and start.skipped == 7 and start.late_s == pytest.approx(7.5 * DT)
-    assert s.deadline_s == pytest.approx(10 * DT)  # the next slot still ahead, in phase
-    assert not s.start_tick(10 * DT).missed  # ... and on time again: one late tick, not a burst of eight
-    assert (s.late, s.skipped) == (1, 7)
-
-
-def test_exactly_one_period_late_is_late():
-    s = ControlSchedule(DT, 0.0)
-    assert s.start_tick(2 * DT).missed  # deadline DT, started at 2 DT
-    assert not ControlSchedule(DT, 0.0).start_tick(1.999 * DT).missed
-
-
-def test_aligning_puts_ticks_half_a_period_after_the_frames():
-    s = ControlSchedule(DT, 0.0)
-    s.start_tick(DT)
-    frame_at = 1.0 + 0.3 * DT  # a frame arrived here; the next frames come every DT after it
-    s.align(frame_at, 0.5 * DT, now_s=1.0 + 0.4 * DT)
-    assert s.deadline_s == pytest.approx(frame_at + 0.5 * DT)
-    assert not s.start_tick(s.deadline_s).missed and s.late == 0  # moving the phase is not lateness
-    s.align(frame_at, 0.5 * DT, now_s=frame_at + 3.7 * DT)  # aligned later: the next such time ahead
-    assert s.deadline_s == pytest.approx(frame_at + 4.5 * DT)
 
 
 # ---------------------------------------------------------------- one node, in-process, over zenoh

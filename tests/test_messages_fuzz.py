@@ -61,6 +61,8 @@ def _field_strategy(cls: type, name: str, hint: Any) -> st.SearchStrategy[Any]:
     if isinstance(base, type) and issubclass(base, msgspec.Struct):
         return message(base)
     origin = typing.get_origin(base)
+    if origin is typing.Literal:
+        return st.sampled_from(args)
     if origin is tuple:
         return st.tuples(*(_field_strategy(cls, name, a) for a in args))
     if origin is list:

@@ -17,7 +17,7 @@ import pytest
 from agent_live_helpers import realtime_prefix, wait_until
 
 from robot_agent.mission.lockstep import RESULT_KEYS, MissionConfig
-from robot_agent.mission.live import failures_in_log, run_live, stairs_toml
+from robot_agent.mission.live import FailureWatch, run_live, stairs_toml
 from shared import keys
 from shared.discovery import wait_for_token
 from shared.messages import Direction
@@ -95,11 +95,26 @@ def test_driving_a_running_robot_without_a_simulator(agent_with_stand_in):
     assert math.isnan(r.peak_accel_g) and math.isnan(r.final_pitch_deg)  # no truth topic: not made up
 
 
-def test_a_failure_line_of_the_simulator_is_read():
-    log = ("stairpilot sim: ready: ...\n"
-           "stairpilot sim: failure excessive_shock at t = 31.25 s: 20 ms mean acceleration 2.41 g > 2 g\n")
-    assert failures_in_log(log) == [{"mode": "excessive_shock", "t_s": 31.25,
-                                     "detail": "20 ms mean acceleration 2.41 g > 2 g"}]
+def test_failures_come_from_the_simulators_failure_key_in_their_order(zenoh_pair):
+    """What --live reads instead of a child's log: GroundTruthFailure messages, ordered by their seq
+    whatever order they arrive in; a payload that is not one is counted and ignored."""
+    from shared.messages import GroundTruthFailure
+    from shared.wire import encode
+
+    robot, operator = zenoh_pair
+    watch = FailureWatch()
+    sub = operator.declare_subscriber(keys.sim_failures("r-f"), watch.on_sample)
+    pub = robot.declare_publisher(keys.sim_failures("r-f"))
+    late = GroundTruthFailure(robot_id="r-f", seq=1, mode="slipping", t_s=40.5, detail="belt ran, no progress")
+    first = GroundTruthFailure(robot_id="r-f", seq=0, mode="excessive_shock", t_s=31.25,
+                               detail="20 ms mean acceleration 2.41 g > 2 g")
+    assert wait_until(lambda: (pub.put(b"\x00not msgpack"), watch.bad > 0)[1], 5.0)
+    for msg in (late, first):
+        pub.put(encode(msg))
+    assert wait_until(lambda: len(watch()) == 2, 5.0)
+    sub.undeclare()
+    assert [(f.mode, f.t_s) for f in watch()] == [("excessive_shock", 31.25), ("slipping", 40.5)]
+    assert watch()[0].text() == "excessive_shock at 31.25 s: 20 ms mean acceleration 2.41 g > 2 g"
 
 
 def test_typed_stairs_reach_the_simulator_unchanged(tmp_path):

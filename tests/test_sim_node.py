@@ -17,10 +17,6 @@ from robot_agent.drivers.sim.node_core import (
     COMMAND_TIMEOUT_S,
     CommandGate,
     CommandLimits,
-    CommandQueue,
-    Histogram,
-    RateLimiter,
-    TickSchedule,
     check_command,
 )
 from shared import keys
@@ -113,66 +109,6 @@ def test_the_newest_valid_command_drives_until_the_timeout_then_tracks_stop_and_
     assert gate.command_for(302, 0.0, (0.1, 0.0)) == resumed
     assert (gate.valid, gate.refused) == (2, 1)
     assert "finite" in gate.last_refusal
-
-
-def test_refusal_lines_are_rate_limited_and_say_how_many_were_held_back():
-    limiter = RateLimiter(1.0)
-    admitted = [limiter.admit(0.005 * i) for i in range(400)]  # a 200 Hz flood for 2 s
-    lines = [(i, held) for i, held in enumerate(admitted) if held is not None]
-    assert lines == [(0, 0), (200, 199)]
-
-
-def test_the_command_queue_keeps_the_newest_and_counts_what_it_dropped():
-    q = CommandQueue(maxlen=4)
-    for i in range(10):
-        q.put(bytes([i]))
-    assert q.drain() == [bytes([i]) for i in range(6, 10)]
-    assert q.dropped == 6 and q.drain() == []
-
-
-# ---------------------------------------------------------------- deadlines
-
-
-def test_deadlines_are_absolute_so_late_starts_never_accumulate_into_drift():
-    dt = 0.005
-    sched = TickSchedule(dt, start_s=100.0)
-    for k in range(1, 20001):
-        due = sched.deadline_s
-        assert due == pytest.approx(100.0 + k * dt, abs=1e-9)
-        sched.start_tick(due + 0.0009)  # every tick wakes 0.9 ms late
-    assert sched.missed == 0
-    assert sched.deadline_s == pytest.approx(100.0 + 20001 * dt, abs=1e-9)  # 100 s on: no drift
-
-
-def test_a_tick_a_whole_period_late_is_a_missed_deadline_and_the_next_catches_up_at_once():
-    sched = TickSchedule(0.005, start_s=0.0)
-    sched.start_tick(0.005)
-    start = sched.start_tick(0.0101 + 0.005)  # tick 2 (due 10 ms) starts at 15.1 ms
-    assert start.missed and start.late_s == pytest.approx(0.0051)
-    assert sched.wait_s(0.0152) == 0.0  # tick 3 (due 15 ms) runs at once
-    assert not sched.start_tick(0.0152).missed
-    assert sched.wait_s(0.0153) == pytest.approx(0.0047)  # tick 4 keeps its own deadline, 20 ms
-    assert (sched.missed, sched.skipped) == (1, 0)
-
-
-def test_after_a_long_stall_the_backlog_is_dropped_not_burst_out():
-    sched = TickSchedule(0.005, start_s=0.0, max_catch_up_s=0.25)
-    start = sched.start_tick(1.0 + 0.005)  # a 1 s stall before the first tick
-    assert start.missed and start.skipped == 200
-    assert 0.0 < sched.wait_s(1.0051) <= 0.005  # the schedule moved on: the next tick waits again
-
-
-def test_histogram_quantiles_agree_with_the_exact_ones_within_a_bin():
-    import numpy as np
-
-    rng = np.random.default_rng(7)
-    values = rng.gamma(2.0, 0.0002, 5000)  # tick-time-like: mostly 0.1-1 ms, a long tail
-    h = Histogram(bin_s=10e-6)
-    for v in values:
-        h.add(float(v))
-    for q in (0.5, 0.99):
-        assert h.quantile(q) == pytest.approx(float(np.quantile(values, q)), abs=10e-6)
-    assert h.max_s == pytest.approx(values.max())
 
 
 def test_sim_status_round_trips_and_refuses_what_is_not_one():
@@ -298,6 +234,30 @@ def test_a_valid_command_drives_the_robot_silence_stops_the_motors_and_sigterm_e
     assert child.running
     assert child.stop() == 0  # SIGTERM: a clean exit, with its summary line
     assert "stopped at t =" in child.stderr_text() and "Traceback" not in child.stderr_text()
+
+
+def test_a_failure_the_simulator_judges_is_published_on_its_failure_key(sim_node):
+    """Spinning in place turns the heading past the profile's 20° limit: a direction_error,
+    which reaches a subscriber as a typed GroundTruthFailure (nobody reads the node's log)."""
+    from robot_agent.mission.live import FailureWatch
+
+    child, session = sim_node("--seed", "1", "--noise", "none", robot_id="sim-fails")
+    watch = FailureWatch()
+    sub = session.declare_subscriber(keys.sim_failures("sim-fails"), watch.on_sample)
+    pub = session.declare_publisher(keys.actuators("sim-fails"))
+    seen = Collector(session, "sim-fails")
+    assert seen.wait(lambda: seen.truth is not None, 5.0)
+    deadline = time.monotonic() + 5.0
+    seq = 0
+    while not watch() and time.monotonic() < deadline:  # an agent at 50 Hz turning left on the spot
+        seq += 1
+        pub.put(encode(command(-0.2, 0.2, front=FOLDED, rear=FOLDED, seq=seq)))
+        time.sleep(0.02)
+    found = watch()
+    sub.undeclare()
+    assert found, child.stderr_text()[-1500:]
+    assert found[0].mode == "direction_error" and "heading" in found[0].detail
+    assert 0.0 < found[0].t_s < seen.truth.t_s + 1.0 and watch.bad == 0
 
 
 @pytest.mark.live

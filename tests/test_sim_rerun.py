@@ -13,7 +13,8 @@ import pytest
 
 from shared.rerun_target import DEFAULT_VIEWER_URL, RerunTarget, parse_rerun
 from robot_agent.drivers.sim.truth import Truth
-from robot_agent.drivers.sim.rerun_log import contact_points, open_recording, robot_strips, sagittal_pitch, stairs_strips
+from robot_agent.drivers.sim.rerun_log import contact_points, robot_strips, sagittal_pitch
+from shared.rerun_log import open_recording, stairs_strips
 from shared.errors import UserError
 from shared.proc import stairpilot_argv
 from shared.profiles import load_robot, load_stairs

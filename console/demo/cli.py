@@ -30,13 +30,14 @@ from shared.client import StairpilotClient
 from console.demo.launcher import DemoNodes, NotSettled, settle
 from shared.cli_args import seed as parse_seed
 from shared.errors import UserError
+from shared.logs import node_logger
 from shared.messages import Direction, Event, EventKind
 from shared.proc import ChildFailed, free_port
 from shared.zenoh_config import open_local_session
 
 DEFAULT_STAIRS = "paper-30-200"
 MISSION_TIMEOUT_S = 240.0  # wall seconds per climb; the paper's stairs take ~40 s
-PREFIX = "stairpilot demo:"
+LOG = node_logger("demo")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -48,11 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def say(line: str) -> None:
-    """Progress notes (and the children's PIDs) on stderr; mission lines go to stdout."""
-    try:
-        print(f"{PREFIX} {line}", file=sys.stderr, flush=True)
-    except (OSError, ValueError):
-        pass  # the terminal is gone (SIGHUP): cleanup must go on regardless
+    """Progress notes (and the children's PIDs) on the log (stderr); mission lines go to stdout.
+    A terminal that is gone (SIGHUP) is the logging module's to ignore: cleanup goes on."""
+    LOG.info(line)
 
 
 def show(line: str) -> None:

@@ -22,9 +22,10 @@ from shared.errors import UserError
 from console.monitor.monitor import run_monitor
 from console.monitor.record import JsonlEventLog, RerunLog
 from shared.proc import stop_on_signals
+from shared.logs import node_logger
 from shared.zenoh_config import add_zenoh_arguments, session_from_args
 
-READY_LINE = "monitor: ready"  # on stderr once subscribed (tests and scripts wait for it)
+LOG = node_logger("monitor")  # "stairpilot.monitor: ready (...)" once subscribed: tests and scripts wait for it
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -76,16 +77,16 @@ def run(args: argparse.Namespace) -> int:
         what = f"robot {robot_id}" if robot_id else "every robot"
         result = run_monitor(
             session, robot_id=robot_id, stop=stop, out=sys.stdout, sinks=sinks, duration_s=duration,
-            on_ready=lambda: print(f"{READY_LINE} (watching {what})", file=sys.stderr, flush=True),
+            on_ready=lambda: LOG.info("ready (watching %s)", what),
         )
     for line in result.state.summary_lines():
-        print(f"monitor: {line}", file=sys.stderr)
+        LOG.info(line)
     if result.tap_overflows:
-        print(f"monitor: {result.tap_overflows} message(s) dropped: the loop fell behind", file=sys.stderr)
+        LOG.warning("%d message(s) dropped: the loop fell behind", result.tap_overflows)
     for sink in sinks:
         if isinstance(sink, JsonlEventLog):
-            print(f"monitor: {sink.written} event(s) written to {sink.path}", file=sys.stderr)
+            LOG.info("%d event(s) written to %s", sink.written, sink.path)
         elif isinstance(sink, RerunLog):
-            print(f"monitor: {sink.logged} message(s) recorded to {sink.path}", file=sys.stderr)
+            LOG.info("%d message(s) recorded to %s", sink.logged, sink.path)
     return 0
 

@@ -11,7 +11,8 @@ drives the robot already running under that id.
 
 Figures come from the simulator's truth topic when it is there (peak
 acceleration, free fall, roll, heading, final pitch, clearance) and are NaN
-(null in JSON) when not; failure events from its log when it is our child.
+(null in JSON) when not; ground-truth failures from the simulator's failure
+topic (``keys.sim_failures``), whoever started it.
 Times are seconds since the script started, on this process's clock (events
 are placed with the agent-to-local clock offset seen in telemetry).
 """
@@ -22,8 +23,8 @@ import argparse
 import json
 import math
 import os
-import re
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -38,25 +39,25 @@ from robot_agent.mission.lockstep import (
     OPERATOR_ID,
     MissionConfig,
     MissionResult,
-    Outcome,
     clearance_past_last_edge,
     default_script,
     initial_heading_error,
 )
+from robot_agent.mission.judge import FailureSeen, MissionJudge
 from shared.rerun_target import RERUN_CHOICES, parse_rerun
 from shared import keys
 from shared.client import HeartbeatPacer, StairpilotClient
 from shared.discovery import wait_for_queryable
 from shared.errors import UserError
-from shared.messages import Direction, EventKind, Phase, SupervisorState, WireError
+from shared.messages import Direction, EventKind, GroundTruthFailure, Phase, SupervisorState, WireError
 from shared.proc import ChildProcess, stairpilot_argv
+from shared.wire import decode
 from shared.zenoh_config import add_zenoh_arguments, open_local_session, open_session, zenoh_target
 
 POLL_S = 0.01  # the operator loop's period (heartbeats are paced by HeartbeatPacer)
 READY_TIMEOUT_S = 90.0  # child start-up: imports alone take seconds on a loaded machine
 LINK_TIMEOUT_S = 10.0  # then until commands are served and telemetry shows fresh sensors
 FRESH_LINK_S = 0.05  # telemetry link age that says the agent hears the driver
-FAILURE_LINE = re.compile(r"failure (?P<mode>\w+) at t = (?P<t>[-\d.]+) s: (?P<detail>.*)$")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -99,13 +100,26 @@ class TruthWatch:
         self.count += 1
 
 
-def failures_in_log(text: str) -> list[dict[str, Any]]:
-    """Failure events in a ``stairpilot sim`` log (mode, sim time s, detail), oldest first."""
-    out = []
-    for line in text.splitlines():
-        if mt := FAILURE_LINE.search(line):
-            out.append({"mode": mt["mode"], "t_s": float(mt["t"]), "detail": mt["detail"]})
-    return out
+class FailureWatch:
+    """The simulator's ground-truth failure topic: every failure it judged, oldest first."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._seen: dict[int, FailureSeen] = {}
+        self.bad = 0  # payloads that were not a GroundTruthFailure
+
+    def on_sample(self, sample: zenoh.Sample) -> None:  # zenoh thread: decode, store
+        try:
+            msg = decode(sample.payload, GroundTruthFailure)
+        except WireError:
+            self.bad += 1
+            return
+        with self._lock:
+            self._seen[msg.seq] = FailureSeen(msg.mode, msg.t_s, msg.detail)
+
+    def __call__(self) -> list[FailureSeen]:
+        with self._lock:
+            return [self._seen[k] for k in sorted(self._seen)]
 
 
 # ---------------------------------------------------------------- the operator loop
@@ -113,23 +127,20 @@ def failures_in_log(text: str) -> list[dict[str, Any]]:
 
 @dataclass
 class _Run:
-    outcome: Outcome | None = None
-    reason: str = ""
-    hold_t: float | None = None
-    stop_at: float = math.inf
     phases: list[dict[str, Any]] = field(default_factory=list)
     acks: list[Any] = field(default_factory=list)
     events: list[Any] = field(default_factory=list)
 
 
 def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | None = None,
-          failures: Callable[[], list[dict[str, Any]]] = list, clock: Callable[[], float] = time.monotonic,
+          failures: Callable[[], list[FailureSeen]] = list, clock: Callable[[], float] = time.monotonic,
           sleep: Callable[[float], None] = time.sleep) -> MissionResult:
     """Run the scripted operator through ``client`` until the mission ends; see the module doc."""
     script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction, OPERATOR_ID))
     script.sort(key=lambda s: s.t_s)
     pacer = HeartbeatPacer(HEARTBEAT_PERIOD_S)
     run = _Run()
+    judge = MissionJudge(cfg.timeout_s, cfg.hold_linger_s, cfg.failure_linger_s)
     first = client.latest_telemetry()
     run.phases.append({"phase": first.telemetry.phase.value if first else Phase.IDLE.value, "t_s": 0.0})
     offset = math.inf  # local arrival − agent stamp, its minimum: the clock offset plus the least transit
@@ -141,12 +152,12 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
         t = now - t0
         if pacer.due(now):
             client.beat()
-        while script and script[0].t_s <= t and run.outcome is None:
+        while script and script[0].t_s <= t and judge.outcome is None:
             result = client.send(script.pop(0).command)
             if result.ack is not None:
                 run.acks.append(result.ack)
             if not result.accepted:
-                run.outcome, run.reason = "refused", result.describe()
+                judge.refused(result.describe())
         sample = client.latest_telemetry()
         if sample is not None:
             offset = min(offset, sample.received_s - sample.telemetry.stamp_s)
@@ -156,41 +167,26 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
                 at = ev.stamp_s + offset - t0 if math.isfinite(offset) else t
                 run.phases.append({"phase": ev.phase.value, "t_s": round(max(0.0, at), 3)})
         tel = sample.telemetry if sample is not None else None
-        if tel is not None and run.hold_t is None and (tel.phase is Phase.SAFE_HOLD
-                                                       or tel.supervisor is SupervisorState.HOLD):
-            run.hold_t = t
-            if run.outcome is None:
-                run.outcome, run.reason = "aborted", f"safe hold: {tel.hold_reason.value}"
-            run.stop_at = min(run.stop_at, t + cfg.hold_linger_s)
-        if run.outcome is None and tel is not None and tel.phase is Phase.COMPLETED:
-            run.outcome, run.reason = "completed", "completed: level past the last edge"
-        if run.outcome not in ("failed", "refused") and (found := failures()):
-            f0 = found[0]
-            run.outcome, run.reason = "failed", f"{f0['mode']} at {f0['t_s']:.2f} s: {f0['detail']}"
-            run.stop_at = min(cfg.timeout_s, t + cfg.failure_linger_s)
-        if run.outcome in ("completed", "refused"):
-            break
-        if run.outcome in ("aborted", "failed") and t >= run.stop_at:
-            break
-        if t >= cfg.timeout_s:
-            if run.outcome is None:
-                phase = tel.phase.value if tel is not None else "unknown"
-                run.outcome, run.reason = "timeout", f"no completion within {cfg.timeout_s:g} s (in {phase})"
+        if tel is not None:
+            judge.observe(t, held=tel.phase is Phase.SAFE_HOLD or tel.supervisor is SupervisorState.HOLD,
+                          hold_text=f"safe hold: {tel.hold_reason.value}", completed=tel.phase is Phase.COMPLETED)
+        judge.failures(t, failures())
+        if judge.over(t, tel.phase.value if tel is not None else "unknown"):
             break
         sleep(POLL_S)
-    return _result(cfg, run, t, truth, truth0, failures())
+    return _result(cfg, judge, run, t, truth, truth0, failures())
 
 
-def _result(cfg: MissionConfig, run: _Run, wall_s: float, truth: TruthWatch | None, truth0: Any,
-            found: list[dict[str, Any]]) -> MissionResult:
+def _result(cfg: MissionConfig, judge: MissionJudge, run: _Run, wall_s: float, truth: TruthWatch | None,
+            truth0: Any, found: list[FailureSeen]) -> MissionResult:
     nan = float("nan")
     last = truth.latest if truth is not None else None
     sim_s = (last.t_s - truth0.t_s) if last is not None and truth0 is not None else nan
     t_sim0 = truth0.t_s if truth0 is not None else 0.0
-    assert run.outcome is not None
+    assert judge.outcome is not None
     return MissionResult(
-        outcome=run.outcome, reason=run.reason,
-        failures=[{**f, "t_s": round(f["t_s"] - t_sim0, 3)} for f in found],
+        outcome=judge.outcome, reason=judge.reason,
+        failures=[{"mode": f.mode, "t_s": round(f.t_s - t_sim0, 3), "detail": f.detail} for f in found],
         phases=run.phases, duration_s=round(wall_s, 3),
         peak_accel_g=round(last.accel_peak_g, 3) if last is not None else nan,
         max_free_fall_mm=round(last.free_fall_m * 1000.0, 1) if last is not None else nan,
@@ -198,7 +194,7 @@ def _result(cfg: MissionConfig, run: _Run, wall_s: float, truth: TruthWatch | No
         max_abs_heading_error_deg=round(math.degrees(truth.max_abs_heading), 2) if last is not None else nan,
         final_pitch_deg=round(math.degrees(last.pitch_rad), 2) if last is not None else nan,
         realtime_factor=round(sim_s / wall_s, 2) if wall_s > 0 and math.isfinite(sim_s) else nan,
-        hold_t_s=run.hold_t,
+        hold_t_s=judge.hold_t_s,
         clearance_mm=round(clearance_past_last_edge(cfg.robot, cfg.stairs, cfg.direction, last) * 1000.0, 1)
         if last is not None else nan,
         acks=run.acks, events=run.events,
@@ -286,12 +282,12 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
         session = stack.enter_context(opener())
         truth = TruthWatch()
         stack.callback(session.declare_subscriber(keys.truth(robot_id), truth.on_sample).undeclare)
+        failures = FailureWatch()
+        stack.callback(session.declare_subscriber(keys.sim_failures(robot_id), failures.on_sample).undeclare)
         client = stack.enter_context(StairpilotClient(session, robot_id, OPERATOR_ID))
-        failures: Callable[[], list[dict[str, Any]]] = list
         if args.robot_id is None:
             log_dir = Path(tempfile.mkdtemp(prefix="stairpilot-mission-"))
-            sim = start_children(stack, args, cfg, robot_id, zenoh_flags, log_dir)
-            failures = lambda: failures_in_log(sim.stderr_text())
+            start_children(stack, args, cfg, robot_id, zenoh_flags, log_dir)
         wait_for_link(session, client, robot_id)
         return drive(client, cfg, truth=truth, failures=failures)
 
@@ -319,4 +315,4 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_CODES[result.outcome]
 
 
-__all__ = ["Direction", "TruthWatch", "add_arguments", "drive", "failures_in_log", "run", "run_live"]
+__all__ = ["Direction", "FailureWatch", "TruthWatch", "add_arguments", "drive", "run", "run_live"]

@@ -20,20 +20,19 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from robot_agent.core.agent_core import NO_INPUTS, AgentCore, OperatorInputs
 from robot_agent.drivers.sim import Simulator
+from robot_agent.mission.judge import FailureSeen, MissionJudge, Outcome
 from shared import messages as m
 from shared.messages import Direction, Phase
 from shared.profiles import RobotProfile, StairProfile
 from shared.robot_geometry import Pose, outline_world
 from shared.stair_geometry import edge
 
-Outcome = Literal["completed", "failed", "aborted", "refused", "timeout"]
-OUTCOMES: tuple[str, ...] = ("completed", "failed", "aborted", "refused", "timeout")
 RESULT_KEYS = (
     "outcome", "reason", "failures", "phases", "duration_s", "peak_accel_g", "max_free_fall_mm",
     "max_abs_roll_deg", "max_abs_heading_error_deg", "final_pitch_deg", "realtime_factor",
@@ -216,10 +215,7 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
     events: list[m.Event] = []
     trace: list[dict[str, float | str]] = []
     max_roll = max_heading = 0.0
-    outcome: Outcome | None = None
-    reason = ""
-    hold_t: float | None = None
-    stop_at = cfg.timeout_s
+    judge = MissionJudge(cfg.timeout_s, cfg.hold_linger_s, cfg.failure_linger_s)
     t = 0.0
     tick = 0
     script_ids = {s.command.request_id for s in script}
@@ -227,32 +223,18 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
     while True:
         for ack in core.acks:
             acks.append(ack)
-            if not ack.accepted and ack.request_id in script_ids and outcome is None:
-                outcome, reason = "refused", ack.text
+            if not ack.accepted and ack.request_id in script_ids:
+                judge.refused(ack.text)
         for ev in core.events:
             events.append(ev)
             if ev.kind is m.EventKind.PHASE and ev.phase.value != phases[-1]["phase"]:
                 phases.append({"phase": ev.phase.value, "t_s": round(ev.stamp_s, 3)})
-        if hold_t is None and core.phase is Phase.SAFE_HOLD:
-            hold_t = t
-            sup = core.state.supervisor
-            if outcome is None:
-                outcome, reason = "aborted", f"safe hold: {sup.reason.value} ({sup.detail})"
-            stop_at = min(stop_at, t + cfg.hold_linger_s)
-        if outcome is None and core.phase is Phase.COMPLETED:
-            outcome, reason = "completed", "completed: level past the last edge"
-        if outcome != "failed" and outcome != "refused":
-            fails = sim.failures()
-            if fails:  # a failure outranks every other ending, a hold included
-                outcome, reason = "failed", f"{fails[0].mode} at {fails[0].t_s:.2f} s: {fails[0].detail}"
-                stop_at = min(cfg.timeout_s, t + cfg.failure_linger_s)
-        if outcome in ("completed", "refused"):
-            break
-        if outcome in ("aborted", "failed") and t >= stop_at - 1e-9:  # after the linger
-            break
-        if t >= cfg.timeout_s - 1e-9:
-            if outcome is None:
-                outcome, reason = "timeout", f"no completion within {cfg.timeout_s:g} s (in {core.phase.value})"
+        sup = core.state.supervisor
+        judge.observe(t, held=core.phase is Phase.SAFE_HOLD, hold_text=f"safe hold: {sup.reason.value} ({sup.detail})",
+                      completed=core.phase is Phase.COMPLETED)
+        if judge.outcome not in ("failed", "refused"):
+            judge.failures(t, [_seen(f) for f in sim.failures()])
+        if judge.over(t, core.phase.value):
             break
         if tick % TRUTH_EVERY == 0:
             tr = sim.truth()
@@ -268,10 +250,10 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
     max_roll = max(max_roll, abs(truth.roll_rad))
     max_heading = max(max_heading, abs(truth.heading_rad))
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    assert outcome is not None
+    assert judge.outcome is not None
     return MissionResult(
-        outcome=outcome,
-        reason=reason,
+        outcome=judge.outcome,
+        reason=judge.reason,
         failures=[{"mode": f.mode, "t_s": round(f.t_s, 3), "detail": f.detail} for f in sim.failures()],
         phases=phases,
         duration_s=round(t, 3),
@@ -282,7 +264,7 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
         final_pitch_deg=round(math.degrees(truth.pitch_rad), 2),
         realtime_factor=round(t / wall, 1) if wall > 0 else 0.0,
         cpu_realtime_factor=round(t / cpu, 1) if cpu > 0 else 0.0,
-        hold_t_s=hold_t,
+        hold_t_s=judge.hold_t_s,
         clearance_mm=round(clearance_past_last_edge(robot, cfg.stairs, cfg.direction, truth) * 1000.0, 1),
         trace=trace,
         acks=acks,
@@ -299,6 +281,10 @@ def clearance_past_last_edge(robot: RobotProfile, stairs: StairProfile, directio
     if direction is Direction.ASCEND:
         return min(xs) - edge(stairs, stairs.steps)[0]
     return -max(xs)
+
+
+def _seen(failure: Any) -> FailureSeen:
+    return FailureSeen(str(failure.mode), failure.t_s, failure.detail)
 
 
 def _trace_row(core: AgentCore, tr: Any) -> dict[str, float | str]:

@@ -1,7 +1,7 @@
 """The robot agent as a zenoh node (``stairpilot agent``): the pure core behind a thin edge.
 
 One control loop on the monotonic clock at ``supervisor.control_rate`` with
-absolute deadlines (``start + k·period``, :class:`TickSchedule`). Each tick
+absolute deadlines (``start + k·period``, :class:`shared.realtime.DeadlineSchedule`). Each tick
 drains what the zenoh callbacks queued (they only enqueue raw payloads and
 query objects), decodes it (:mod:`robot_agent.node.inbox`), folds every sensor
 frame that arrived into the estimator and runs :meth:`AgentCore.step` once,
@@ -22,7 +22,6 @@ on it). See docs/agent.md for the QoS choices and the figures.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 import uuid
@@ -41,18 +40,17 @@ from robot_agent.node.inbox import (
     refusal,
     split_frames,
 )
-from robot_agent.node.report import PREFIX, NodeReport
-from robot_agent.node.schedule import ControlSchedule
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
 from robot_agent.estimation.estimator import frame_is_finite
 from shared.rerun_target import RerunTarget
-from robot_agent.drivers.sim.node_core import CommandQueue, Histogram, RateLimiter
 from robot_agent.core.supervisor import LOOP_OVERRUN_TICKS
 from shared import keys
 from shared import messages as m
 from shared.errors import UserError
+from shared.logs import node_logger
 from shared.messages import RefusalCode
 from shared.profiles import RobotProfile
+from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
 from shared.wire import WireError, encode
 from shared.zenoh_config import open_local_session, open_session
 
@@ -71,8 +69,11 @@ CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionCon
 SHUTDOWN_TEXT = "agent stopping: tracks stopped, flippers held; the robot is unattended"
 
 
+LOG = node_logger("agent")
+
+
 def _say(line: str) -> None:
-    print(f"{PREFIX} {line}", file=sys.stderr, flush=True)
+    LOG.info(line)
 
 
 class AgentNode:
@@ -92,17 +93,19 @@ class AgentNode:
         self.telemetry_every = max(1, round(robot.supervisor.control_rate / telemetry_rate_hz))
         self._actuator_congestion = CONGESTION[actuator_congestion]
         self.counts = InputCounts()
-        self._sensors, self._beats, self._manual = (CommandQueue(SENSOR_QUEUE_LENGTH),
-                                                    CommandQueue(OPERATOR_QUEUE_LENGTH),
-                                                    CommandQueue(OPERATOR_QUEUE_LENGTH))
-        self._queries = CommandQueue(QUERY_QUEUE_LENGTH)  # the oldest dropped query is finalised: NO_REPLY
+        self._sensors, self._beats, self._manual = (HandoverQueue(SENSOR_QUEUE_LENGTH),
+                                                    HandoverQueue(OPERATOR_QUEUE_LENGTH),
+                                                    HandoverQueue(OPERATOR_QUEUE_LENGTH))
+        self._queries = HandoverQueue(QUERY_QUEUE_LENGTH)  # the oldest dropped query is finalised: NO_REPLY
         self._pending: list[tuple[Any, m.Command]] = []  # decoded, waiting for the core
         self._urgent = threading.Event()  # an abort query arrived
         self._frame_came = threading.Event()  # a sensor frame arrived since the last tick
         self._declared: list[Any] = []
         self.ticks, self.late = Histogram(), Histogram()
         self.tick_count = self.urgent_steps = self.actuator_unsent = 0
-        self.schedule: ControlSchedule | None = None
+        self.schedule: DeadlineSchedule | None = None
+        self._cpu0 = time.process_time()
+        self._wall0 = clock()
         self._last_arrival_s: float | None = None
         self._align_to_s: float | None = None
         self.frame_age = Histogram()  # newest frame's age when its tick took it
@@ -303,7 +306,7 @@ class AgentNode:
 
     @property
     def missed_deadlines(self) -> int:
-        return self.schedule.late if self.schedule is not None else 0
+        return self.schedule.missed if self.schedule is not None else 0
 
     # ------------------------------------------------------------ the loop
 
@@ -318,7 +321,7 @@ class AgentNode:
         reported as LOOP_OVERRUN_TICKS overruns, so the robot holds until reset.
         """
         clock = self.clock
-        sched = self.schedule = ControlSchedule(self.period_s, clock())
+        sched = self.schedule = DeadlineSchedule(self.period_s, clock())  # no catch-up: stale ticks skipped
         forced = 0  # ticks still to report as overrun after a long stall
         on_ready()
         while not stop.is_set():
@@ -340,7 +343,7 @@ class AgentNode:
             overrun = start.missed or forced > 0
             forced = max(0, forced - 1)
             if start.missed and (held := self._log_late.admit(t0)) is not None:
-                self.say(f"tick started {late_s * 1e3:.1f} ms late ({sched.late} late ticks, "
+                self.say(f"tick started {late_s * 1e3:.1f} ms late ({sched.missed} late ticks, "
                          f"{sched.skipped} deadlines skipped so far; {held} more late since the last line)")
             self.tick_count += 1
             self.step(t0, overrun=overrun, telemetry=self.tick_count % self.telemetry_every == 0)
@@ -354,14 +357,23 @@ class AgentNode:
 
     def report(self) -> NodeReport:
         sched = self.schedule
+        c = self.counts.as_dict()
+        counts: dict[str, int | float] = {
+            "abort_steps": self.urgent_steps,
+            "frame_age_p50_s": self.frame_age.quantile(0.5), "frame_age_p99_s": self.frame_age.quantile(0.99),
+            "frames": c["sensor_frames"], "frames_non_finite": c["sensor_nonfinite"],
+            "frames_dropped": c["sensor_dropped"], "heartbeats": c["heartbeats"],
+            "heartbeats_dropped": c["heartbeats_dropped"], "manual": c["manual"],
+            "manual_dropped": c["manual_dropped"], "commands": c["commands"],
+            "commands_refused_unread": c["commands_refused"], "queries_dropped": self._queries.dropped,
+            "actuator_commands_not_sent": self.actuator_unsent,
+            "rerun_records_dropped": self.logger.dropped if self.logger is not None else 0,
+        }
         return NodeReport(
-            ticks=self.tick_count, urgent_steps=self.urgent_steps, missed_deadlines=self.missed_deadlines,
-            skipped_ticks=sched.skipped if sched is not None else 0, tick_p50_s=self.ticks.quantile(0.5),
-            tick_p99_s=self.ticks.quantile(0.99), tick_max_s=self.ticks.max_s,
-            late_p99_s=self.late.quantile(0.99), frame_age_p50_s=self.frame_age.quantile(0.5),
-            frame_age_p99_s=self.frame_age.quantile(0.99), counts=self.counts.as_dict(), actuator_unsent=self.actuator_unsent,
-            queries_dropped=self._queries.dropped,
-            rerun_dropped=self.logger.dropped if self.logger is not None else 0)
+            node="agent", wall_time_s=self.clock() - self._wall0, ticks=self.tick_count,
+            missed_deadlines=self.missed_deadlines, skipped_ticks=sched.skipped if sched is not None else 0,
+            tick_p50_s=self.ticks.quantile(0.5), tick_p99_s=self.ticks.quantile(0.99), tick_max_s=self.ticks.max_s,
+            late_p99_s=self.late.quantile(0.99), cpu_s=time.process_time() - self._cpu0, counts=counts)
 
 
 def _mismatch(cmd: Any, ack: m.Ack) -> m.Ack:
@@ -389,7 +401,7 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
     if rerun.kind != "off":  # rerun takes a second to import: only when asked for
         from robot_agent.node.rerun_log import open_logger
 
-        logger = open_logger(rerun, recording_id, robot, warn=lambda line: print(line, file=sys.stderr, flush=True))
+        logger = open_logger(rerun, recording_id, robot, warn=LOG.warning)
     try:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
@@ -405,5 +417,5 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
     finally:
         if logger is not None:
             logger.close()
-    print(report.line(), file=sys.stderr, flush=True)
+    LOG.info(report.line())
     return 0

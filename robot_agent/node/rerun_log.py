@@ -33,7 +33,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from shared.rerun_target import RerunTarget
-from robot_agent.drivers.sim.rerun_log import close_recording, open_recording, stairs_strips
+from shared.rerun_log import close_recording, open_recording, stairs_strips
 from shared.messages import Direction, Event, EventKind, Phase, Telemetry
 from shared.profiles import RobotProfile, StairProfile
 from shared.robot_geometry import Pose, outline, part_outlines
@@ -244,7 +244,7 @@ class AgentLogger:
             except Exception as exc:  # noqa: BLE001 - a viewer gone, a bad value: never kill the agent for a plot
                 self.errors += 1
                 if self.errors == 1:
-                    print(f"rerun: logging failed ({exc}); continuing", file=sys.stderr, flush=True)
+                    LOG.warning("rerun: logging failed (%s); continuing", exc)
 
     def _log_static(self) -> None:
         rec = self.rec
@@ -289,8 +289,9 @@ def open_logger(target: RerunTarget, recording_id: str, robot: RobotProfile, *,
                 warn: Callable[[str], None] | None = None) -> AgentLogger | None:
     """A started logger on a new recording (the sink as ``--rerun`` says), or None when rerun
     is off or unavailable (no display, no viewer: one line through ``warn``, never a wait)."""
-    rec = open_recording(target, recording_id, warn=warn)
+    # the agent's layout covers the simulator's entities too
+    rec = open_recording(target, recording_id, blueprint=blueprint(), warn=warn)
     if rec is None:
         return None
-    rec.send_blueprint(blueprint())  # the agent's layout covers the simulator's entities too
+    rec.send_blueprint(blueprint())
     return AgentLogger(rec, robot, target=target).start()

@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Literal, NamedTuple
+from typing import NamedTuple
 
 import msgspec
 
+from shared.messages import FailureMode
 from shared.profiles import RobotProfile
 from shared.units import G_MPS2
 
-FailureMode = Literal["slipping", "falling_backward", "direction_error", "excessive_shock"]
 DRIVEN_SPEED_MPS = 1e-3  # a commanded mean track speed below this is "not driven"
 MIN_JUDGED_BELT_TRAVEL_M = 0.005  # below this belt travel in the window, slip is not judged
 # The judges, in the order of FailureJudge.update's conditions: slip, pitch, slide back,

@@ -19,12 +19,10 @@ burst test: 14 lost express, 0 batched, for ~0.1 ms more latency). Truth
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import zenoh
@@ -34,18 +32,17 @@ from robot_agent.drivers.sim import Simulator
 from robot_agent.drivers.sim.messages import MAX_STATUS_TEXT, SimStatus, encode_status, encode_truth
 from robot_agent.drivers.sim.node_core import (
     COMMAND_TIMEOUT_S,
+    MAX_CATCH_UP_S,
     REFUSAL_LOG_INTERVAL_S,
     CommandGate,
     CommandLimits,
-    CommandQueue,
-    Histogram,
-    RateLimiter,
-    TickSchedule,
 )
 from shared import keys
 from shared.errors import UserError
-from shared.messages import SensorFrame
+from shared.logs import node_logger
+from shared.messages import MAX_FAILURE_DETAIL, GroundTruthFailure, SensorFrame
 from shared.profiles import RobotProfile, StairProfile
+from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
 from shared.wire import WireError, encode
 from shared.zenoh_config import open_local_session, open_session
 
@@ -53,7 +50,7 @@ TRUTH_RATE_HZ = 50.0  # truth on zenoh and the rerun time series
 RERUN_WORLD_RATE_HZ = 25.0  # robot outline and contacts in rerun (the costliest log calls)
 STATUS_PERIOD_S = 0.5
 FAILURE_CHECK_PERIOD_S = 0.1
-PREFIX = "stairpilot sim:"
+LOG = node_logger("sim")
 
 if TYPE_CHECKING:
     from robot_agent.drivers.sim.rerun_log import TruthLogger
@@ -63,38 +60,8 @@ def _every(period_s: float, dt: float) -> int:
     return max(1, round(period_s / dt))
 
 
-@dataclass
-class NodeReport:
-    """What a run did (returned by :func:`run_node`, printed on exit)."""
-
-    sim_time_s: float
-    wall_time_s: float
-    frames_published: int
-    commands_valid: int
-    commands_refused: int
-    commands_dropped: int
-    missed_deadlines: int
-    skipped_ticks: int
-    tick_p50_s: float
-    tick_p99_s: float
-    tick_max_s: float
-    late_p99_s: float
-    cpu_s: float
-    rerun_calls: int
-
-    def line(self) -> str:
-        cpu_pct = 100.0 * self.cpu_s / self.wall_time_s if self.wall_time_s > 0 else 0.0
-        return (f"{PREFIX} stopped at t = {self.sim_time_s:.2f} s after {self.wall_time_s:.2f} s wall: "
-                f"{self.frames_published} frames, {self.missed_deadlines} missed deadlines, "
-                f"{self.skipped_ticks} skipped ticks; commands {self.commands_valid} valid, "
-                f"{self.commands_refused} refused, {self.commands_dropped} dropped; tick "
-                f"p50 {self.tick_p50_s * 1e3:.2f} ms, p99 {self.tick_p99_s * 1e3:.2f} ms, "
-                f"max {self.tick_max_s * 1e3:.2f} ms; start late p99 {self.late_p99_s * 1e3:.2f} ms; "
-                f"cpu {self.cpu_s:.2f} s ({cpu_pct:.1f} %); {self.rerun_calls} rerun log calls")
-
-
 def _say(line: str) -> None:
-    print(f"{PREFIX} {line}", file=sys.stderr, flush=True)
+    LOG.info(line)
 
 
 def main(
@@ -130,9 +97,9 @@ def main(
     recording_id = recording_id or f"sim-{robot_id}-{uuid.uuid4().hex[:12]}"
     rec = None
     if rerun.kind != "off":  # rerun takes a second to import: only when asked for
-        from robot_agent.drivers.sim.rerun_log import TruthLogger, close_recording, open_recording
+        from robot_agent.drivers.sim.rerun_log import TruthLogger, close_recording, open_sim_recording
 
-        rec = open_recording(rerun, recording_id, warn=lambda line: print(line, file=sys.stderr, flush=True))
+        rec = open_sim_recording(rerun, recording_id, warn=LOG.warning)
     try:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
@@ -147,7 +114,7 @@ def main(
     finally:
         if rec is not None:
             close_recording(rec, rerun)
-    print(report.line(), file=sys.stderr, flush=True)
+    LOG.info(report.line())
     return 0
 
 
@@ -165,7 +132,7 @@ def run_node(
 ) -> NodeReport:
     """The real-time loop on an open session, after ``sim.reset`` returned ``first``."""
     robot, dt = sim.robot, sim.dt
-    queue = CommandQueue()
+    queue = HandoverQueue()
     gate = CommandGate(CommandLimits.of(robot), _every(COMMAND_TIMEOUT_S, dt))
     refusals = RateLimiter(REFUSAL_LOG_INTERVAL_S)
     ticks, late = Histogram(), Histogram()
@@ -181,6 +148,10 @@ def run_node(
                                           priority=zenoh.Priority.DATA_LOW)
     pub_status = session.declare_publisher(keys.sim_status(robot_id),
                                            congestion_control=zenoh.CongestionControl.DROP)
+    # failures are rare and must all arrive (missions and monitors count them): reliable, blocking
+    pub_failures = session.declare_publisher(keys.sim_failures(robot_id),
+                                             congestion_control=zenoh.CongestionControl.BLOCK,
+                                             reliability=zenoh.Reliability.RELIABLE)
     # the callback only queues the bytes: decoding and judging happen in the loop
     commands = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(s.payload.to_bytes()))
     if logger is not None:
@@ -215,7 +186,7 @@ def run_node(
     publish(first)
     on_ready()
     start = clock()
-    sched = TickSchedule(dt, start)
+    sched = DeadlineSchedule(dt, start, max_catch_up_s=MAX_CATCH_UP_S)  # every sample is due
     k = 0
     while not stop.is_set():
         if duration_s is not None and sim.t >= duration_s - 0.5 * dt:
@@ -254,10 +225,13 @@ def run_node(
         if k % failures_every == 0:
             found = sim.failures()
             for failure in found[reported_failures:]:
-                _say(f"failure {failure.mode} at t = {failure.t_s:.2f} s: {failure.detail}")
+                LOG.warning("failure %s at t = %.2f s: %s", failure.mode, failure.t_s, failure.detail)
+                pub_failures.put(encode(GroundTruthFailure(
+                    robot_id=robot_id, seq=reported_failures, mode=str(failure.mode), t_s=failure.t_s,
+                    detail=failure.detail[:MAX_FAILURE_DETAIL])))
+                reported_failures += 1
                 if logger is not None:
                     logger.log_failure(failure)
-            reported_failures = len(found)
         if k % status_every == 0:
             pub_status.put(encode_status(status(clock() - start)))
             status_seq += 1
@@ -267,10 +241,11 @@ def run_node(
     pub_status.put(encode_status(final))
     commands.undeclare()
     token.undeclare()
+    counts = {"frames_published": frames, "commands_valid": gate.valid, "commands_refused": gate.refused,
+              "commands_dropped": queue.dropped, "failures": reported_failures,
+              "rerun_log_calls": logger.calls if logger is not None else 0}
     return NodeReport(
-        sim_time_s=sim.t, wall_time_s=final.wall_time_s, frames_published=frames, commands_valid=gate.valid,
-        commands_refused=gate.refused, commands_dropped=queue.dropped, missed_deadlines=sched.missed,
+        node="sim", wall_time_s=final.wall_time_s, ticks=k, missed_deadlines=sched.missed,
         skipped_ticks=sched.skipped, tick_p50_s=final.tick_p50_s, tick_p99_s=final.tick_p99_s,
-        tick_max_s=final.tick_max_s, late_p99_s=final.late_p99_s, cpu_s=final.cpu_s,
-        rerun_calls=logger.calls if logger is not None else 0,
-    )
+        tick_max_s=final.tick_max_s, late_p99_s=final.late_p99_s, cpu_s=final.cpu_s, counts=counts,
+        where=f"at t = {sim.t:.2f} s")

@@ -16,7 +16,7 @@ Entity paths (the agent logs its estimates beside them, under ``agent/...`` and
   Scalars; ``truth/failures`` — a TextLog line per failure event.
 
 Timeline ``robot_time``: simulation seconds (the sensor frames' ``stamp_s``).
-The sink (spawn / connect / save) is chosen by :func:`open_recording`; it
+The sink (spawn / connect / save) is chosen by :func:`shared.rerun_log.open_recording`; it
 never blocks the caller for long: no display or no viewer is one line on
 stderr and rerun is left off.
 """
@@ -24,26 +24,19 @@ stderr and rerun is left off.
 from __future__ import annotations
 
 import math
-import os
-import socket
-import sys
 from collections.abc import Callable, Mapping
-from urllib.parse import urlsplit
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from shared.rerun_target import RerunTarget
 from robot_agent.drivers.sim.failures import Failure
 from robot_agent.drivers.sim.truth import Truth
-from shared.errors import UserError
 from shared.profiles import RobotProfile, StairProfile
+from shared.rerun_target import RerunTarget
+from shared.rerun_log import APPLICATION_ID, TIMELINE, close_recording, open_recording, stairs_strips
 from shared.robot_geometry import Circle, Pose, hull_of_circles
-from shared.stair_geometry import profile
 
-APPLICATION_ID = "stairpilot"
-TIMELINE = "robot_time"
 WORLD = "world"
 STAIRS = "world/stairs"
 ROBOT = "world/truth/robot"
@@ -58,76 +51,10 @@ SERIES = {  # entity -> (name in the legend, value of a Truth in display units)
 }
 FAILURES = "truth/failures"
 
-VIEWER_PROBE_TIMEOUT_S = 0.5  # connect_grpc blocks ~5 s when nobody listens: look first
-FLUSH_TIMEOUT_S = 2.0
 OUTLINE_POINTS_PER_CIRCLE = 12  # rim samples per pulley: a drawing, not a contact model
-FLOOR_SHOWN_M = 2.0  # floor drawn before and after the flight
 STAIR_COLOUR = (150, 150, 150)
 ROBOT_COLOUR = (230, 160, 30)
 CONTACT_COLOUR = (220, 40, 40)
-
-
-# ---------------------------------------------------------------- sinks
-
-
-def _listening(url: str) -> bool:
-    parts = urlsplit(url)
-    try:
-        with socket.create_connection((parts.hostname, parts.port), timeout=VIEWER_PROBE_TIMEOUT_S):
-            return True
-    except OSError:
-        return False
-
-
-def open_recording(
-    target: RerunTarget,
-    recording_id: str,
-    *,
-    env: Mapping[str, str] | None = None,
-    warn: Callable[[str], None] | None = None,
-) -> rr.RecordingStream | None:
-    """A recording stream with its sink attached, or None when rerun is off or cannot be had.
-
-    ``spawn`` without a display (no DISPLAY or WAYLAND_DISPLAY) and ``connect``
-    to an address where nobody listens each print one line through ``warn``
-    (default: stderr) saying how to get a viewer instead, and return None.
-    """
-    env = os.environ if env is None else env
-    warn = warn or (lambda line: print(line, file=sys.stderr, flush=True))
-    if target.kind == "off":
-        return None
-    if target.kind == "spawn" and not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
-        warn("rerun: no display here (DISPLAY and WAYLAND_DISPLAY are unset), so no viewer is spawned; "
-             "record with --rerun save=FILE.rrd and open it with `rerun FILE.rrd`, or start "
-             "`rerun --serve-grpc --bind 127.0.0.1` and use --rerun connect=127.0.0.1:9876")
-        return None
-    if target.kind == "connect" and not _listening(target.where):
-        warn(f"rerun: no viewer listens at {target.where}; start one first (`rerun`, or "
-             f"`rerun --serve-grpc --bind 127.0.0.1` on a headless machine) or use --rerun save=FILE.rrd; "
-             f"continuing without rerun")
-        return None
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-    bp = blueprint()
-    if target.kind == "save":
-        try:
-            rec.save(target.where, default_blueprint=bp)
-        except RuntimeError as exc:  # rerun's error for an unwritable path
-            raise UserError(f"--rerun save={target.where!r}: cannot write the recording ({exc})") from None
-    elif target.kind == "connect":
-        rec.connect_grpc(target.where, default_blueprint=bp)
-    else:
-        rec.spawn(connect=True, default_blueprint=bp)
-    return rec
-
-
-def close_recording(rec: rr.RecordingStream, target: RerunTarget) -> None:
-    """Flush what is logged (bounded wait); a file gets its footer."""
-    try:
-        rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
-        if target.kind == "save":
-            rec.disconnect()  # closes the file sink: the footer is written now
-    except RuntimeError as exc:  # a viewer that went away: nothing more to do
-        print(f"rerun: could not flush the recording: {exc}", file=sys.stderr, flush=True)
 
 
 # ---------------------------------------------------------------- geometry (pure)
@@ -150,18 +77,10 @@ def blueprint() -> rrb.Blueprint:
     )
 
 
-def stairs_strips(stairs: StairProfile) -> list[np.ndarray]:
-    """Line strips (N×3, m, world x/y/z) of the stairs: the profile at each side wall and
-    a line across the flight at every corner of it."""
-    half = stairs.width / 2.0
-    strips: list[np.ndarray] = []
-    for chain in profile(stairs, FLOOR_SHOWN_M, FLOOR_SHOWN_M):
-        xz = np.asarray(chain, dtype=float)
-        for y in (-half, half):
-            strips.append(np.column_stack([xz[:, 0], np.full(len(xz), y), xz[:, 1]]))
-        for x, z in chain:
-            strips.append(np.array([[x, -half, z], [x, half, z]]))
-    return strips
+def open_sim_recording(target: RerunTarget, recording_id: str, *, env: Mapping[str, str] | None = None,
+                       warn: Callable[[str], None] | None = None) -> rr.RecordingStream | None:
+    """:func:`shared.rerun_log.open_recording` with the simulator's blueprint."""
+    return open_recording(target, recording_id, blueprint=blueprint(), env=env, warn=warn)
 
 
 def sagittal_pitch(truth: Truth) -> float:
