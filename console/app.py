@@ -151,8 +151,12 @@ class ConsoleApp(CommandActions, App[None]):
             self.just_armed_s = None
         client = self.link.client
         if client is not None:
+            log = self.get_screen_main().query_one(EventLog)
             for event in client.events():
-                self.get_screen_main().query_one(EventLog).add_event(event, self.wall_clock())
+                log.add_event(event, self.wall_clock())
+            for failure in client.failures():  # the simulator's judges: a mock robot only
+                log.add_console(f"GROUND TRUTH FAILURE {failure.mode} at sim t = {failure.t_s:.2f} s: "
+                                f"{failure.detail}", self.wall_clock(), "bold red")
         if isinstance(self.screen, StartConfirm) and self.just_armed_s is None and v.phase is not Phase.ARMED:
             self.screen.dismiss(False)
             self._result("info", f"start cancelled: the robot is no longer ARMED (now {fmt.phase_label(v.phase)})")

@@ -35,6 +35,7 @@ from shared.command_result import CommandResult, Outcome, Verdict, judge_replies
 from shared.discovery import RobotChange, RobotWatcher, discover
 from shared.errors import UserError
 from shared.messages import (
+    GroundTruthFailure,
     ID_PATTERN,
     ID_RULE,
     Abort,
@@ -84,6 +85,7 @@ class ClientStats:
     events_malformed: int
     events_overflowed: int  # dropped because nobody drained events() in time
     events_missed: int  # gaps in the agent's event seq (lost before reaching us)
+    failures_received: int = 0  # ground-truth failures of a simulated robot (sim/failures)
 
 
 class HeartbeatPacer:
@@ -157,6 +159,7 @@ class StairpilotClient:
         self._life_lock = threading.Lock()  # serialises open() and close()
         self._latest: TelemetrySample | None = None
         self._events: deque[Event] = deque(maxlen=event_capacity)
+        self._failures: deque[GroundTruthFailure] = deque(maxlen=event_capacity)
         self._counts = dict.fromkeys(ClientStats.__dataclass_fields__, 0)
         self._last_event_seq: int | None = None
         self._heartbeat_seq = 0
@@ -180,6 +183,7 @@ class StairpilotClient:
             self._declared = [
                 s.declare_subscriber(keys.telemetry(rid), self._on_telemetry),
                 s.declare_subscriber(keys.events(rid), self._on_event),
+                s.declare_subscriber(keys.sim_failures(rid), self._on_failure),
                 self._heartbeat_pub,
                 self._manual_pub,
             ]
@@ -244,6 +248,18 @@ class StairpilotClient:
         if self._on_update is not None:
             self._on_update("events")
 
+    def _on_failure(self, sample: zenoh.Sample) -> None:
+        """A simulated robot's ground-truth failure (its driver judged it; the agent never sees it)."""
+        try:
+            msg = self._decode_ours(sample.payload, GroundTruthFailure)
+        except Exception:
+            return  # a callback must never raise; a forged or broken failure is simply not shown
+        with self._lock:
+            self._counts["failures_received"] += 1
+            self._failures.append(msg)
+        if self._on_update is not None:
+            self._on_update("events")
+
     # ------------------------------------------------------------ reading
 
     def latest_telemetry(self) -> TelemetrySample | None:
@@ -263,6 +279,13 @@ class StairpilotClient:
         with self._lock:
             out = list(self._events)
             self._events.clear()
+        return out
+
+    def failures(self) -> list[GroundTruthFailure]:
+        """Every ground-truth failure received since the last call, oldest first."""
+        with self._lock:
+            out = list(self._failures)
+            self._failures.clear()
         return out
 
     def stats(self) -> ClientStats:

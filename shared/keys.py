@@ -97,6 +97,7 @@ def sim_alive(robot_id: str) -> str:
 ALL_ALIVE = f"{ROOT}/*/{ALIVE}"
 ALL_TELEMETRY = f"{ROOT}/*/{TELEMETRY}"  # every robot's (monitor)
 ALL_EVENTS = f"{ROOT}/*/{EVENTS}"
+ALL_SIM_FAILURES = f"{ROOT}/*/{SIM_FAILURES}"
 
 
 def robot_id_of(key_expr: str) -> str | None:

@@ -337,6 +337,24 @@ def test_event_gaps_overflow_and_garbage_are_counted(zenoh_pair):
         assert [e.seq for e in c.events()] == list(range(18, 28))  # the newest 10 kept
 
 
+def test_ground_truth_failures_of_this_robot_are_kept_in_order_and_others_ignored(watched):
+    from shared.messages import GroundTruthFailure
+
+    c, clock, updated, publisher = watched
+    pub = publisher(keys.sim_failures(ROBOT))
+
+    def failure(seq: int, robot_id: str = ROBOT) -> GroundTruthFailure:
+        return GroundTruthFailure(robot_id=robot_id, seq=seq, mode="slipping", t_s=10.0 + seq, detail=f"#{seq}")
+
+    pub.put(encode(failure(0)))
+    pub.put(encode(failure(1, robot_id="other-robot")))  # valid, but another robot's: not ours to show
+    pub.put(b"\xc1 not msgpack")
+    pub.put(encode(failure(2)))
+    assert until(lambda: c.stats().failures_received == 2, updated)
+    assert [(f.seq, f.t_s, f.detail) for f in c.failures()] == [(0, 10.0, "#0"), (2, 12.0, "#2")]
+    assert c.failures() == []  # drained
+
+
 # ---------------------------------------------------------------- heartbeat and manual drive
 
 

@@ -242,6 +242,25 @@ def test_duration_ends_the_monitor_by_itself_with_the_events_written(tmp_path, z
     assert "r-a: 0 telemetry, 1 events" in mon.stderr_text()
 
 
+@pytest.mark.live
+def test_a_ground_truth_failure_of_a_simulated_robot_is_shown_and_counted(tmp_path, zenoh_sessions, zenoh_port):
+    from shared.messages import GroundTruthFailure
+
+    robot_side = zenoh_sessions(listen_port=zenoh_port)
+    mon = start_monitor(tmp_path, zenoh_port, "--duration", "2")
+    try:
+        assert wait_for_subscriber(robot_side, keys.sim_failures("r-f"), WAIT_S)
+        failure = GroundTruthFailure(robot_id="r-f", seq=0, mode="excessive_shock", t_s=31.25,
+                                     detail="20 ms mean acceleration 2.41 g > 2 g")
+        robot_side.put(keys.sim_failures("r-f"), encode(failure), congestion_control=zenoh.CongestionControl.BLOCK)
+        mon.wait_until(lambda: not mon.running, WAIT_S + 3, "finished")
+    finally:
+        mon.stop()
+    assert "r-f  t 31.250 s  FAILURE  (ground truth) excessive_shock: 20 ms mean acceleration 2.41 g > 2 g" \
+        in mon.stdout_text()
+    assert "r-f: 0 telemetry, 0 events, 0 missed, 0 malformed, 1 ground-truth failures" in mon.stderr_text()
+
+
 # ---------------------------------------------------------------- against the real sim and agent
 
 

@@ -30,7 +30,7 @@ import zenoh
 
 from shared import keys
 from shared.discovery import RobotWatcher
-from shared.messages import Event, HoldReason, Phase, SupervisorState, Telemetry, WireError
+from shared.messages import Event, GroundTruthFailure, HoldReason, Phase, SupervisorState, Telemetry, WireError
 from shared.wire import decode
 
 STATUS_PERIOD_S = 1.0  # one status line per robot per second
@@ -115,6 +115,7 @@ class RobotView:
     events: int = 0
     malformed: int = 0
     events_missed: int = 0  # gaps in the agent's event seq
+    failures: int = 0  # ground-truth failures a simulator driver published (sim/failures)
     restarts: int = 0  # the event seq went down: the agent restarted
     first_event_seq: int | None = None
     last_event_seq: int | None = None
@@ -161,6 +162,9 @@ class MonitorState:
         v.last_event_seq = ev.seq
         return note
 
+    def on_failure(self, failure: GroundTruthFailure) -> None:
+        self.view(failure.robot_id).failures += 1
+
     def on_malformed(self, robot_id: str | None) -> None:
         if robot_id is not None and self.wants(robot_id):
             self.view(robot_id).malformed += 1
@@ -177,8 +181,9 @@ class MonitorState:
         out = []
         for rid, v in sorted(self.robots.items()):
             seqs = "" if v.first_event_seq is None else f" (seq {v.first_event_seq}..{v.last_event_seq})"
+            failures = f", {v.failures} ground-truth failures" if v.failures else ""
             out.append(f"{rid}: {v.telemetry} telemetry, {v.events} events{seqs}, {v.events_missed} missed, "
-                       f"{v.malformed} malformed")
+                       f"{v.malformed} malformed{failures}")
         return out
 
 
@@ -218,6 +223,11 @@ def format_event(ev: Event) -> str:
     return f"{ev.robot_id}  t {ev.stamp_s:.3f} s  {ev.kind.value.upper():<8} {ev.phase.value:<22} {ev.text}{code}"
 
 
+def format_failure(f: GroundTruthFailure) -> str:
+    """One line per ground-truth failure (the simulator's judges, never the agent's view)."""
+    return f"{f.robot_id}  t {f.t_s:.3f} s  FAILURE  (ground truth) {f.mode}: {f.detail}"
+
+
 # ---------------------------------------------------------------- the loop
 
 
@@ -236,11 +246,11 @@ class MonitorResult:
     tap_overflows: int
 
 
-def topic_keys(robot_id: str | None) -> tuple[str, str]:
-    """(telemetry, events) key expressions of one robot, or of every robot."""
+def topic_keys(robot_id: str | None) -> tuple[str, str, str]:
+    """(telemetry, events, ground-truth failures) key expressions of one robot, or of every robot."""
     if robot_id is None:
-        return keys.ALL_TELEMETRY, keys.ALL_EVENTS
-    return keys.telemetry(robot_id), keys.events(robot_id)
+        return keys.ALL_TELEMETRY, keys.ALL_EVENTS, keys.ALL_SIM_FAILURES
+    return keys.telemetry(robot_id), keys.events(robot_id), keys.sim_failures(robot_id)
 
 
 def run_monitor(
@@ -259,9 +269,9 @@ def run_monitor(
     Prints a status line per robot every STATUS_PERIOD_S and every event as it is drained.
     """
     state = MonitorState(robot_filter=robot_id)
-    tel_key, ev_key = topic_keys(robot_id)
+    tel_key, ev_key, fail_key = topic_keys(robot_id)
     with FifoTap(session, tel_key, clock) as tel_tap, FifoTap(session, ev_key, clock) as ev_tap, \
-            RobotWatcher(session) as watcher:
+            FifoTap(session, fail_key, clock) as fail_tap, RobotWatcher(session) as watcher:
         if on_ready is not None:
             on_ready()
         t0 = clock()
@@ -269,7 +279,7 @@ def run_monitor(
         while True:
             now = clock()
             finished = stop.is_set() or (duration_s is not None and now - t0 >= duration_s)
-            lines = _drain_once(state, watcher, tel_tap, ev_tap, sinks)
+            lines = _drain_once(state, watcher, tel_tap, ev_tap, sinks, fail_tap)
             if now >= next_status:
                 lines += state.status_lines(now)
                 next_status = max(next_status + STATUS_PERIOD_S, now)  # a late loop does not burst
@@ -281,12 +291,12 @@ def run_monitor(
             if finished:
                 break
             stop.wait(POLL_S)
-        overflows = tel_tap.overflowed + ev_tap.overflowed
+        overflows = tel_tap.overflowed + ev_tap.overflowed + fail_tap.overflowed
     return MonitorResult(state, overflows)
 
 
 def _drain_once(state: MonitorState, watcher: RobotWatcher, tel_tap: FifoTap, ev_tap: FifoTap,
-                sinks: Iterable[Sink]) -> list[str]:
+                sinks: Iterable[Sink], fail_tap: FifoTap | None = None) -> list[str]:
     lines: list[str] = []
     for change in watcher.changes():
         if state.wants(change.robot_id):
@@ -314,4 +324,14 @@ def _drain_once(state: MonitorState, watcher: RobotWatcher, tel_tap: FifoTap, ev
         lines.append(format_event(ev))
         for sink in sinks:
             sink.event(ev)
+    for raw in fail_tap.drain() if fail_tap is not None else ():
+        try:
+            failure = decode_for_key(raw, GroundTruthFailure)
+        except WireError as exc:
+            state.on_malformed(keys.robot_id_of(raw.key))
+            lines.append(f"! malformed ground-truth failure on {raw.key}: {exc}")
+            continue
+        if state.wants(failure.robot_id):
+            state.on_failure(failure)
+            lines.append(format_failure(failure))
     return lines
