@@ -313,11 +313,7 @@ def _drain_once(state: MonitorState, watcher: RobotWatcher, tel_tap: FifoTap, ev
         for sink in sinks:
             sink.telemetry(tel)
     for raw in ev_tap.drain():
-        try:
-            ev = decode_for_key(raw, Event)
-        except WireError as exc:
-            state.on_malformed(keys.robot_id_of(raw.key))
-            lines.append(f"! malformed event on {raw.key}: {exc}")
+        if (ev := _decoded(state, raw, Event, "event", lines)) is None:
             continue
         if note := state.on_event(ev):
             lines.append(f"! {note}")
@@ -325,13 +321,18 @@ def _drain_once(state: MonitorState, watcher: RobotWatcher, tel_tap: FifoTap, ev
         for sink in sinks:
             sink.event(ev)
     for raw in fail_tap.drain() if fail_tap is not None else ():
-        try:
-            failure = decode_for_key(raw, GroundTruthFailure)
-        except WireError as exc:
-            state.on_malformed(keys.robot_id_of(raw.key))
-            lines.append(f"! malformed ground-truth failure on {raw.key}: {exc}")
-            continue
-        if state.wants(failure.robot_id):
+        failure = _decoded(state, raw, GroundTruthFailure, "ground-truth failure", lines)
+        if failure is not None and state.wants(failure.robot_id):
             state.on_failure(failure)
             lines.append(format_failure(failure))
     return lines
+
+
+def _decoded(state: MonitorState, raw: RawSample, type_: type, what: str, lines: list[str]) -> Any:
+    """The message in ``raw``, or None after counting it malformed and noting it in ``lines``."""
+    try:
+        return decode_for_key(raw, type_)
+    except WireError as exc:
+        state.on_malformed(keys.robot_id_of(raw.key))
+        lines.append(f"! malformed {what} on {raw.key}: {exc}")
+        return None
