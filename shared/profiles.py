@@ -40,6 +40,11 @@ def text(doc: str) -> Any:
     return field(metadata={"doc": doc})
 
 
+def optional_table(doc: str) -> Any:
+    """A table the file may leave out: then the field is None."""
+    return field(default=None, metadata={"doc": doc, "optional": True})
+
+
 # ---------------------------------------------------------------- robot profile
 
 
@@ -180,6 +185,41 @@ class SimParams:
 
 
 @dataclass(frozen=True)
+class Ros2Mapping:
+    """How the ROS 2 driver maps a robot's topics and joints onto the hardware
+    contract (docs/ros2.md). Optional: only the ROS 2 driver needs it, and it
+    refuses to start without it."""
+
+    domain_id: int = spec("count", 0, 232, "ROS_DOMAIN_ID of the robot's ROS 2 graph")
+    namespace: str = text("the driver node's namespace, '/' for none")
+    node_name: str = text("the driver node's name, as `ros2 node list` shows it")
+    imu_topic: str = text("sensor_msgs/Imu the driver subscribes to")
+    joint_states_topic: str = text("sensor_msgs/JointState the driver subscribes to")
+    cmd_vel_topic: str = text("where the driver publishes track speeds")
+    cmd_vel_type: Literal["twist", "twist_stamped"] = text(
+        "geometry_msgs Twist, or TwistStamped (Jazzy's diff_drive_controller wants stamped)"
+    )
+    flipper_command_topic: str = text("where the driver publishes flipper position targets")
+    flipper_command_type: Literal["float64_multi_array", "joint_trajectory"] = text(
+        "std_msgs/Float64MultiArray (forward position controller) or trajectory_msgs/JointTrajectory"
+    )
+    trajectory_time_from_start: float = spec("s", 0, 10, "time_from_start of the one trajectory point")
+    track_left_joint: str = text("left main track sprocket joint, in JointState.name")
+    track_right_joint: str = text("right main track sprocket joint, in JointState.name")
+    track_left_sign: int = spec("1", -1, 1, "+1 if a positive joint angle drives the left belt forward, else -1")
+    track_right_sign: int = spec("1", -1, 1, "+1 if a positive joint angle drives the right belt forward, else -1")
+    flipper_front_joint: str = text("front flipper pair joint, in JointState.name")
+    flipper_rear_joint: str = text("rear flipper pair joint, in JointState.name")
+    flipper_front_sign: int = spec("1", -1, 1, "contract angle = sign × joint angle + offset: +1 or -1")
+    flipper_rear_sign: int = spec("1", -1, 1, "contract angle = sign × joint angle + offset: +1 or -1")
+    flipper_front_offset: float = spec("deg", -360, 360, "contract angle at joint angle 0")
+    flipper_rear_offset: float = spec("deg", -360, 360, "contract angle at joint angle 0")
+    sprocket_radius: float = spec("mm", 1, 500, "belt metres per radian of the track joint")
+    tread: float = spec("mm", 50, 3000, "left/right track distance the robot's base controller uses")
+    joint_state_max_age: float = spec("ms", 1, 1000, "older joint states at an IMU sample count as missing")
+
+
+@dataclass(frozen=True)
 class RobotProfile:
     name: str = text("profile name")
     geometry: Geometry = text("Table 1 lengths and radii")
@@ -193,6 +233,7 @@ class RobotProfile:
     supervisor: Supervisor = text("safety supervisor")
     failures: FailureLimits = text("ground-truth failure detection")
     sim: SimParams = text("simulator parameters")
+    ros2: Ros2Mapping | None = optional_table("ROS 2 driver topics and joints (docs/ros2.md)")
 
     def free_fall_margin_at(self, incline_rad: float) -> float:
         """h (m) for a stair inclination, linear between the profile's points, clamped."""
@@ -249,12 +290,17 @@ def _build(cls: type, data: Any, file: str, prefix: str) -> Any:
     for key, f in expected_keys.items():
         path = f"{prefix}{key}"
         if key not in data:
+            if f.metadata.get("optional"):
+                values[f.name] = None
+                continue
             raise ProfileError(f"{file}: missing field '{path}' ({f.metadata.get('doc', '')})")
         values[f.name] = _convert(hints[f.name], f, data[key], file, path)
     return cls(**values)
 
 
 def _convert(tp: Any, f: dataclasses.Field, raw: Any, file: str, path: str) -> Any:
+    if f.metadata.get("optional"):  # `X | None`: present in the file, so an X
+        tp = next(a for a in typing.get_args(tp) if a is not type(None))
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
         out = _build(tp, raw, file, path + ".")
@@ -350,7 +396,39 @@ def _check_robot(p: RobotProfile, file: str) -> RobotProfile:
                 f"{file}: field 'controller.free_fall_margin[{i}].h_mm' = {mm(m.h)} must not exceed "
                 f"'controller.h_max_mm' = {mm(c.h_max)}"
             )
+    if p.ros2 is not None:
+        _check_ros2(p.ros2, file)
     return p
+
+
+def _check_ros2(r: Ros2Mapping, file: str) -> None:
+    from shared.ros2 import names  # pure; no rosbags
+
+    if not names.is_namespace(r.namespace):
+        raise _fail(file, "ros2.namespace", r.namespace, names.NAMESPACE_RULE)
+    if not names.is_node_name(r.node_name):
+        raise _fail(file, "ros2.node_name", r.node_name, names.NODE_NAME_RULE)
+    topics = ("imu_topic", "joint_states_topic", "cmd_vel_topic", "flipper_command_topic")
+    for key in topics:
+        if not names.is_topic_name(getattr(r, key)):
+            raise _fail(file, f"ros2.{key}", getattr(r, key), names.NAME_RULE)
+    seen: dict[str, str] = {}
+    for key in topics:
+        fqn = names.fully_qualified(getattr(r, key), r.namespace)
+        if fqn in seen:
+            raise ProfileError(
+                f"{file}: field 'ros2.{key}' = {getattr(r, key)!r} is the same topic as 'ros2.{seen[fqn]}'"
+            )
+        seen[fqn] = key
+    for key in ("track_left_sign", "track_right_sign", "flipper_front_sign", "flipper_rear_sign"):
+        if getattr(r, key) not in (-1, 1):
+            raise _fail(file, f"ros2.{key}", getattr(r, key), "-1 or 1")
+    joints: dict[str, str] = {}
+    for key in ("track_left_joint", "track_right_joint", "flipper_front_joint", "flipper_rear_joint"):
+        name = getattr(r, key)
+        if name in joints:
+            raise ProfileError(f"{file}: field 'ros2.{key}' = {name!r} is the same joint as 'ros2.{joints[name]}'")
+        joints[name] = key
 
 
 PROFILE_ROOT_CANDIDATES = (
