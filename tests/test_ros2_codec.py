@@ -441,3 +441,157 @@ def test_imu_round_trip_keeps_numpy_arrays():
     msg = cdr.deserialize(cdr.serialize(T.imu(1, (1, 2, 3), (4, 5, 6))), T.IMU)
     assert isinstance(msg.angular_velocity_covariance, np.ndarray)
     assert msg.linear_acceleration.z == 3.0
+
+
+# ---------------------------------------------------------------- MCAP recordings
+
+from shared.messages import (  # noqa: E402
+    ActuatorCommand,
+    Direction,
+    Event,
+    EventKind,
+    HoldReason,
+    Phase,
+    SensorFrame,
+    SupervisorState,
+    Telemetry,
+)
+from shared.ros2 import mcap_record  # noqa: E402
+
+
+def _telemetry(**over):
+    base = dict(
+        robot_id="kenaf-1", seq=12, stamp_s=3.25, phase=Phase.NORMAL_CLIMBING_UP, direction=Direction.ASCEND,
+        armed=True, manual=False, pitch_rad=0.52, roll_rad=-0.01, heading_error_rad=0.03,
+        flipper_front_rad=0.4, flipper_rear_rad=-0.6, flipper_front_ref_rad=0.41, flipper_rear_ref_rad=-0.59,
+        track_left_mps=0.05, track_right_mps=0.051, distance_m=1.2, steps_passed=3,
+        supervisor=SupervisorState.OK, hold_reason=HoldReason.NONE, controller="op_1", link_age_s=0.004,
+    )
+    return Telemetry(**(base | over))
+
+
+def _stairpilot_examples():
+    return [
+        _telemetry(),
+        _telemetry(seq=13, direction=None, heading_error_rad=None, supervisor=SupervisorState.HOLD,
+                   hold_reason=HoldReason.SENSOR_STALE, controller="", phase=Phase.SAFE_HOLD),
+        Event(robot_id="kenaf-1", seq=0, stamp_s=3.0, kind=EventKind.HOLD, phase=Phase.SAFE_HOLD,
+              text="no frame for 15 ms", code="sensor_stale"),
+        SensorFrame(seq=5, stamp_s=1_700_000_000.005, accel_mps2=(0.1, 0.0, 9.81), gyro_radps=(0.0, 0.01, -0.02),
+                    track_left_m=1.5, track_right_m=1.49, flipper_front_rad=0.3, flipper_rear_rad=math.nan),
+        ActuatorCommand(seq=7, stamp_s=3.255, track_left_mps=0.04, track_right_mps=0.06,
+                        flipper_front_rad=0.5, flipper_rear_rad=-0.2),
+    ]
+
+
+def _same(a, b) -> bool:
+    """Struct equality with NaN equal to NaN (a missing reading stays missing)."""
+    import msgspec
+
+    da, db = msgspec.structs.asdict(a), msgspec.structs.asdict(b)
+    if da.keys() != db.keys():
+        return False
+    for k in da:
+        x, y = da[k], db[k]
+        if isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y):
+            continue
+        if x != y:
+            return False
+    return True
+
+
+@pytest.fixture()
+def recording(tmp_path):
+    path = tmp_path / "run.mcap"
+    msgs = _stairpilot_examples()
+    with mcap_record.McapRecorder(path) as rec:
+        for k, m in enumerate(msgs):
+            rec.write(m, log_time_ns=1_000 + k)
+        rec.write_ros("/imu/data", T.IMU, T.imu(5, (0, 0, 9.8), (0, 0, 0)), 2_000)
+        rec.write_ros("/joint_states", T.JOINT_STATE, T.joint_state(6, ["a"], [1.0]), 2_001)
+        rec.write_ros("/cmd_vel", T.TWIST, T.twist(0.05, 0.0606), 2_002)
+    return path, msgs
+
+
+# mcap_ros2.reader warns that it is deprecated in favour of make_reader + DecoderFactory;
+# it is the reader the issue names, and the second test below reads the file the other way
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_recording_reads_back_with_mcap_ros2(recording):
+    from mcap_ros2.reader import read_ros2_messages
+
+    path, msgs = recording
+    got = list(read_ros2_messages(str(path)))
+    assert [g.channel.topic for g in got] == [
+        "/stairpilot/telemetry", "/stairpilot/telemetry", "/stairpilot/events", "/stairpilot/sensor_frames",
+        "/stairpilot/actuator_commands", "/imu/data", "/joint_states", "/cmd_vel",
+    ]
+    assert [g.schema.name for g in got][-3:] == [T.IMU, T.JOINT_STATE, T.TWIST]
+    for original, g in zip(msgs, got):  # decoded by mcap_ros2's own CDR reader, from the schema text
+        assert _same(mcap_record.from_ros(g.schema.name, g.ros_msg), original)
+    assert got[-1].ros_msg.linear.x == 0.05 and got[-1].ros_msg.angular.z == 0.0606
+    assert [g.log_time_ns for g in got][:2] == [1_000, 1_001]
+
+
+def test_recording_is_ros2_profile_cdr_with_type_hashes(recording):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    path, msgs = recording
+    with open(path, "rb") as f:
+        decoded = [d for *_rest, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    assert decoded[3].flipper_front_rad == 0.3 and math.isnan(decoded[3].flipper_rear_rad)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        for ch in summary.channels.values():
+            schema = summary.schemas[ch.schema_id]
+            assert ch.message_encoding == "cdr" and schema.encoding == "ros2msg"
+            assert ch.metadata["topic_type_hash"] == T.type_hash(schema.name)
+        by_topic = {ch.topic: ch for ch in summary.channels.values()}
+        assert by_topic["/imu/data"].metadata["topic_type_hash"] == PUBLISHED_HASHES[T.IMU]
+        raw = [m for _s, _c, m in reader.iter_messages()]
+    for original, m in zip(msgs, raw):  # the file holds exactly the bytes our codec makes
+        assert m.data == cdr.serialize(mcap_record.to_ros(original))
+        back = mcap_record.from_ros(mcap_record.TOPICS[type(original)][1],
+                                    cdr.deserialize(m.data, mcap_record.TOPICS[type(original)][1]))
+        assert _same(back, original)
+    assert [m.sequence for m in raw[:2]] == [1, 2]  # per channel, from 1
+
+
+@pytest.mark.parametrize("typename", T.STAIRPILOT_TYPES)
+def test_stairpilot_schema_text_is_documented_and_hashes_the_same(typename):
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    text = mcap_record.schema_text(typename)
+    assert text.startswith("# ")  # the .msg file's documenting comments travel with the recording
+    fresh = get_typestore(Stores.ROS2_JAZZY)  # a reader that knows only what the file says
+    fresh.register(get_types_from_msg(text, typename))
+    assert fresh.hash_rihs01(typename) == T.type_hash(typename)
+
+
+def test_write_cdr_stores_received_bytes_untouched(tmp_path):
+    from mcap.reader import make_reader
+
+    payload = cdr.serialize(T.imu(9, (1, 2, 3), (4, 5, 6)))
+    path = tmp_path / "raw.mcap"
+    with mcap_record.McapRecorder(path, compression="none") as rec:
+        rec.write_cdr("/imu/data", T.IMU, payload, 10, publish_time_ns=9)
+    with open(path, "rb") as f:
+        ((_s, _c, m),) = list(make_reader(f).iter_messages())
+    assert m.data == payload and (m.log_time, m.publish_time) == (10, 9)
+
+
+def test_one_topic_carries_one_type(tmp_path):
+    with mcap_record.McapRecorder(tmp_path / "x.mcap") as rec:
+        rec.write_ros("/cmd_vel", T.TWIST, T.twist(0, 0), 1)
+        with pytest.raises(ValueError, match="already carries geometry_msgs/msg/Twist"):
+            rec.write_ros("/cmd_vel", T.TWIST_STAMPED, T.twist_stamped(0, 0), 2)
+
+
+def test_recorder_does_no_io_before_start(tmp_path):
+    path = tmp_path / "later.mcap"
+    rec = mcap_record.McapRecorder(path)
+    assert not path.exists()
+    rec.close()  # closing an unstarted recorder is harmless
+    assert not path.exists()
