@@ -13,7 +13,7 @@ import msgspec
 import pytest
 
 from robot_agent.drivers.sim.messages import SimStatus, decode_status, decode_truth, encode_status
-from robot_agent.drivers.sim.node_core import (
+from robot_agent.drivers.gate import (
     COMMAND_TIMEOUT_S,
     CommandGate,
     CommandLimits,

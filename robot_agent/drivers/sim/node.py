@@ -30,7 +30,7 @@ import zenoh
 from shared.rerun_target import RERUN_OFF, RerunTarget
 from robot_agent.drivers.sim import Simulator
 from robot_agent.drivers.sim.messages import MAX_STATUS_TEXT, SimStatus, encode_status, encode_truth
-from robot_agent.drivers.sim.node_core import (
+from robot_agent.drivers.gate import (
     COMMAND_TIMEOUT_S,
     MAX_CATCH_UP_S,
     REFUSAL_LOG_INTERVAL_S,

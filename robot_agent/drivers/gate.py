@@ -1,6 +1,10 @@
-"""The pure core of the simulator driver node: command judging and the motor watchdog.
-No zenoh, no clock, no I/O: every function takes the time or the tick it needs,
-so tests count ticks. Scheduling, queues and statistics are :mod:`shared.realtime`.
+"""What every driver does with actuator commands, whatever robot is behind it: judge each
+payload (the command gate) and stop the motors when commands stop (the motor watchdog).
+
+The simulator's driver node and the ROS 2 driver both build on it; it imports no
+simulator, so a real robot's driver never loads the mock robot. No zenoh, no clock,
+no I/O: every function takes the time or the tick it needs, so tests count ticks.
+Scheduling, queues and statistics are :mod:`shared.realtime`.
 """
 
 from __future__ import annotations
