@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "agent": ("robot_agent.agent_cli", "run the robot agent (autonomy core) as a zenoh node"),
     "monitor": ("shared.monitor_cli", "headless remote monitoring: status line per second, events, recording"),
     "demo": ("shared.demo_cli", "start the simulated robot and agent, and open the console on them"),
+    "keys": ("shared.security.keys_cli", "make the CA, certificates, keys and zenoh configs of a deployment"),
 }
 
 

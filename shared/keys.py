@@ -3,6 +3,13 @@
 Layout: ``stairpilot/<robot_id>/<channel>``. The hardware boundary is
 ``hw/sensors`` (driver -> agent) and ``hw/actuators`` (agent -> driver);
 ``sim/truth`` is the simulator's ground truth (tests and rerun only).
+
+Operator-bound keys (docs/security.md): a heartbeat, a manual setpoint or a
+command carries the operator's (or observer's) name in its key, so the
+router's access control can allow operator alice's certificate only the keys
+with ``<name>`` = alice: ``op/<name>/heartbeat``, ``op/<name>/manual``,
+``cmd/<command>/<name>``. The agent subscribes and serves them with the
+``any_operator_*`` wildcards.
 """
 
 from __future__ import annotations
@@ -23,9 +30,20 @@ HEARTBEAT = "operator/heartbeat"
 MANUAL = "operator/manual"
 ALIVE = "alive"  # liveliness token of an agent
 SIM_ALIVE = "sim/alive"  # liveliness token of the simulator driver node (`stairpilot sim`)
+OPERATOR = "op"  # operator-bound puts: stairpilot/<id>/op/<name>/heartbeat|manual
+OPERATOR_HEARTBEAT = "heartbeat"
+OPERATOR_MANUAL = "manual"
+HARDWARE = "hw"  # stairpilot/<id>/hw/**: robot-local only, never from the network
+# An identity name (operator, observer) is one key chunk, like a robot id: no '/',
+# no wildcard, no '@' or '$' (zenoh's verbatim and DSL markers).
+NAME_PATTERN = ROBOT_ID_PATTERN
 
 
 class BadRobotId(ValueError):
+    pass
+
+
+class BadName(ValueError):
     pass
 
 
@@ -35,6 +53,13 @@ def check_robot_id(robot_id: str) -> str:
             f"robot id {robot_id!r} is not allowed; use 1-64 letters, digits, '_' or '-'"
         )
     return robot_id
+
+
+def check_name(name: str, what: str = "operator name") -> str:
+    """``name`` if it may stand in a key as an operator's or observer's name, else BadName."""
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise BadName(f"{what} {name!r} is not allowed; use 1-64 letters, digits, '_' or '-'")
+    return name
 
 
 def key(robot_id: str, channel: str) -> str:
@@ -87,6 +112,57 @@ def alive(robot_id: str) -> str:
 
 def sim_alive(robot_id: str) -> str:
     return key(robot_id, SIM_ALIVE)
+
+
+def operator_heartbeat(robot_id: str, name: str) -> str:
+    """``stairpilot/<id>/op/<name>/heartbeat``: operator ``name``'s heartbeat to this robot."""
+    return key(robot_id, f"{OPERATOR}/{check_name(name)}/{OPERATOR_HEARTBEAT}")
+
+
+def operator_manual(robot_id: str, name: str) -> str:
+    """``stairpilot/<id>/op/<name>/manual``: operator ``name``'s manual setpoints."""
+    return key(robot_id, f"{OPERATOR}/{check_name(name)}/{OPERATOR_MANUAL}")
+
+
+def operator_command(robot_id: str, command: str, name: str) -> str:
+    """``stairpilot/<id>/cmd/<command>/<name>``: ``command`` (a tag) queried by ``name``."""
+    return key(robot_id, f"{COMMAND}/{check_name(command, 'command name')}/{check_name(name)}")
+
+
+def any_operator_heartbeat(robot_id: str) -> str:
+    """What the agent subscribes: every operator's heartbeat to this robot."""
+    return key(robot_id, f"{OPERATOR}/*/{OPERATOR_HEARTBEAT}")
+
+
+def any_operator_manual(robot_id: str) -> str:
+    return key(robot_id, f"{OPERATOR}/*/{OPERATOR_MANUAL}")
+
+
+def any_operator_command(robot_id: str) -> str:
+    """What the agent serves: every command from every operator (``cmd/*/*``)."""
+    return key(robot_id, f"{COMMAND}/*/*")
+
+
+def hardware(robot_id: str) -> str:
+    """``stairpilot/<id>/hw/**``: every hardware-boundary key of this robot."""
+    return key(robot_id, f"{HARDWARE}/**")
+
+
+def operator_of(key_expr: str) -> str | None:
+    """The operator name in an operator-bound key (heartbeat, manual, command), or None.
+
+    None also for a key that is not concrete there (a wildcard where the name goes).
+    """
+    parts = str(key_expr).split("/")
+    if robot_id_of(key_expr) is None or len(parts) != 5:
+        return None
+    if parts[2] == OPERATOR and parts[4] in (OPERATOR_HEARTBEAT, OPERATOR_MANUAL):
+        name = parts[3]
+    elif parts[2] == COMMAND and NAME_PATTERN.match(parts[3]):
+        name = parts[4]
+    else:
+        return None
+    return name if NAME_PATTERN.match(name) else None
 
 
 ALL_ALIVE = f"{ROOT}/*/{ALIVE}"

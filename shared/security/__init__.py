@@ -1,0 +1,1 @@
+"""Credentials, zenoh TLS/ACL configuration files and the endpoint policy (docs/security.md)."""
