@@ -26,6 +26,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "monitor": ("shared.monitor_cli", "headless remote monitoring: status line per second, events, recording"),
     "demo": ("shared.demo_cli", "start the simulated robot and agent, and open the console on them"),
     "keys": ("shared.security.keys_cli", "make the CA, certificates, keys and zenoh configs of a deployment"),
+    "router": ("shared.router_cli", "run a zenoh router (TLS, mTLS and access control from keys init)"),
 }
 
 
