@@ -348,3 +348,42 @@ def test_stairpilot_router_serves_the_generated_config_and_stops_cleanly(keyset,
         sub.undeclare()
         assert router.stop() == 0
     assert "router: stopped" in router.stderr_text()
+
+
+# ---------------------------------------------------------------- revocation (docs/security.md)
+
+
+def test_an_operator_removed_from_the_router_acl_connects_but_can_do_nothing(keyset, sessions):
+    # the documented revocation: delete the operator's subject and policy from router.json5, restart
+    path = keyset.directory / "router.json5"
+    config = json.loads("\n".join(line for line in path.read_text().splitlines() if not line.startswith("//")))
+    acl = config["access_control"]
+    acl["subjects"] = [s for s in acl["subjects"] if s["id"] != "operator:alice"]
+    acl["policies"] = [p for p in acl["policies"] if p["id"] != "operator:alice"]
+    path.write_text(json.dumps(config, indent=2))
+    sessions(keyset.config("router"))
+    robot_config = keyset.config(R1)
+    robot_config.insert_json5("connect/endpoints", json.dumps([keyset.endpoint]))
+    robot = sessions(robot_config)
+    at_robot = Inbox()
+
+    def on_query(query: zenoh.Query) -> None:
+        at_robot.record("query", str(query.key_expr), b"")
+        reply_ack(query)
+
+    keep = [robot.declare_subscriber(keys.any_operator_heartbeat(R1), at_robot.sink("heartbeat")),
+            robot.declare_queryable(keys.any_operator_command(R1),
+                                    zenoh.handlers.Callback(on_query, indirect=False), complete=True)]
+    obs = sessions(keyset.config("obs"))
+    assert wait_for_queryable(obs, keys.operator_command(R1, "abort", "obs"), WAIT_S)
+
+    alice = sessions(keyset.config("alice"))  # her certificate is still from this CA: she connects
+    assert list(alice.info.routers_zid()) != []
+    alice.put(keys.operator_heartbeat(R1, "alice"), b"revoked")
+    # her query comes back empty once the router has handled it, and so her put before it
+    assert replies(alice, keys.operator_command(R1, "abort", "alice")) == []
+    # the control: obs's abort, after that, along the same router -> robot link, arrives
+    assert replies(obs, keys.operator_command(R1, "abort", "obs")) == [b"ack"]
+    assert at_robot.items == [("query", keys.operator_command(R1, "abort", "obs"), b"")]
+    for entity in keep:
+        entity.undeclare()
