@@ -387,3 +387,24 @@ def test_an_operator_removed_from_the_router_acl_connects_but_can_do_nothing(key
     assert at_robot.items == [("query", keys.operator_command(R1, "abort", "obs"), b"")]
     for entity in keep:
         entity.undeclare()
+
+
+# ---------------------------------------------------------------- the robot's config
+
+
+def test_the_robot_config_finds_its_driver_and_the_router_whatever_the_start_order(keyset, sessions):
+    robot = sessions(keyset.config(R1))  # first: neither its driver nor the router is there yet
+    at_robot, at_alice = Inbox(), Inbox()
+    keep = [robot.declare_subscriber(keys.sensors(R1), at_robot.sink("sensors"))]
+    driver = sessions(make_config(listen_port=keyset.local_port))
+    sessions(keyset.config("router"))
+    alice = sessions(keyset.config("alice"))
+    keep.append(alice.declare_subscriber(keys.telemetry(R1), at_alice.sink("telemetry")))
+    # both links come up by the robot's own retries (at most CONNECT_RETRY's 2 s apart)
+    assert wait_for_subscriber(driver, keys.sensors(R1), WAIT_S)
+    assert wait_for_subscriber(robot, keys.telemetry(R1), WAIT_S)
+    driver.put(keys.sensors(R1), b"frame")
+    robot.put(keys.telemetry(R1), b"telemetry")
+    assert at_robot.wait_for(b"frame") and at_alice.wait_for(b"telemetry")
+    for entity in keep:
+        entity.undeclare()
