@@ -30,6 +30,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "agent": ("robot_agent.node.cli", "run the robot agent (autonomy core) as a zenoh node"),
     "monitor": ("console.monitor.cli", "headless remote monitoring: status line per second, events, recording"),
     "demo": ("console.demo.cli", "start the simulated robot and agent, and open the console on them"),
+    "keys": ("shared.security.keys_cli", "make the CA, certificates, keys and zenoh configs of a deployment"),
+    "router": ("shared.router_cli", "run a zenoh router (TLS, mTLS and access control from keys init)"),
 }
 
 
