@@ -14,6 +14,7 @@ from typing import Any
 
 import zenoh
 
+from live_stall import LiveStall, scheduling_holds, stall_explains
 from shared import keys
 from shared import messages as m
 from shared.client import HeartbeatPacer, StairpilotClient
@@ -27,29 +28,6 @@ ROBOT = load_robot("kenaf")
 
 READY_TIMEOUT_S = 90.0  # imports take seconds on a loaded 2-core machine
 LOOP_S = 0.005  # the test operator's loop period
-
-
-# Holds that a stalled machine causes (a process not scheduled for 15+ ms), not the behaviour
-# a live test is about. Seen here: the simulator at real-time priority reporting 100 ms late
-# ticks while other jobs ran (load 3.7). The long live tests retry once when one of these
-# holds interrupts them; a second one fails the test, with the agent's and simulator's lines.
-SCHEDULING_HOLDS = frozenset({m.HoldReason.SENSOR_STALE.value, m.HoldReason.LOOP_OVERRUN.value})
-
-
-class MachineStalled(AssertionError):
-    """The run was interrupted by a scheduling hold (SCHEDULING_HOLDS)."""
-
-
-def run_with_retry(attempt: Callable[[int], None], attempts: int = 2) -> None:
-    """``attempt(i)`` until one passes; only MachineStalled is retried, and only ``attempts`` times."""
-    for i in range(attempts):
-        try:
-            attempt(i)
-            return
-        except MachineStalled as exc:
-            if i == attempts - 1:
-                raise
-            print(f"attempt {i + 1} interrupted by a scheduling hold, retrying once: {exc}")
 
 
 @dataclass
@@ -105,11 +83,22 @@ class Live:
                  for c in (self.agent, self.sim, self.driver) if c is not None]
         return "; ".join([f"holds: {holds}", *tails])
 
-    def raise_if_stalled(self, why: str) -> None:
-        """MachineStalled if the agent held for a scheduling reason (sensor_stale, loop_overrun)."""
-        reasons = {e.code for e in self.events.values() if e.kind is m.EventKind.HOLD}
-        if reasons & SCHEDULING_HOLDS:
-            raise MachineStalled(f"{why}: {self.diagnose()}")
+    def mark(self) -> int:
+        """Where the events stand now: for :meth:`stalls` since then (a module's agent lives on)."""
+        return len(self.events.items)
+
+    def stalls(self, since: int = 0) -> list[str]:
+        """The agent's scheduling holds (sensor_stale, loop_overrun) since ``mark()``."""
+        return scheduling_holds(v for _t, v in self.events.items[since:])
+
+    def raise_if_stalled(self, why: str, since: int = 0) -> None:
+        """LiveStall if the agent held for a scheduling reason since ``since``: ``why`` and what showed."""
+        if self.stalls(since):
+            raise LiveStall(f"{why}: {self.diagnose()}")
+
+    def stall_explains(self, since: int = 0):
+        """A failure inside is a LiveStall if the agent held for a scheduling reason since ``since``."""
+        return stall_explains(lambda: self.stalls(since))
 
     def moving(self) -> bool:
         """The newest actuator command drives the tracks."""

@@ -17,10 +17,10 @@ from agent_live_helpers import (
     Operator,
     latest,
     phases_of,
-    run_with_retry,
     start_live,
     wait_until,
 )
+from live_stall import rerun_on_stall
 
 from robot_agent.mission.lockstep import MissionConfig, initial_heading_error, run_mission
 from shared import keys
@@ -31,9 +31,10 @@ from shared.proc import free_port, stairpilot_argv
 from shared.profiles import load_stairs
 
 # Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
-# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
-# a stall from a fault in the code, which fails every run.
-pytestmark = [pytest.mark.live, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+# then and the supervisor rightly holds the robot. The tests that can lose that race raise
+# live_stall.LiveStall when they see it and are rerun for it only (rerun_on_stall); the rest
+# are not rerun at all.
+pytestmark = [pytest.mark.live]
 STAIRS = load_stairs("paper-30-200")
 DT = 1.0 / ROBOT.supervisor.control_rate
 TIMEOUT_S = ROBOT.supervisor.heartbeat_timeout
@@ -61,6 +62,7 @@ def script_start(op: Operator, live: Live) -> None:
 # ---------------------------------------------------------------- a full ascent
 
 
+@rerun_on_stall
 @pytest.mark.slow
 def test_a_full_ascent_over_zenoh_takes_the_lockstep_phases(child_processes, zenoh_sessions):
     lockstep = run_mission(MissionConfig(ROBOT, STAIRS, Direction.ASCEND, seed=SEED))
@@ -68,22 +70,20 @@ def test_a_full_ascent_over_zenoh_takes_the_lockstep_phases(child_processes, zen
     assert lockstep.outcome == "completed"
     assert expected == ["idle", "armed", "pitch_up_ascend", "normal_climbing_up", "pitch_down_ascend", "completed"]
 
-    def attempt(i: int) -> None:
-        rid = f"ascent{i}"
-        live = start_live(child_processes, zenoh_sessions, free_port(), rid, sim_args=sim_args())
-        op = Operator(live.session, rid, "op-a")
-        try:
-            script_start(op, live)
-            done = op.idle(90.0, lambda: (t := latest(live.telemetry)) is not None
-                           and t.phase in (Phase.COMPLETED, Phase.SAFE_HOLD))
-            op.idle(0.2)
-        finally:
-            op.close()
-            live.stop()
-        tel = live.telemetry.values()
-        last = tel[-1]
-        if last.phase is not Phase.COMPLETED:
-            live.raise_if_stalled(f"ended in {last.phase.value}")
+    rid = "ascent"
+    live = start_live(child_processes, zenoh_sessions, free_port(), rid, sim_args=sim_args())
+    op = Operator(live.session, rid, "op-a")
+    try:
+        script_start(op, live)
+        done = op.idle(90.0, lambda: (t := latest(live.telemetry)) is not None
+                       and t.phase in (Phase.COMPLETED, Phase.SAFE_HOLD))
+        op.idle(0.2)
+    finally:
+        op.close()
+        live.stop()
+    tel = live.telemetry.values()
+    last = tel[-1]
+    with live.stall_explains():  # a scheduling hold on the way makes any of these a LiveStall
         holds = [e.text for e in live.events.values() if e.kind is m.EventKind.HOLD]
         assert done and last.phase is Phase.COMPLETED, f"ended in {last.phase.value}: {holds}; {live.diagnose()}"
         assert ["idle"] + phases_of(live.events.values()) == expected
@@ -100,8 +100,6 @@ def test_a_full_ascent_over_zenoh_takes_the_lockstep_phases(child_processes, zen
         assert seqs == sorted(seqs) and len(tel) >= 0.9 * (seqs[-1] - seqs[0] + 1)  # in order, hardly any lost
         truth = live.truth[-1][1]
         assert truth.region == "upper_floor" and truth.steps_passed == STAIRS.steps
-
-    run_with_retry(attempt)
 
 
 # ---------------------------------------------------------------- a client killed while climbing
@@ -134,13 +132,10 @@ with open_session(make_config(connect_ports=[port])) as s, StairpilotClient(s, r
 """
 
 
+@rerun_on_stall
 @pytest.mark.slow
 def test_a_killed_client_holds_the_robot_within_the_heartbeat_timeout(child_processes, zenoh_sessions, tmp_path):
-    run_with_retry(lambda i: killed_client_attempt(i, child_processes, zenoh_sessions, tmp_path))
-
-
-def killed_client_attempt(i: int, child_processes, zenoh_sessions, tmp_path) -> None:
-    rid, port = f"kill{i}", free_port()
+    rid, port = "kill", free_port()
     live = start_live(child_processes, zenoh_sessions, port, rid, sim_args=sim_args())
     try:
         killed_client_run(live, child_processes, tmp_path, rid, port)
@@ -227,34 +222,38 @@ def killed_client_run(live: Live, child_processes, tmp_path, rid: str, port: int
 # ---------------------------------------------------------------- authority, with a stand-in driver
 
 
+@rerun_on_stall  # a stand-in frame or an agent tick late by 15 ms holds the climb it starts
 def test_an_observer_is_refused_moving_commands_but_its_abort_is_obeyed(agent_with_stand_in):
     live = agent_with_stand_in
+    since = live.mark()
     holder, observer = Operator(live.session, live.robot_id, "holder"), Operator(live.session, live.robot_id, "obs")
     try:
-        assert holder.send("take_control").accepted
-        if latest(live.telemetry).supervisor is SupervisorState.HOLD:  # left by another test
-            assert holder.send("reset").accepted
-        assert holder.send("set_stairs", STAIRS.incline, STAIRS.pitch, STAIRS.steps).accepted
-        taken = observer.send("take_control")
-        assert taken.outcome is Outcome.REFUSED and taken.code is RefusalCode.CONTROL_HELD and "holder" in taken.text
-        for name, args in (("arm", (Direction.ASCEND,)), ("set_stairs", (0.5, 0.2, 3))):
-            r = observer.send(name, *args)
-            assert r.outcome is Outcome.REFUSED and r.code is RefusalCode.NOT_IN_CONTROL, r.describe()
-            assert "holder" in r.text  # the reason names who holds control
-        assert holder.send("arm", Direction.ASCEND).accepted
-        r = observer.send("start")
-        assert r.outcome is Outcome.REFUSED and r.code is RefusalCode.NOT_IN_CONTROL
-        assert holder.send("start").accepted
-        assert holder.idle(1.0, live.moving)  # the tracks are driven
-        aborted = observer.send("abort")  # anyone may abort
-        assert aborted.accepted, aborted.describe()
-        assert holder.idle(1.0, lambda: not live.moving())
-        assert holder.idle(1.0, lambda: latest(live.telemetry).hold_reason is HoldReason.ABORT)
-        # observers see everything: the observer's own client got the telemetry and the events
-        seen = observer.client.events()
-        assert any(e.kind is m.EventKind.PHASE and e.phase is Phase.PITCH_UP_ASCEND for e in seen)
-        assert any(e.kind is m.EventKind.HOLD and e.code == "abort" for e in seen)
-        assert observer.client.latest_telemetry().telemetry.controller == "holder"
+        with live.stall_explains(since):
+            assert holder.send("take_control").accepted
+            if latest(live.telemetry).supervisor is SupervisorState.HOLD:  # left by another test
+                assert holder.send("reset").accepted
+            assert holder.send("set_stairs", STAIRS.incline, STAIRS.pitch, STAIRS.steps).accepted
+            taken = observer.send("take_control")
+            assert taken.outcome is Outcome.REFUSED and taken.code is RefusalCode.CONTROL_HELD
+            assert "holder" in taken.text
+            for name, args in (("arm", (Direction.ASCEND,)), ("set_stairs", (0.5, 0.2, 3))):
+                r = observer.send(name, *args)
+                assert r.outcome is Outcome.REFUSED and r.code is RefusalCode.NOT_IN_CONTROL, r.describe()
+                assert "holder" in r.text  # the reason names who holds control
+            assert holder.send("arm", Direction.ASCEND).accepted
+            r = observer.send("start")
+            assert r.outcome is Outcome.REFUSED and r.code is RefusalCode.NOT_IN_CONTROL
+            assert holder.send("start").accepted
+            assert holder.idle(1.0, live.moving)  # the tracks are driven
+            aborted = observer.send("abort")  # anyone may abort
+            assert aborted.accepted, aborted.describe()
+            assert holder.idle(1.0, lambda: not live.moving())
+            assert holder.idle(1.0, lambda: latest(live.telemetry).hold_reason is HoldReason.ABORT)
+            # observers see everything: the observer's own client got the telemetry and the events
+            seen = observer.client.events()
+            assert any(e.kind is m.EventKind.PHASE and e.phase is Phase.PITCH_UP_ASCEND for e in seen)
+            assert any(e.kind is m.EventKind.HOLD and e.code == "abort" for e in seen)
+            assert observer.client.latest_telemetry().telemetry.controller == "holder"
     finally:
         holder.close()
         observer.close()

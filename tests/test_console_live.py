@@ -8,25 +8,29 @@ is a bounded loop on a condition.
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
 from contextlib import ExitStack
 
 import pytest
+from agent_live_helpers import Recorder
+from live_stall import rerun_on_stall, scheduling_holds, stall_explains
 
 from console.app import make_app
 from shared import keys
 from shared.client import StairpilotClient
 from shared.discovery import wait_for_queryable, wait_for_token
-from shared.messages import Direction, HoldReason, Phase, RefusalCode
+from shared.messages import Direction, Event, HoldReason, Phase, RefusalCode
 from shared.proc import ChildProcess, free_port, realtime_prefix, stairpilot_argv
 from shared.zenoh_config import make_config, open_session
 
 # Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
-# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
-# a stall from a fault in the code, which fails every run.
-pytestmark = [pytest.mark.live, pytest.mark.slow, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+# then and the supervisor rightly holds the robot. In the tests that wait on the robot at
+# rest or moving, a failure while the agent announced such a hold is a live_stall.LiveStall
+# (stall_explained), and they are rerun for that only (rerun_on_stall).
+pytestmark = [pytest.mark.live, pytest.mark.slow]
 
 SIZE = (120, 40)
 READY_S = 60.0  # imports and a first connect on 2 busy cores
@@ -55,6 +59,9 @@ class LiveRobot:
         self.agent = self._start("agent", log_dir=log_dir)
         self.agent.wait_for_line(r"ready", READY_S)
         self.check = self.session()  # the test's own view of the robot
+        self.events = Recorder(Event)  # every event the agent announces, for its scheduling holds
+        self._stack.callback(self.check.declare_subscriber(keys.events(robot_id), self.events.on_sample).undeclare)
+        self.settled = 0  # events before this index happened before the robot was last brought to rest
         assert wait_for_token(self.check, keys.alive(robot_id), WAIT_S)
         assert wait_for_queryable(self.check, keys.command(robot_id, "abort"), WAIT_S)
 
@@ -76,10 +83,26 @@ class LiveRobot:
             time.sleep(0.02)
         return c
 
+    def stalls(self) -> list[str]:
+        """The agent's scheduling holds (sensor_stale, loop_overrun) since it was last brought to rest."""
+        return scheduling_holds(self.events.values()[self.settled:])
+
     def close(self) -> None:
         self._stack.close()  # clients, then the agent and the sim, by their ids
         for s in reversed(self.sessions):
             s.close()
+
+
+def stall_explained(test):
+    """A failure of ``test`` (its first argument the ``live`` robot) is a LiveStall when the agent
+    held for a scheduling reason since the robot was last brought to rest (at_rest)."""
+
+    @functools.wraps(test)
+    async def run(live, *args, **kwargs):
+        with stall_explains(live.stalls):
+            return await test(live, *args, **kwargs)
+
+    return run
 
 
 @pytest.fixture
@@ -111,14 +134,16 @@ async def type_into(pilot, app, field: str, text: str) -> None:
     await pilot.press(*text)
 
 
-async def at_rest(pilot, app, tries: int = 5) -> None:
+async def at_rest(live, pilot, app, tries: int = 5) -> None:
     """In control and at rest. The agent may hold for stale sensors by itself on a busy machine
-    (its limit is 3 IMU periods, 15 ms); such a hold is reset here, a bounded number of times."""
+    (its limit is 3 IMU periods, 15 ms), as soon as it starts; such a hold is reset here, as an
+    operator would (and stairpilot demo does), a bounded number of times."""
     if not app.view.in_control:
         await pilot.press("escape", "c")
         await until(pilot, lambda: app.view.in_control, "in control")
     for _ in range(tries):
         if app.view.phase in (Phase.IDLE, Phase.COMPLETED):
+            live.settled = len(live.events.items)
             return
         await pilot.press("escape", "R")
         await until(pilot, lambda: app.view.phase is not Phase.SAFE_HOLD or "reset: refused" in app.result_text,
@@ -126,32 +151,26 @@ async def at_rest(pilot, app, tries: int = 5) -> None:
     raise AssertionError(f"the robot did not come to rest: {app.view.phase}")
 
 
-async def start_climb(pilot, app, tries: int = 3) -> None:
-    """Send the stairs, arm, confirm the start and see pitch-up ascend; a start the agent's own
-    stale-sensor hold spoils is tried again from rest (bounded)."""
+async def start_climb(live, pilot, app) -> None:
+    """From rest: send the stairs, arm, confirm the start and see pitch-up ascend. A hold on the
+    way fails the test (a LiveStall if it was a scheduling hold: then the test is rerun)."""
     arm = app.screen_stack[0].query_one("#arm")
-    for _ in range(tries):
-        await at_rest(pilot, app)
-        if not (app.sent is not None and app.sent.accepted and app.view.sent_matches_form()):
-            await pilot.press("escape", "s")
-            await until(pilot, lambda: "robot's answer: accepted" in text_of(app, "#preview"), "the robot's plan")
-            assert "feasible to ascend" in app.result_text
-        await until(pilot, lambda: not arm.disabled or app.view.phase is Phase.SAFE_HOLD, "arm enabled")
-        if app.view.phase is Phase.SAFE_HOLD:
-            continue
-        await pilot.press("a")
-        await until(pilot, lambda: type(app.screen).__name__ == "StartConfirm" or app.view.phase is Phase.SAFE_HOLD,
-                    "the start dialog")
-        if type(app.screen).__name__ != "StartConfirm":
-            continue
-        assert app.screen.question == "Start ASCENT of 4 steps, 30°, 200 mm?"
-        await pilot.press("enter")
-        await until(pilot, lambda: app.view.phase in (Phase.PITCH_UP_ASCEND, Phase.SAFE_HOLD), "pitch-up ascend")
-        if app.view.phase is Phase.PITCH_UP_ASCEND:
-            return
-    raise AssertionError(f"no climb started in {tries} tries (the agent held by itself each time)")
+    await at_rest(live, pilot, app)
+    if not (app.sent is not None and app.sent.accepted and app.view.sent_matches_form()):
+        await pilot.press("escape", "s")
+        await until(pilot, lambda: "robot's answer: accepted" in text_of(app, "#preview"), "the robot's plan")
+        assert "feasible to ascend" in app.result_text
+    await until(pilot, lambda: not arm.disabled, "arm enabled")
+    await pilot.press("a")
+    await until(pilot, lambda: type(app.screen).__name__ == "StartConfirm", "the start dialog")
+    assert app.screen.question == "Start ASCENT of 4 steps, 30°, 200 mm?"
+    await pilot.press("enter")
+    await until(pilot, lambda: app.view.phase in (Phase.PITCH_UP_ASCEND, Phase.SAFE_HOLD), "pitch-up ascend")
+    assert app.view.phase is Phase.PITCH_UP_ASCEND, f"held while starting: {text_of(app, '#supervisor')}"
 
 
+@rerun_on_stall
+@stall_explained
 async def test_abort_with_the_pitch_field_focused_then_climb_and_abort(live):
     checker = live.client("op-check")
     app = make_app(live.session(), live.robot_id, "op-live")
@@ -174,7 +193,7 @@ async def test_abort_with_the_pitch_field_focused_then_climb_and_abort(live):
         assert "local preview" in text_of(app, "#preview") and "+27.1°" in text_of(app, "#preview")
 
         # send, arm, confirm in the modal: pitch-up ascend on the console and in the agent
-        await start_climb(pilot, app)
+        await start_climb(live, pilot, app)
         assert "PITCH-UP ASCEND" in text_of(app, "#banner") and "PITCH-UP ASCEND" in text_of(app, "#sequence")
         assert "robot's answer: accepted" in text_of(app, "#preview")
 
@@ -188,12 +207,14 @@ async def test_abort_with_the_pitch_field_focused_then_climb_and_abort(live):
         assert t.phase is Phase.SAFE_HOLD and t.track_left_mps == 0.0 and t.track_right_mps == 0.0
 
 
+@rerun_on_stall
+@stall_explained
 async def test_invalid_pitch_shows_the_reason_and_arming_stays_disabled(live):
     checker = live.client("op-check")
     app = make_app(live.session(), live.robot_id, "op-live")
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: "LINK OK" in text_of(app, "#link"), "link OK")
-        await at_rest(pilot, app)
+        await at_rest(live, pilot, app)
         await type_into(pilot, app, "incline", "30")
         await type_into(pilot, app, "pitch", "500")
         await type_into(pilot, app, "steps", "4")
@@ -220,12 +241,14 @@ async def test_invalid_pitch_shows_the_reason_and_arming_stays_disabled(live):
         assert r.code is RefusalCode.INVALID_STAIRS and "L >= 2p" in r.text, r.describe()
 
 
+@rerun_on_stall
+@stall_explained
 async def test_stopping_the_agent_makes_the_link_stale_and_disables_arming(live):
     app = make_app(live.session(), live.robot_id, "op-live", initial_form={"incline": "30", "pitch": "200",
                                                                            "steps": "4"})
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: "LINK OK" in text_of(app, "#link"), "link OK")
-        await at_rest(pilot, app)
+        await at_rest(live, pilot, app)
         await pilot.press("s")
         arm = app.screen_stack[0].query_one("#arm")
         await until(pilot, lambda: not arm.disabled, "arm enabled")
@@ -241,6 +264,7 @@ async def test_stopping_the_agent_makes_the_link_stale_and_disables_arming(live)
 
 
 async def test_an_observer_console_cannot_arm_but_its_abort_holds_the_robot(live):
+    # not rerun: nothing here waits on the robot's motion, and an abort outranks any hold
     holder = live.client("op-main")
     beating = threading.Event()
 

@@ -17,17 +17,13 @@ from shared.command_result import CommandResult, Outcome
 from console.demo.launcher import SETTLE_S, SETTLE_TIMEOUT_S, NotSettled, settle
 from console.demo.cli import DemoStopped, Narrator, SignalGate
 from shared.messages import Event, EventKind, HoldReason, Phase, SupervisorState
+from live_stall import rerun_on_stall, scheduling_holds_in_text, stall_explains
 from shared.proc import stairpilot_argv
 
-# Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
-# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
-# a stall from a fault in the code, which fails every run.
-pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
-
-NODES = ("robot_agent/sim_cli.py", "robot_agent/agent_cli.py")
-REPO = Path(__file__).resolve().parents[1]
-needs_nodes = pytest.mark.skipif(not all((REPO / n).exists() for n in NODES),
-                                 reason="stairpilot sim and agent are not there yet")
+# The whole demo runs real-time processes on a shared 2-core VM: CPU steal stalls them for
+# 20-800 ms now and then and the agent rightly holds the robot, which ends that mission. Its
+# narration prints the hold ("hold: safe hold: sensor_stale ..."); a failure that follows one
+# is a live_stall.LiveStall, and those two tests are rerun for that only. The rest: never.
 STARTED = re.compile(r"started (?P<name>\S+) \(pid (?P<pid>\d+)\)")
 
 
@@ -215,14 +211,19 @@ def wait_gone(pids, timeout_s: float = 10.0) -> list[int]:
     return left
 
 
+@rerun_on_stall
 @pytest.mark.slow
 @pytest.mark.live
-@needs_nodes
 def test_headless_demo_climbs_up_and_down_and_leaves_no_process(tmp_path):
     out = subprocess.run(stairpilot_argv("demo", "--headless", "--stairs", "paper-30-200"),
                          capture_output=True, text=True, timeout=600, cwd=tmp_path)
     pids = started_pids(out.stderr)
     assert pids and wait_gone(pids.values(), 2.0) == [], out.stderr  # the demo waited for them before it exited
+    with stall_explains(lambda: scheduling_holds_in_text(out.stdout)):
+        check_both_missions(out, pids)
+
+
+def check_both_missions(out: subprocess.CompletedProcess, pids: dict[str, int]) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     # the ascent's sim and agent, then the descent's: four processes, each reported with its PID
     assert set(pids) == {"sim-ascend", "agent-ascend", "sim-descend", "agent-descend"}, out.stderr
@@ -243,9 +244,9 @@ def test_headless_demo_climbs_up_and_down_and_leaves_no_process(tmp_path):
     assert len(peaks) == 2 and all(0.0 < g < 2.0 for g in peaks), out.stdout
 
 
+@rerun_on_stall
 @pytest.mark.slow
 @pytest.mark.live
-@needs_nodes
 def test_sigterm_stops_the_demo_and_every_process_it_started(tmp_path):
     err_path = tmp_path / "demo.stderr"
     with open(err_path, "w") as err, open(tmp_path / "demo.stdout", "w") as out:
@@ -253,10 +254,12 @@ def test_sigterm_stops_the_demo_and_every_process_it_started(tmp_path):
     try:
         deadline = time.monotonic() + 120
         # wait until the climb is under way: both children started, the robot has left "armed"
-        while "→ pitch_up_ascend" not in (tmp_path / "demo.stdout").read_text():
-            assert demo.poll() is None, err_path.read_text()
-            assert time.monotonic() < deadline, err_path.read_text()
-            time.sleep(0.1)
+        stdout = tmp_path / "demo.stdout"
+        with stall_explains(lambda: scheduling_holds_in_text(stdout.read_text())):  # held before the climb
+            while "→ pitch_up_ascend" not in stdout.read_text():
+                assert demo.poll() is None, err_path.read_text()
+                assert time.monotonic() < deadline, err_path.read_text()
+                time.sleep(0.1)
         demo.send_signal(signal.SIGTERM)
         status = demo.wait(30)
     finally:

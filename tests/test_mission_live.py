@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 from agent_live_helpers import realtime_prefix, wait_until
+from live_stall import rerun_on_stall, scheduling_holds_in_text, stall_explains
 
 from robot_agent.mission.lockstep import RESULT_KEYS, MissionConfig
 from robot_agent.mission.live import failures_in_log, run_live, stairs_toml
@@ -26,9 +27,9 @@ from shared.profiles import load_robot, load_stairs, stairs_from_values
 from shared.zenoh_config import make_config, open_session
 
 # Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
-# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
-# a stall from a fault in the code, which fails every run.
-pytestmark = [pytest.mark.live, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+# then and the supervisor rightly holds the robot. The tests whose mission such a hold spoils
+# say so (live_stall.LiveStall) and are rerun for it only; the others are not rerun.
+pytestmark = [pytest.mark.live]
 ROBOT = load_robot("kenaf")
 STAIRS = load_stairs("paper-30-200")
 
@@ -52,20 +53,23 @@ def mission_argv(port: int, *extra: str) -> list[str]:
                                 "--zenoh-port", str(port), *extra)
 
 
+@rerun_on_stall
 @pytest.mark.slow
 def test_a_live_mission_prints_the_lockstep_json_and_stops_its_children(child_processes, zenoh_port):
     mission = child_processes(mission_argv(zenoh_port, "--timeout", "3", "--json"), name="mission")
     mission.wait_until(lambda: not mission.running, 150.0, "finished")
-    assert mission.returncode == 1, mission.stderr_text()[-2000:]  # timeout, as the lockstep exit codes say
-    result = json.loads(mission.stdout_text().strip().splitlines()[-1])
-    assert list(result) == list(RESULT_KEYS)
-    assert result["outcome"] == "timeout" and "within 3 s" in result["reason"]
-    assert [p["phase"] for p in result["phases"]] == ["idle", "armed", "pitch_up_ascend"]
-    t = [p["t_s"] for p in result["phases"]]
-    assert t[1] == pytest.approx(0.5, abs=0.1) and t[2] == pytest.approx(1.0, abs=0.1)  # the script's times
-    assert 2.9 < result["duration_s"] < 3.5 and result["failures"] == []
-    assert result["peak_accel_g"] is not None and result["peak_accel_g"] < 0.5  # truth: standing, then creeping
-    assert 0.8 < result["realtime_factor"] < 1.2  # it is real time
+    # a hold for sensor_stale or loop_overrun ends the mission "aborted": its reason says so
+    with stall_explains(lambda: scheduling_holds_in_text(mission.stdout_text() + mission.stderr_text())):
+        assert mission.returncode == 1, mission.stderr_text()[-2000:]  # timeout, as the lockstep exit codes say
+        result = json.loads(mission.stdout_text().strip().splitlines()[-1])
+        assert list(result) == list(RESULT_KEYS)
+        assert result["outcome"] == "timeout" and "within 3 s" in result["reason"]
+        assert [p["phase"] for p in result["phases"]] == ["idle", "armed", "pitch_up_ascend"]
+        t = [p["t_s"] for p in result["phases"]]
+        assert t[1] == pytest.approx(0.5, abs=0.1) and t[2] == pytest.approx(1.0, abs=0.1)  # the script's times
+        assert 2.9 < result["duration_s"] < 3.5 and result["failures"] == []
+        assert result["peak_accel_g"] is not None and result["peak_accel_g"] < 0.5  # truth: standing, then creeping
+        assert 0.8 < result["realtime_factor"] < 1.2  # it is real time
     assert processes_mentioning(f"mission-{mission.pid}") == []  # simulator and agent are gone
 
 
@@ -82,16 +86,19 @@ def test_ctrl_c_stops_the_children_too(child_processes, zenoh_port):
     assert wait_until(lambda: processes_mentioning(robot_id) == [], 10.0), processes_mentioning(robot_id)
 
 
+@rerun_on_stall
 def test_driving_a_running_robot_without_a_simulator(agent_with_stand_in):
     live = agent_with_stand_in
+    since = live.mark()
     args = argparse.Namespace(robot_id=live.robot_id, zenoh_config=None, zenoh_port=live.port, rerun="off",
                               robot="kenaf", stairs=STAIRS.name)
     cfg = MissionConfig(ROBOT, STAIRS, Direction.ASCEND, timeout_s=2.0)
     r = run_live(args, cfg)
-    assert r.outcome == "timeout", f"{r.reason}: {[e.text for e in live.events.values()]}"
-    assert [p["phase"] for p in r.phases] == ["idle", "armed", "pitch_up_ascend"]
-    assert [a.command for a in r.acks] == ["take_control", "set_stairs", "arm", "start"] and all(
-        a.accepted for a in r.acks)
+    with live.stall_explains(since):
+        assert r.outcome == "timeout", f"{r.reason}: {[e.text for e in live.events.values()]}"
+        assert [p["phase"] for p in r.phases] == ["idle", "armed", "pitch_up_ascend"]
+        assert [a.command for a in r.acks] == ["take_control", "set_stairs", "arm", "start"] and all(
+            a.accepted for a in r.acks)
     assert math.isnan(r.peak_accel_g) and math.isnan(r.final_pitch_deg)  # no truth topic: not made up
 
 

@@ -14,10 +14,10 @@ import signal
 import subprocess
 import threading
 import time
-from pathlib import Path
 
 import pytest
 import zenoh
+from live_stall import rerun_on_stall, scheduling_holds, stall_explains
 
 from shared import keys
 from shared.discovery import wait_for_subscriber
@@ -35,10 +35,8 @@ from console.monitor.record import telemetry_scalars
 from shared.proc import ChildProcess, stairpilot_argv
 from shared.wire import decode, decode_json, encode
 
-# Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
-# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
-# a stall from a fault in the code, which fails every run.
-pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
+# Only the scripted mission against the real sim and agent is rerun, and only for a
+# live_stall.LiveStall (the agent held for a scheduling reason: the machine stalled it).
 
 ROBOT = "kenaf-m"
 WAIT_S = 10.0
@@ -245,12 +243,6 @@ def test_duration_ends_the_monitor_by_itself_with_the_events_written(tmp_path, z
 # ---------------------------------------------------------------- against the real sim and agent
 
 
-NODES = ("robot_agent/sim_cli.py", "robot_agent/agent_cli.py")
-REPO = Path(__file__).resolve().parents[1]
-needs_nodes = pytest.mark.skipif(not all((REPO / n).exists() for n in NODES),
-                                 reason="stairpilot sim and agent are not there yet")
-
-
 class PlainFifo:
     """The test's own subscriber, independent of console.monitor.monitor: every event payload, in order."""
 
@@ -268,9 +260,9 @@ class PlainFifo:
             return [decode(p, Event) for p in self.payloads]
 
 
+@rerun_on_stall
 @pytest.mark.slow  # ~15 s: starts the sim and the agent
 @pytest.mark.live
-@needs_nodes
 def test_monitor_records_every_event_of_a_scripted_mission(tmp_path, zenoh_sessions, zenoh_port):
     from shared.client import StairpilotClient
     from console.demo.launcher import DemoNodes
@@ -279,54 +271,56 @@ def test_monitor_records_every_event_of_a_scripted_mission(tmp_path, zenoh_sessi
     session = zenoh_sessions(listen_port=zenoh_port)  # the test is the hub; everyone else joins it
     rid = "kenaf-mon"
     ours = PlainFifo(session, keys.events(rid))
-    events_file = tmp_path / "events.jsonl"
-    mon = start_monitor(tmp_path, zenoh_port, "--robot-id", rid, "--events", str(events_file))
-    try:
-        # both subscribers exist before the agent starts, so its events from seq 0 reach them
-        with DemoNodes(robot="kenaf", stairs="paper-30-200", seed=1, robot_id=rid, port=zenoh_port,
-                       say=lambda _line: None, log_dir=tmp_path / "logs") as nodes:
-            nodes.start_sim("ascend")
-            nodes.start_agent(session)
-            stairs = load_stairs("paper-30-200")
-            with StairpilotClient(session, rid, "op-test") as op:
-                # a short scripted mission: control, stairs, arm, start, pause, resume, abort, reset
-                _beat_for(op, 0.3)
-                assert op.take_control().outcome.value == "accepted"
-                assert op.set_stairs(incline_rad=stairs.incline, pitch_m=stairs.pitch,
-                                     steps=stairs.steps).outcome.value == "accepted"
-                deadline = time.monotonic() + 20
-                while (r := op.arm(Direction.ASCEND)).outcome.value != "accepted":
-                    assert time.monotonic() < deadline, r.describe()
+    # the agent holding for a scheduling reason (a stalled machine) spoils the script: arm is refused
+    with stall_explains(lambda: scheduling_holds(ours.events())):
+        events_file = tmp_path / "events.jsonl"
+        mon = start_monitor(tmp_path, zenoh_port, "--robot-id", rid, "--events", str(events_file))
+        try:
+            # both subscribers exist before the agent starts, so its events from seq 0 reach them
+            with DemoNodes(robot="kenaf", stairs="paper-30-200", seed=1, robot_id=rid, port=zenoh_port,
+                           say=lambda _line: None, log_dir=tmp_path / "logs") as nodes:
+                nodes.start_sim("ascend")
+                nodes.start_agent(session)
+                stairs = load_stairs("paper-30-200")
+                with StairpilotClient(session, rid, "op-test") as op:
+                    # a short scripted mission: control, stairs, arm, start, pause, resume, abort, reset
                     _beat_for(op, 0.3)
-                op.start()
-                _beat_for(op, 1.0)
-                op.pause()
-                _beat_for(op, 0.3)
-                op.resume()
-                _beat_for(op, 0.5)
-                op.abort()
-                _beat_for(op, 0.3)
-                op.reset()
-                op.release_control()
-                _beat_for(op, 0.5)
-                n_ours = len(ours.events())
-                mon.wait_until(lambda: events_file.exists() and len(events_file.read_bytes().splitlines())
-                               >= n_ours, WAIT_S, "writing every event")
-        assert stop_with_sigterm(mon) == 0
-    finally:
-        mon.stop()
-    recorded = [decode_json(line, Event) for line in events_file.read_bytes().splitlines()]
-    theirs = ours.events()
-    # The agent numbers its events consecutively from its start (robot_agent/core.py counts from 1;
-    # shared/messages.py says "from 0": either is a start). No gap from there means the test's listener
-    # got everything the agent published, and the monitor recorded exactly that.
-    first = theirs[0].seq
-    assert first in (0, 1)
-    assert [e.seq for e in theirs] == list(range(first, first + len(theirs)))
-    assert recorded == theirs
-    kinds = {e.kind for e in recorded}
-    assert {EventKind.PHASE, EventKind.CONTROL, EventKind.HOLD, EventKind.RESET} <= kinds, kinds
-    assert f"{rid}: " in mon.stderr_text() and "0 missed" in mon.stderr_text()
+                    assert op.take_control().outcome.value == "accepted"
+                    assert op.set_stairs(incline_rad=stairs.incline, pitch_m=stairs.pitch,
+                                         steps=stairs.steps).outcome.value == "accepted"
+                    deadline = time.monotonic() + 20
+                    while (r := op.arm(Direction.ASCEND)).outcome.value != "accepted":
+                        assert time.monotonic() < deadline, r.describe()
+                        _beat_for(op, 0.3)
+                    op.start()
+                    _beat_for(op, 1.0)
+                    op.pause()
+                    _beat_for(op, 0.3)
+                    op.resume()
+                    _beat_for(op, 0.5)
+                    op.abort()
+                    _beat_for(op, 0.3)
+                    op.reset()
+                    op.release_control()
+                    _beat_for(op, 0.5)
+                    n_ours = len(ours.events())
+                    mon.wait_until(lambda: events_file.exists() and len(events_file.read_bytes().splitlines())
+                                   >= n_ours, WAIT_S, "writing every event")
+            assert stop_with_sigterm(mon) == 0
+        finally:
+            mon.stop()
+        recorded = [decode_json(line, Event) for line in events_file.read_bytes().splitlines()]
+        theirs = ours.events()
+        # The agent numbers its events consecutively from its start (robot_agent/core.py counts from 1;
+        # shared/messages.py says "from 0": either is a start). No gap from there means the test's listener
+        # got everything the agent published, and the monitor recorded exactly that.
+        first = theirs[0].seq
+        assert first in (0, 1)
+        assert [e.seq for e in theirs] == list(range(first, first + len(theirs)))
+        assert recorded == theirs
+        kinds = {e.kind for e in recorded}
+        assert {EventKind.PHASE, EventKind.CONTROL, EventKind.HOLD, EventKind.RESET} <= kinds, kinds
+        assert f"{rid}: " in mon.stderr_text() and "0 missed" in mon.stderr_text()
 
 
 def _beat_for(client, seconds: float) -> None:

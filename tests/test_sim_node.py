@@ -23,16 +23,17 @@ from robot_agent.drivers.sim.node_core import (
     TickSchedule,
     check_command,
 )
+from live_stall import rerun_on_stall, stall_explains
 from shared import keys
 from shared.messages import ActuatorCommand, WireError
 from shared.proc import stairpilot_argv
 from shared.profiles import load_robot
 from shared.wire import encode
 
-# Real-time processes on a shared 2-core VM: CPU steal stalls them for 20-800 ms now and
-# then and the supervisor rightly holds the robot; a rerun (reported by pytest) tells such
-# a stall from a fault in the code, which fails every run.
-pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
+# The node's pure core is tested by ticks (never rerun). The live node runs in real time on a
+# shared 2-core VM, where CPU steal stalls a process for 20-800 ms now and then: a live test
+# that fails while the node reported missed deadlines, or while this test's own loop was not
+# scheduled, raises live_stall.LiveStall and is rerun for that only.
 
 KENAF = load_robot("kenaf")
 LIMITS = CommandLimits.of(KENAF)  # ±0.8 m/s; flippers −120° .. 170°
@@ -264,6 +265,17 @@ class Collector:
     def _on_status(self, sample) -> None:
         self.status = decode_status(sample.payload)
 
+    def stalls(self, loop_gap_s: float = 0.0, loop_limit_s: float = math.inf) -> list[str]:
+        """What shows a stalled machine: deadlines the node says it missed (a tick a whole period
+        late) or skipped, or this test's own loop not scheduled for more than ``loop_limit_s``."""
+        found = []
+        if self.status is not None and (self.status.missed_deadlines or self.status.skipped_ticks):
+            found.append(f"the node missed {self.status.missed_deadlines} deadlines and skipped "
+                         f"{self.status.skipped_ticks} ticks")
+        if loop_gap_s > loop_limit_s:
+            found.append(f"this test's loop was not run for {loop_gap_s * 1e3:.0f} ms")
+        return found
+
     def wait(self, predicate, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
@@ -273,6 +285,7 @@ class Collector:
         return predicate()
 
 
+@rerun_on_stall
 @pytest.mark.live
 def test_a_valid_command_drives_the_robot_silence_stops_the_motors_and_sigterm_exits_0(sim_node):
     child, session = sim_node("--seed", "3", "--noise", "none", robot_id="sim-watchdog")
@@ -282,24 +295,29 @@ def test_a_valid_command_drives_the_robot_silence_stops_the_motors_and_sigterm_e
     x0 = seen.truth.x_m
     speed, drive_s = 0.1, 1.5
     t_end = time.monotonic() + drive_s
-    seq = 0
+    seq, last_put, gap = 0, time.monotonic(), 0.0
     while time.monotonic() < t_end:  # an agent at 50 Hz, flippers kept folded
         seq += 1
         pub.put(encode(command(speed, front=FOLDED, rear=FOLDED, seq=seq)))
+        now = time.monotonic()
+        gap, last_put = max(gap, now - last_put), now
         time.sleep(0.02)
-    assert seen.truth.belt_speed_mps == pytest.approx(speed, rel=0.05)
-    assert seen.wait(lambda: seen.truth.belt_speed_mps == 0.0, 2.0)  # 0.5 s silence + 0.2 s ramp down
-    assert seen.wait(lambda: seen.status is not None and seen.status.motors_stopped, 2.0)
-    moved = seen.truth.x_m - x0
-    # 1.5 s at 0.1 m/s (0.15 m), then the last command runs COMMAND_TIMEOUT_S more before the
-    # watchdog stops it (0.05 m); the 0.2 s ramps at 0.5 m/s² take and give back 0.01 m: ≈ 0.20 m
-    assert moved == pytest.approx(speed * (drive_s + COMMAND_TIMEOUT_S), rel=0.15)
+    # a silence of COMMAND_TIMEOUT_S from this loop (not scheduled) stops the motors mid-drive
+    with stall_explains(lambda: seen.stalls(gap, loop_limit_s=COMMAND_TIMEOUT_S / 2)):
+        assert seen.truth.belt_speed_mps == pytest.approx(speed, rel=0.05)
+        assert seen.wait(lambda: seen.truth.belt_speed_mps == 0.0, 2.0)  # 0.5 s silence + 0.2 s ramp down
+        assert seen.wait(lambda: seen.status is not None and seen.status.motors_stopped, 2.0)
+        moved = seen.truth.x_m - x0
+        # 1.5 s at 0.1 m/s (0.15 m), then the last command runs COMMAND_TIMEOUT_S more before the
+        # watchdog stops it (0.05 m); the 0.2 s ramps at 0.5 m/s² take and give back 0.01 m: ≈ 0.20 m
+        assert moved == pytest.approx(speed * (drive_s + COMMAND_TIMEOUT_S), rel=0.15)
     assert seen.status.commands_valid == seq and seen.status.commands_refused == 0
     assert child.running
     assert child.stop() == 0  # SIGTERM: a clean exit, with its summary line
     assert "stopped at t =" in child.stderr_text() and "Traceback" not in child.stderr_text()
 
 
+@rerun_on_stall
 @pytest.mark.live
 @pytest.mark.slow
 def test_acceptance_60_s_real_time_at_200_hz_and_bad_commands_are_refused_and_counted(sim_node):
@@ -353,15 +371,17 @@ def test_acceptance_60_s_real_time_at_200_hz_and_bad_commands_are_refused_and_co
           f"{max(gaps)}; node: missed {status.missed_deadlines}, skipped {status.skipped_ticks}, tick p50 "
           f"{status.tick_p50_s * 1e3:.2f} ms p99 {status.tick_p99_s * 1e3:.2f} ms, late p99 "
           f"{status.late_p99_s * 1e3:.2f} ms, cpu {100 * status.cpu_s / status.wall_time_s:.1f} %")
-    assert rate == pytest.approx(rate_hz, rel=0.05)
-    # The acceptance figure is the rate over the minute (above). These 2-core VMs
-    # lose the CPU now and then for hundreds of ms (steal), which empties a
-    # second's window whatever the node does; so the windows are held to the
-    # same ±5 % in the median and in 90 % of the seconds, not in every one.
-    in_band = [abs(n - rate_hz) <= 0.05 * rate_hz for n in windows]
-    assert abs(statistics.median(windows) - rate_hz) <= 0.05 * rate_hz, windows
-    assert sum(in_band) >= 0.9 * len(windows), windows
-    assert min(gaps) == 1 and max(gaps) <= 3 and seqs[-1] - seqs[0] + 1 - len(seqs) <= 0.002 * len(seqs)
+    # The acceptance figure is the rate over the minute. These 2-core VMs lose the CPU now and
+    # then for hundreds of ms (steal), which empties a second's window whatever the node does;
+    # so the windows are held to the same ±5 % in the median and in 90 % of the seconds, not in
+    # every one. A stall the node reports (missed deadlines) or that held up this test's receiving
+    # thread (frames 10 periods apart) makes a miss here a LiveStall.
+    with stall_explains(lambda: seen.stalls(intervals[-1], loop_limit_s=10.0 / rate_hz)):
+        assert rate == pytest.approx(rate_hz, rel=0.05)
+        in_band = [abs(n - rate_hz) <= 0.05 * rate_hz for n in windows]
+        assert abs(statistics.median(windows) - rate_hz) <= 0.05 * rate_hz, windows
+        assert sum(in_band) >= 0.9 * len(windows), windows
+        assert min(gaps) == 1 and max(gaps) <= 3 and seqs[-1] - seqs[0] + 1 - len(seqs) <= 0.002 * len(seqs)
 
     # the three bad commands: refused, counted, and the node kept publishing
     assert status_after_bad is not None and status_after_bad.commands_refused == 3
