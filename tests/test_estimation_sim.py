@@ -1,11 +1,11 @@
-"""The estimator against the pymunk simulator's ground truth (robot_agent/sim).
+"""The estimator against the pymunk simulator's ground truth (robot_agent/drivers/sim).
 
 An open-loop climb: flippers held at 0 rad, both belts at 0.05 m/s, on the
 paper's 30° / 200 mm flight, until the robot has tipped onto the upper floor
 (t ≈ 32 s). Metric: RMS and max error of pitch and roll against truth().
 
 Truth pitch and roll are the elevations of body x and body y above the
-horizontal (robot_agent/sim/truth.py), the same quantities the estimator gives.
+horizontal (robot_agent/drivers/sim/truth.py), the same quantities the estimator gives.
 
 The accelerometer bias (10 mg 1σ per axis) tilts the gravity reference by
 ≈0.57° 1σ, constantly, and no IMU-only filter can see it on the move. As the
@@ -21,11 +21,10 @@ import math
 import numpy as np
 import pytest
 
+from robot_agent.drivers.sim import Simulator
+from robot_agent.estimation import Estimator
 from shared.messages import ActuatorCommand
 from shared.profiles import load_robot, load_stairs
-from robot_agent.estimation import Estimator
-
-sim_module = pytest.importorskip("robot_agent.drivers.sim")
 
 ROBOT = load_robot("kenaf")
 STAIRS = load_stairs("paper-30-200")
@@ -37,7 +36,7 @@ STAND_S = 2.0  # standing still on the lower floor before the climb
 
 
 def climb(seed, noise, heading_error_rad=0.0, calibrate=True):
-    sim = sim_module.Simulator(ROBOT, STAIRS, seed=seed, noise=noise)
+    sim = Simulator(ROBOT, STAIRS, seed=seed, noise=noise)
     frame = sim.reset(seed, placement="ascend", flipper_rad=0.0, heading_error_rad=heading_error_rad)
     est = Estimator(ROBOT)
     est.set_stairs_incline(STAIRS.incline)

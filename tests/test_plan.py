@@ -163,9 +163,59 @@ def test_too_little_descend_ready_tilt():
     assert any("tilts only -2.6°, within the pitch detection error e_p = 2.9°" in r for r in p.reasons)
 
 
+def on_the_stair_line_with_the_cog_over(stairs, theta_s, theta_f, theta_r, x_world):
+    """The body on the stair line at θs (rad) slid so that the CoG's vertical is at ``x_world`` (m)."""
+    origin = rg.pose_with_body_point_at((0.0, -G.r_m), sg.stair_line_point(stairs, 0.0), theta_s)
+    cog = rg.body_to_world(origin, rg.centre_of_gravity(KENAF, theta_f, theta_r))
+    s = (x_world - cog[0]) / math.cos(theta_s)
+    return rg.pose_with_body_point_at((0.0, -G.r_m), sg.stair_line_point(stairs, s), theta_s)
+
+
 def test_every_reason_is_listed_at_once():
-    p = plan(KENAF, stairs_from_values(60, 500, 4), Direction.ASCEND)
-    assert len(p.reasons) >= 3  # range, L >= 2p, backward fall
+    """60°, 500 mm: too steep for Kenaf, too long a pitch, a backward fall, and no pitch-down front
+    angle; each reason derived here from the profile and the geometry, not from the planner."""
+    stairs = stairs_from_values(60, 500, 4)
+    theta_s = DEG(60)
+    p = plan(KENAF, stairs, Direction.ASCEND)
+    assert not p.feasible and p.ascend is None
+
+    # 1. the profile's inclination range
+    assert not C.incline_min <= theta_s <= C.incline_max
+    steep = (f"inclination 60.0° is outside this robot's range {math.degrees(C.incline_min):.1f}° to "
+             f"{math.degrees(C.incline_max):.1f}°")
+    # 2. L >= 2p, with L the length of the tracks in line
+    length = G.l_f + G.l_m + G.l_r
+    assert length < 2 * stairs.pitch
+    long_pitch = f"pitch 500 mm breaks L >= 2p: L = {length * 1000:.0f} mm allows at most {length * 500:.0f} mm"
+    # 3. flippers in line on the stair line: where the CoG's vertical meets the stair line, measured
+    # from the rear flipper's tangent point; the lowest edge can lie a pitch ahead of that end
+    on_line = sg.stair_line_point(stairs, 0.0)  # body point (0, −r_m) here
+    pose = rg.pose_with_body_point_at((0.0, -G.r_m), on_line, theta_s)
+    cog = rg.body_to_world(pose, rg.centre_of_gravity(KENAF, T.front, T.rear))
+    margin_mm = 1000 * ((cog[0] - on_line[0]) / math.cos(theta_s) + G.l_m / 2 + G.l_r * math.cos(T.rear))
+    assert margin_mm == pytest.approx(226, abs=1) and margin_mm < 500
+    # 4. eq. (10): with the CoG over the top edge, no front flipper angle in the whole range brings
+    # the tip's lowest point down to h above the upper floor: the body is too steep, the axle too high
+    h = KENAF.free_fall_margin_at(theta_s)
+    assert h == pytest.approx(0.08)  # the table's last row (45°) holds beyond it
+    lowest = []
+    for i in range(181):
+        theta_f = KENAF.flippers.angle_min + (KENAF.flippers.angle_max - KENAF.flippers.angle_min) * i / 180
+        at_edge = on_the_stair_line_with_the_cog_over(stairs, theta_s, theta_f, T.rear, sg.top_edge(stairs)[0])
+        tip = rg.body_to_world(at_edge, rg.pulley_centres(KENAF, theta_f, T.rear).front_tip)
+        lowest.append(tip[1] - G.r_f - sg.upper_floor_height(stairs))
+    assert min(lowest) > h
+
+    reasons = list(p.reasons)
+    assert len(reasons) == 4, reasons
+    assert steep in reasons and long_pitch in reasons
+    (fall,) = [r for r in reasons if "falling backward" in r]
+    assert fall.startswith("pitch 500 mm at 60.0° risks falling backward even with flippers straight")
+    assert f"only {margin_mm:.0f} mm ahead of the rear end of the support" in fall
+    assert f"the pitch must be under {margin_mm:.0f} mm at 60.0°" in fall
+    (front,) = [r for r in reasons if "eq. 10" in r]
+    assert front == (f"the front flipper ({G.l_f * 1000:.0f} mm) cannot put its tip {h * 1000:.0f} mm above the "
+                     "upper floor when the centre of gravity passes the top edge (eq. 10 has no solution)")
 
 
 # ---------------------------------------------------------------- preview

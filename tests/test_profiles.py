@@ -161,8 +161,28 @@ def test_free_fall_margin_points_may_be_listed_in_any_order(tmp_path):
     assert p.free_fall_margin_at(math.radians(37.5)) == pytest.approx(0.065, rel=1e-9)
 
 
-def test_profile_error_is_a_user_error():
-    assert issubclass(ProfileError, UserError)
+@pytest.mark.parametrize("command", [["profiles", "--robot"], ["plan", "--stairs", "paper-30-200", "--robot"]])
+def test_a_bad_profile_reaches_the_operator_as_one_line_and_exit_2(tmp_path, capsys, command):
+    """A ProfileError is a UserError: every stairpilot command that loads a profile prints it as
+    one error line naming the file and the field, exit 2, and no traceback."""
+    from shared.cli import main
+
+    bad = write(tmp_path, set_key(kenaf_text(), "masses", "m_f_kg", "-2.1"))
+    with pytest.raises(UserError):  # what the dispatcher catches
+        load_robot(str(bad))
+    assert main([*command, str(bad)]) == 2
+    out, err = capsys.readouterr()
+    name = command[0]
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"stairpilot {name}: error: {bad}: field 'masses.m_f_kg' = -2.1 ")
+    assert "Traceback" not in err
+
+
+def test_a_profile_error_is_also_a_value_error_for_code_that_parses_values():
+    with pytest.raises(ValueError, match="steps"):
+        stairs_from_values(30.0, 200.0, 0)
 
 
 # ---------------------------------------------------------------- refusals, by content
