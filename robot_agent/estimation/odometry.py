@@ -1,18 +1,31 @@
 """Track odometry: travelled distance and speed along body x, and yaw rate.
 
-Distance/speed: a filterpy KalmanFilter with state x = [s, v] (m, m/s), a
-constant-speed model with white acceleration of ``accel_sigma_mps2``
-(Q_discrete_white_noise), measured by z = s_belt, the mean of the two belts'
-accumulated travel since the first frame (m). R is the encoders' quantisation
-variance (resolution²/12 per belt, halved by the mean). So s follows the belt
-counters closely and v is a smoothed belt speed.
+Distance/speed: a Kalman filter with state x = [s, v] (m, m/s): constant
+speed, F = [[1, dt], [0, 1]], driven by a white acceleration of
+``accel_sigma_mps2`` (σ) held constant over each frame; measured by
+z = s_belt, the mean of the two belts' accumulated travel since the first
+frame (m), so H = [1 0]. R is the encoders' quantisation variance
+(resolution²/12 per belt, halved by the mean). So s follows the belt counters
+closely and v is a smoothed belt speed.
 
-Steady state: F, Q, H, R depend only on the frame period, so P and the gain
-K converge within a second. Once filterpy's P stops changing (relative change
-below STEADY_TOLERANCE) the update is done as the same two scalar lines,
-x = F x + K (z − H F x), with K frozen (the steady-state Kalman filter, ~1 µs
-instead of filterpy's ~35 µs); a frame period other than the one it
-converged for (a dropout, jitter) goes back to filterpy with the frozen P.
+It is filterpy's KalmanFilter with Q = Q_discrete_white_noise(dim=2, dt,
+var=σ²), written out in floats for this 2-state, 1-measurement case, with
+each frame's own dt from its stamps (a clock's jitter costs nothing: there is
+no cached F, Q or gain to rebuild). tests/estimation_reference.py is that
+filterpy formulation; the tests hold the two equal to 1e-9 on recorded
+missions with exact and jittered stamps. With P = [[a, b], [b, c]]:
+
+    predict  s⁻ = s + v dt,  v⁻ = v
+             P⁻ = F P Fᵀ + Q,  Q = σ² G Gᵀ,  G = [dt²/2, dt]ᵀ
+                a⁻ = a + 2 b dt + c dt² + σ² dt⁴/4
+                b⁻ = b + c dt + σ² dt³/2,   c⁻ = c + σ² dt²
+    update   S = a⁻ + R,  K = [a⁻, b⁻]ᵀ / S,  x⁺ = x⁻ + K (z − s⁻)
+             P⁺ = (I − K H) P⁻ (I − K H)ᵀ + K R Kᵀ  (filterpy's Joseph form), which
+             for this K is  a⁺ = a⁻ R/S,  b⁺ = b⁻ R/S,  c⁺ = c⁻ − b⁻²/S.
+
+Q is exact for that noise model (the acceleration constant over a frame,
+independent between frames: Bar-Shalom's discrete white noise acceleration,
+what Q_discrete_white_noise builds), not the continuous-time one.
 
 Yaw rate: the belt difference over a short window, (Δright − Δleft) / (tread·Δt)
 in rad/s (+ = turning left), the skid-steer kinematics with no slip.
@@ -30,16 +43,9 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import numpy as np
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
-
 DEFAULT_ACCEL_SIGMA_MPS2 = 0.2  # how fast the belt speed may change, 1σ
-STEADY_TOLERANCE = 1e-9  # relative change of P per frame below which K is frozen
 DEFAULT_YAW_WINDOW = 20  # frames over which the belt difference is differenced (0.1 s at 200 Hz)
-
-
-DT_TOLERANCE_S = 1e-6  # a frame period within this of the last one reuses F and Q
+INITIAL_SPEED_SIGMA_MPS = 0.1  # P0 of the speed: the first frame says nothing about it
 
 
 class TrackOdometry:
@@ -48,7 +54,8 @@ class TrackOdometry:
 
     ``update(t_s, left_m, right_m)`` returns (distance, speed, yaw_rate);
     non-finite input or a stamp that does not advance is ignored (the last
-    values are returned). The first frame only sets the origin."""
+    values are returned). The first frame only sets the origin. The frame
+    period is the stamps' difference, capped at ``max_dt_s``."""
 
     def __init__(
         self,
@@ -67,15 +74,11 @@ class TrackOdometry:
         self.reset()
 
     def reset(self) -> None:
-        kf = KalmanFilter(dim_x=2, dim_z=1)
-        kf.H = np.array([[1.0, 0.0]])
-        kf.R = np.array([[self.track_resolution_m**2 / 24.0]])  # mean of two quantised belts
-        kf.P = np.diag([self.track_resolution_m**2, 0.1**2])
-        kf.inv = np.reciprocal  # S is 1x1: numpy's general inverse costs more than the rest
-        self.kf = kf
-        self._dt: float | None = None
-        self._steady_gain: tuple[float, float] | None = None  # K once P has converged for _dt
-        self._s, self._v = 0.0, 0.0  # the state as floats (kf.x is kept equal on the filterpy path)
+        self._r = self.track_resolution_m**2 / 24.0  # R (m²): the mean of two quantised belts
+        self._q = self.accel_sigma_mps2**2  # σ² (m²/s⁴) of Q
+        self._s, self._v = 0.0, 0.0  # x = [s, v] (m, m/s)
+        # P = [[a, b], [b, c]] (m², m²/s, m²/s²)
+        self._a, self._b, self._c = self.track_resolution_m**2, 0.0, INITIAL_SPEED_SIGMA_MPS**2
         self.origin: tuple[float, float] | None = None
         self.last_stamp_s: float | None = None
         self.yaw_rate_radps = 0.0
@@ -88,28 +91,32 @@ class TrackOdometry:
     def speed_mps(self) -> float:
         return self._v
 
-    def _set_dt(self, dt: float) -> None:
-        self.kf.F = np.array([[1.0, dt], [0.0, 1.0]])
-        self.kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=self.accel_sigma_mps2**2)
-        self._dt = dt
-        self._steady_gain = None
+    def state(self) -> tuple[float, float]:
+        """x = (s, v): belt distance since the first frame (m) and speed (m/s)."""
+        return self._s, self._v
 
-    def _filter(self, s_belt: float) -> None:
-        """One predict + update of the constant-speed model against s_belt (m)."""
-        if self._steady_gain is not None:
-            k_s, k_v = self._steady_gain
-            s = self._s + self._v * self._dt
-            innovation = s_belt - s
-            self._s, self._v = s + k_s * innovation, self._v + k_v * innovation
-            return
-        kf = self.kf
-        kf.x[0, 0], kf.x[1, 0] = self._s, self._v
-        p_before = kf.P.copy()
-        kf.predict()
-        kf.update(s_belt)
-        self._s, self._v = float(kf.x[0, 0]), float(kf.x[1, 0])
-        if np.all(np.abs(kf.P - p_before) <= STEADY_TOLERANCE * np.abs(kf.P)):
-            self._steady_gain = (float(kf.K[0, 0]), float(kf.K[1, 0]))
+    def covariance(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """P of (s, v) after the last frame (m², m²/s; m²/s, m²/s²)."""
+        return (self._a, self._b), (self._b, self._c)
+
+    def _filter(self, s_belt: float, dt: float) -> None:
+        """One predict + update of the constant-speed model against s_belt (m) after dt (s)."""
+        q, r = self._q, self._r
+        a, b, c = self._a, self._b, self._c
+        dt2 = dt * dt
+        # predict: x⁻ = F x, P⁻ = F P Fᵀ + Q (module docstring)
+        s = self._s + self._v * dt
+        cdt = c * dt
+        a = a + 2.0 * b * dt + cdt * dt + 0.25 * q * dt2 * dt2
+        b = b + cdt + 0.5 * q * dt2 * dt
+        c = c + q * dt2
+        # update against z = s_belt
+        inv_s = 1.0 / (a + r)
+        innovation = s_belt - s
+        k_s, k_v = a * inv_s, b * inv_s
+        self._s, self._v = s + k_s * innovation, self._v + k_v * innovation
+        r_over_s = r * inv_s
+        self._a, self._b, self._c = a * r_over_s, b * r_over_s, c - b * k_v
 
     def update(self, t_s: float, left_m: float, right_m: float) -> tuple[float, float, float]:
         if not (math.isfinite(t_s) and math.isfinite(left_m) and math.isfinite(right_m)):
@@ -123,12 +130,8 @@ class TrackOdometry:
         if dt <= 0.0:
             return self.distance_m(), self.speed_mps(), self.yaw_rate_radps
         self.last_stamp_s = t_s
-        dt = min(dt, self.max_dt_s)
-        # stamp jitter of float rounding must not rebuild F and Q every frame
-        if self._dt is None or abs(dt - self._dt) > DT_TOLERANCE_S:
-            self._set_dt(dt)
         s_belt = 0.5 * ((left_m - self.origin[0]) + (right_m - self.origin[1]))
-        self._filter(s_belt)
+        self._filter(s_belt, min(dt, self.max_dt_s))
         self._diff_history.append((t_s, right_m - left_m))
         t0, d0 = self._diff_history[0]
         if t_s > t0:
