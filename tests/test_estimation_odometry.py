@@ -100,30 +100,22 @@ def test_bad_samples_are_ignored():
     assert d == pytest.approx(0.001, abs=1e-4)
 
 
-def test_frozen_gain_path_is_the_same_filter_as_plain_filterpy():
-    # the documented model, run the plain way: filterpy predict + update every frame
-    from filterpy.common import Q_discrete_white_noise
-    from filterpy.kalman import KalmanFilter
+def test_float_filter_is_the_filterpy_filter_through_jitter_and_a_dropout():
+    # the documented model run the plain way (tests/estimation_reference.py: filterpy's predict
+    # + update every frame, Q_discrete_white_noise for each frame's own period)
+    from estimation_reference import ReferenceOdometry
 
     t, left, right, _, _ = drive(6.0, lambda t: 0.05 + 0.03 * np.sin(2 * np.pi * 0.5 * t))
+    t = t + np.random.default_rng(7).uniform(-50e-6, 50e-6, len(t))  # a driver's own clock
     keep = np.ones(len(t), bool)
     keep[400:410] = False  # a 50 ms dropout: one longer frame period, then back
     t, left, right = t[keep], left[keep], right[keep]
     odo = TrackOdometry(TREAD, RES, accel_sigma_mps2=0.2)
-    ours = run(odo, t, left, right)
-
-    kf = KalmanFilter(dim_x=2, dim_z=1)
-    kf.H = np.array([[1.0, 0.0]])
-    kf.R = np.array([[RES**2 / 24.0]])
-    kf.P = np.diag([RES**2, 0.1**2])
-    plain = [(0.0, 0.0)]
-    for k in range(1, len(t)):
-        dt = t[k] - t[k - 1]
-        kf.F = np.array([[1.0, dt], [0.0, 1.0]])
-        kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=0.2**2)
-        kf.predict()
-        kf.update(0.5 * ((left[k] - left[0]) + (right[k] - right[0])))
-        plain.append((kf.x[0, 0], kf.x[1, 0]))
-    plain = np.array(plain)
-    assert np.abs(ours[:, 0] - plain[:, 0]).max() < 1e-7  # m
-    assert np.abs(ours[:, 1] - plain[:, 1]).max() < 1e-5  # m/s
+    ref = ReferenceOdometry(TREAD, RES, accel_sigma_mps2=0.2)
+    for a, b, c in zip(t, left, right):
+        odo.update(float(a), float(b), float(c))
+        ref.update(float(a), float(b), float(c))
+        assert np.abs(np.array(odo.state()) - ref.state()).max() < 1e-9  # m, m/s
+        P = ref.covariance()
+        sd = np.sqrt(np.diag(P))
+        assert (np.abs(np.array(odo.covariance()) - P) / np.outer(sd, sd)).max() < 1e-9  # relative to σ
