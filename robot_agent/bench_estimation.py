@@ -11,19 +11,23 @@ recorded ("exact": the simulator's k·dt) and with each stamp moved by a
 seeded uniform draw within ±``jitter_us`` (what a driver stamping frames with
 its own clock delivers; the tick times t stay as recorded). Two figures per
 variant: ``Estimator.update`` per frame, and ``AgentCore.step`` per tick (the
-core replay of issue 15, which includes the estimator). The variants
-alternate, ``repeats`` times each; the figures are medians of the per-repeat
-means (µs), with the process CPU per tick beside the wall-clock one.
+core replay of issue 15, which includes the estimator). Both variants are
+copies of the recording made the same way, each fed to its own fresh object;
+the two take turns every ``chunk`` ticks (each going first in turn), so a
+slow spell of a shared machine hits both alike. ``repeats`` such replays; the
+figures are medians of the per-replay means (µs per frame or tick), wall
+clock and process CPU.
 
 Import: ``python -X importtime -c "import MODULE"`` in a child process,
 ``repeats`` times per module; its CPU (user + system, from the children's
 rusage) as a median, and whether scipy or filterpy appear in the importtime
-list. ``pythonpath`` puts another checkout first on the child's path (to
-measure an older tree against this one in the same run).
+list. ``pythonpath`` puts another checkout first on the child's path and
+runs it there (to measure an older tree against this one in the same run).
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import resource
@@ -37,7 +41,8 @@ from typing import Any
 DEFAULT_MODULES = ("robot_agent.estimation", "robot_agent.mission", "robot_agent.agent_node")
 HEAVY_MODULES = ("scipy", "filterpy")  # what must not be on the agent's start path
 DEFAULT_JITTER_US = 50.0
-DEFAULT_REPEATS = 5
+DEFAULT_REPEATS = 7
+DEFAULT_CHUNK = 200  # ticks per turn when the variants take turns (~5 ms of core ticks)
 MISSION_TIMEOUT_S = 90.0  # simulated; paper-30-200 completes in well under this
 
 Tick = tuple[Any, Any, float]  # (SensorFrame | None, OperatorInputs, t_s)
@@ -80,63 +85,62 @@ def jitter_stamps(ticks: Sequence[Tick], jitter_us: float, seed: int) -> list[Ti
             for (f, inputs, t), d in zip(ticks, offsets)]
 
 
-def _time_estimator(robot: Any, frames: Sequence[Any]) -> tuple[float, float]:
-    from robot_agent.estimation import Estimator
-
-    est = Estimator(robot)
-    update = est.update
+def _interleaved(steppers: dict[str, Any], inputs: dict[str, Sequence[Any]], chunk: int) -> dict[str, tuple[float, float]]:
+    """Feed each variant's inputs to its own stepper, ``chunk`` items at a time, the variants
+    taking turns (and turns about who goes first), so both see the same spells of a shared
+    machine. Returns per variant (wall µs, CPU µs) per item."""
     perf, cpu = time.perf_counter, time.process_time
-    w0, c0 = perf(), cpu()
-    for f in frames:
-        update(f)
-    return (perf() - w0) / len(frames) * 1e6, (cpu() - c0) / len(frames) * 1e6
-
-
-def _time_core(robot: Any, ticks: Sequence[Tick]) -> tuple[float, float]:
-    from robot_agent.core import AgentCore
-    from robot_agent.mission import ROBOT_ID
-
-    core = AgentCore(robot, robot_id=ROBOT_ID)
-    step = core.step
-    perf, cpu = time.perf_counter, time.process_time
-    w0, c0 = perf(), cpu()
-    for frame, inputs, t in ticks:
-        step(frame, inputs, t)
-    return (perf() - w0) / len(ticks) * 1e6, (cpu() - c0) / len(ticks) * 1e6
+    spent = {v: [0.0, 0.0] for v in steppers}
+    names = list(steppers)
+    n = min(len(xs) for xs in inputs.values())
+    for j, start in enumerate(range(0, n, chunk)):
+        for v in names if j % 2 == 0 else names[::-1]:
+            step, seg = steppers[v], inputs[v][start:start + chunk]
+            w0, c0 = perf(), cpu()
+            for x in seg:
+                step(*x)
+            spent[v][0] += perf() - w0
+            spent[v][1] += cpu() - c0
+    return {v: (w / n * 1e6, c / n * 1e6) for v, (w, c) in spent.items()}
 
 
 def replay_cost(robot_name: str = "kenaf", stairs_name: str = "paper-30-200", *, seed: int = 0,
                 noise: str = "default", jitter_us: float = DEFAULT_JITTER_US,
-                repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
+                repeats: int = DEFAULT_REPEATS, chunk: int = DEFAULT_CHUNK) -> dict[str, Any]:
     """Per-frame estimator and per-tick core cost (µs), exact vs jittered stamps (module docstring)."""
+    from robot_agent.core import AgentCore
+    from robot_agent.estimation import Estimator
+    from robot_agent.mission import ROBOT_ID
     from shared.profiles import load_robot
 
     robot = load_robot(robot_name)
-    exact, ended = record_mission(robot_name, stairs_name, seed, noise)
-    variants = {"exact": exact, "jittered": jitter_stamps(exact, jitter_us, seed)}
-    samples: dict[str, dict[str, list[float]]] = {
-        v: {"estimator_us": [], "estimator_cpu_us": [], "core_us": [], "core_cpu_us": []} for v in variants}
+    recorded, ended = record_mission(robot_name, stairs_name, seed, noise)
+    # both variants are copies made the same way (so memory layout is no difference between them)
+    variants = {"exact": jitter_stamps(recorded, 0.0, seed), "jittered": jitter_stamps(recorded, jitter_us, seed)}
+    frames = {v: [(f,) for f, _, _ in ticks if f is not None] for v, ticks in variants.items()}
+    keys = ("estimator_us", "estimator_cpu_us", "core_us", "core_cpu_us")
+    samples: dict[str, dict[str, list[float]]] = {v: {k: [] for k in keys} for v in variants}
     for _ in range(max(1, repeats)):
-        for name, ticks in variants.items():  # alternating: a slow spell of the machine hits both
-            frames = [f for f, _, _ in ticks if f is not None]
-            wall, cpu = _time_estimator(robot, frames)
-            samples[name]["estimator_us"].append(wall)
-            samples[name]["estimator_cpu_us"].append(cpu)
-            wall, cpu = _time_core(robot, ticks)
-            samples[name]["core_us"].append(wall)
-            samples[name]["core_cpu_us"].append(cpu)
+        gc.collect()
+        est = _interleaved({v: Estimator(robot).update for v in variants}, frames, chunk)
+        gc.collect()
+        core = _interleaved({v: AgentCore(robot, robot_id=ROBOT_ID).step for v in variants}, variants, chunk)
+        for v in variants:
+            for k, x in zip(keys, est[v] + core[v]):
+                samples[v][k].append(x)
     med = {v: {k: statistics.median(xs) for k, xs in s.items()} for v, s in samples.items()}
     out: dict[str, Any] = {
         "robot": robot_name, "stairs": stairs_name, "seed": seed, "noise": noise,
-        "mission_ended": ended, "ticks": len(exact), "jitter_us": jitter_us, "repeats": max(1, repeats),
+        "mission_ended": ended, "ticks": len(recorded), "jitter_us": jitter_us, "repeats": max(1, repeats),
+        "chunk": chunk,
     }
     for v in variants:
         for k, x in med[v].items():
             out[f"{k}_{v}"] = round(x, 2)
-        out[f"core_us_runs_{v}"] = [round(x, 1) for x in samples[v]["core_us"]]
-    out["estimator_ratio"] = round(med["jittered"]["estimator_us"] / med["exact"]["estimator_us"], 3)
-    out["core_ratio"] = round(med["jittered"]["core_us"] / med["exact"]["core_us"], 3)
-    out["core_cpu_ratio"] = round(med["jittered"]["core_cpu_us"] / med["exact"]["core_cpu_us"], 3)
+    for k in keys:
+        out[k.replace("_us", "_ratio")] = round(med["jittered"][k] / med["exact"][k], 3)
+    out["core_ratio_runs"] = [round(j / e, 3) for j, e in zip(samples["jittered"]["core_us"],
+                                                               samples["exact"]["core_us"])]
     return out
 
 
@@ -150,8 +154,9 @@ def import_cost(module: str, *, repeats: int = DEFAULT_REPEATS, pythonpath: str 
     heavy: set[str] = set()
     for _ in range(max(1, repeats)):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        # `-c` puts the working directory first on the path: the other checkout's, if given
         proc = subprocess.run([sys.executable, "-X", "importtime", "-c", f"import {module}"],
-                              env=env, capture_output=True, text=True, check=True)
+                              env=env, cwd=pythonpath or None, capture_output=True, text=True, check=True)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
         for line in proc.stderr.splitlines():
