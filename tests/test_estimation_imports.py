@@ -29,3 +29,18 @@ def test_the_estimator_loads_neither_scipy_nor_filterpy():
     out = subprocess.run([sys.executable, "-c", PROBE.format(heavy=set(HEAVY))], cwd=root,
                          capture_output=True, text=True, check=True, timeout=60)
     assert out.stdout.strip() == "", f"loaded on the estimator's path: {out.stdout.strip()}"
+
+
+START_PATHS = {
+    "agent": "import robot_agent.node.agent_node, robot_agent.node.cli",
+    "mission runner": "import robot_agent.mission.lockstep, robot_agent.mission.cli",
+}
+
+
+def test_the_agents_and_the_mission_runners_start_paths_load_neither_scipy_nor_filterpy():
+    root = Path(__file__).resolve().parents[1]
+    for name, imports in START_PATHS.items():
+        probe = f"import sys\n{imports}\nprint(' '.join(sorted({{m.split('.')[0] for m in sys.modules}} & {set(HEAVY)!r})))"
+        out = subprocess.run([sys.executable, "-c", probe], cwd=root, capture_output=True, text=True,
+                             check=True, timeout=120)
+        assert out.stdout.strip() == "", f"the {name} loads {out.stdout.strip()}"

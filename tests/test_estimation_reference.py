@@ -36,7 +36,9 @@ from shared.messages import ActuatorCommand, SensorFrame
 from robot_agent.estimation import KalmanAttitude, TrackOdometry
 
 from estimation_reference import ReferenceAttitude, ReferenceOdometry
-from test_estimation_sim import CLIMB_S, ROBOT, SPEED, STAIRS, STAND_S, sim_module
+from test_estimation_sim import CLIMB_S, ROBOT, SPEED, STAIRS, STAND_S
+
+from robot_agent.drivers.sim import Simulator
 
 STATE_TOL = 1e-9  # absolute, in the state's unit
 COV_TOL = 1e-9  # relative: |ΔP_ij| / √(P_ii P_jj)
@@ -49,7 +51,7 @@ STREAMS = ["exact", "jittered", "faulty"]
 @functools.lru_cache(maxsize=None)
 def record(seed: int, noise: str) -> tuple[SensorFrame, ...]:
     """The frames of test_estimation_sim's climb (same commands, same order)."""
-    sim = sim_module.Simulator(ROBOT, STAIRS, seed=seed, noise=noise)
+    sim = Simulator(ROBOT, STAIRS, seed=seed, noise=noise)
     frame = sim.reset(seed, placement="ascend", flipper_rad=0.0)
     frames = []
     still = ActuatorCommand(seq=0, stamp_s=0.0, track_left_mps=0.0, track_right_mps=0.0,

@@ -252,8 +252,17 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
     return run_latency(args)
 
 
+def bench_estimation(args: argparse.Namespace) -> dict[str, Any]:
+    """The estimator's cost per frame with exact and jittered stamps, and import costs
+    (robot_agent.bench.estimation)."""
+    from robot_agent.bench.estimation import run as run_estimation
+
+    return run_estimation(robot=args.robot, seed=0, noise=args.noise)
+
+
 TARGETS: dict[str, Target] = {
     "sim": bench_sim,
+    "estimation": bench_estimation,
     "latency": bench_latency,
     "missions": bench_missions,
     "lockstep": bench_lockstep,

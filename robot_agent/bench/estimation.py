@@ -1,7 +1,7 @@
 """What the estimator costs: per frame with exact and with jittered stamps, and at import.
 
 A benchmark, not a test (timings live here, never in tests). ``run(...)``
-returns a JSON-able dict; ``python -m robot_agent.bench_estimation`` prints it.
+returns a JSON-able dict; ``python -m robot_agent.bench.estimation`` prints it.
 
 Replay: one lockstep mission (the simulator, the scripted operator of
 robot_agent.mission and the agent core, as ``stairpilot mission`` runs it) is
@@ -38,7 +38,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-DEFAULT_MODULES = ("robot_agent.estimation", "robot_agent.mission", "robot_agent.agent_node")
+DEFAULT_MODULES = ("robot_agent.estimation", "robot_agent.mission.lockstep", "robot_agent.node.agent_node")
 HEAVY_MODULES = ("scipy", "filterpy")  # what must not be on the agent's start path
 DEFAULT_JITTER_US = 50.0
 DEFAULT_REPEATS = 7
@@ -51,9 +51,9 @@ Tick = tuple[Any, Any, float]  # (SensorFrame | None, OperatorInputs, t_s)
 def record_mission(robot_name: str, stairs_name: str, seed: int, noise: str,
                    timeout_s: float = MISSION_TIMEOUT_S) -> tuple[list[Tick], str]:
     """The ticks of one lockstep ascent (frame, inputs, t) and the phase it ended in."""
-    from robot_agent.core import AgentCore
-    from robot_agent.mission import OPERATOR_ID, ROBOT_ID, ScriptedOperator, default_script
-    from robot_agent.sim import Simulator
+    from robot_agent.core.agent_core import AgentCore
+    from robot_agent.mission.lockstep import OPERATOR_ID, ROBOT_ID, ScriptedOperator, default_script
+    from robot_agent.drivers.sim import Simulator
     from shared.messages import Direction, Phase
     from shared.profiles import load_robot, load_stairs
 
@@ -108,9 +108,9 @@ def replay_cost(robot_name: str = "kenaf", stairs_name: str = "paper-30-200", *,
                 noise: str = "default", jitter_us: float = DEFAULT_JITTER_US,
                 repeats: int = DEFAULT_REPEATS, chunk: int = DEFAULT_CHUNK) -> dict[str, Any]:
     """Per-frame estimator and per-tick core cost (µs), exact vs jittered stamps (module docstring)."""
-    from robot_agent.core import AgentCore
+    from robot_agent.core.agent_core import AgentCore
     from robot_agent.estimation import Estimator
-    from robot_agent.mission import ROBOT_ID
+    from robot_agent.mission.lockstep import ROBOT_ID
     from shared.profiles import load_robot
 
     robot = load_robot(robot_name)
