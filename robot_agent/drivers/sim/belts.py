@@ -18,6 +18,7 @@ with the main tracks), so the callback needs no per-shape lookup.
 from __future__ import annotations
 
 import math
+import struct
 
 import pymunk
 
@@ -29,6 +30,9 @@ except ImportError:  # pragma: no cover - another pymunk build
 
 from robot_agent.drivers.sim.stairs_body import STAIR_COLLISION_TYPE
 
+# cpContactPointSet as bytes (one unpack instead of a cffi object per field): int count, padding,
+# the normal, then CP_MAX_CONTACTS_PER_ARBITER = 2 points of (point a, point b, distance)
+_POINT_SET = struct.Struct("<i4x2d" + "5d" * 2)
 BELT_COLLISION_TYPE = 1
 ROBOT_GROUP = 1  # shapes of one robot never collide with each other
 TIP_ARC_SEGMENTS = 24  # facets on the flipper tip's small circle; < 0.3 mm off round for Kenaf
@@ -66,8 +70,10 @@ class Conveyor:
 
     ``speed`` (m/s, + = the robot is driven forward) is the belt's surface speed
     relative to its body. ``touches`` counts touching belt/stair pairs over the
-    physics steps since it was last cleared (free-fall detection). When
-    ``record`` is a list, the contact points (world) are appended to it.
+    physics steps since it was last cleared (free-fall detection). While
+    ``record`` is a list, the arbiters the callback sees are appended to it (the
+    fast path) or their contact points (the public path); :meth:`recorded_points`
+    turns either into world points.
 
     Speed: pymunk's own pre_solve trampoline wraps every call in Python objects
     (about half the cost of a physics step here). With ``fast`` the same callback is
@@ -78,13 +84,39 @@ class Conveyor:
     def __init__(self, space: pymunk.Space, *, fast: bool = True) -> None:
         self.speed = 0.0
         self.touches = 0
-        self.record: list[tuple[float, float]] | None = None
+        self.record: list | None = None
         space.on_collision(BELT_COLLISION_TYPE, STAIR_COLLISION_TYPE, pre_solve=self._pre_solve)
         self._raw_callback = self._install_raw(space) if fast else None
 
     @property
     def fast(self) -> bool:
         return self._raw_callback is not None
+
+    def recorded_points(self) -> list[tuple[float, float]] | None:
+        """World points (x, z) where the belts touched the stairs in the recorded physics step,
+        in the order the callback saw them; None if none was recorded.
+
+        On the fast path the arbiters are read now, after the step: a point on the stairs'
+        side is the static body's position plus the contact's offset, which the solver
+        never changes, so it equals the point read inside the callback bit for bit. (Only
+        which side is "a" differs: inside the callback chipmunk orders the pair as the
+        handler's types, belt first; afterwards as it stores it.)
+        """
+        rec = self.record
+        if rec is None or not self.fast:
+            return rec
+        get_points, buffer, address = _cp.cpArbiterGetContactPointSet, _ffi.buffer, _ffi.addressof
+        unpack, static = _POINT_SET.unpack_from, self._static_body
+        pts: list[tuple[float, float]] = []
+        for arb in rec:
+            v = unpack(buffer(address(get_points(arb))))  # count, normal, 2 x (point a, point b, distance)
+            n = v[0]
+            if n:
+                i = 5 if arb.swapped == (arb.body_a == static) else 3  # the stairs' side: point b, else a
+                pts.append((v[i], v[i + 1]))
+                if n > 1:
+                    pts.append((v[i + 5], v[i + 6]))
+        return pts
 
     def _pre_solve(self, arbiter: pymunk.Arbiter, _space: pymunk.Space, _data: object) -> None:
         # The normal points from the belt (shape a) into the stairs (shape b). Turned by +90°
@@ -101,18 +133,19 @@ class Conveyor:
         if _ffi is None or _cp is None:  # pragma: no cover
             return None
         get_normal, set_velocity = _cp.cpArbiterGetNormal, _cp.cpArbiterSetSurfaceVelocity
-        get_points = _cp.cpArbiterGetContactPointSet
+        conveyor = self
+        self._static_body = space.static_body._body
+        if _ffi.sizeof("cpContactPointSet") != _POINT_SET.size:  # pragma: no cover - another chipmunk build
+            return None
 
         def raw(arb: object, _space: object, _data: object) -> None:  # same law as _pre_solve
-            s = self.speed
-            self.touches += 1
+            s = conveyor.speed
+            conveyor.touches += 1
             n = get_normal(arb)
             set_velocity(arb, (-s * n.y, s * n.x))
-            if self.record is not None:
-                cs = get_points(arb)
-                for i in range(cs.count):
-                    p = cs.points[i].pointB
-                    self.record.append((p.x, p.y))
+            rec = conveyor.record
+            if rec is not None:
+                rec.append(arb)  # read after the step (recorded_points)
 
         try:
             handler = space._handlers[(BELT_COLLISION_TYPE, STAIR_COLLISION_TYPE)]  # type: ignore[attr-defined]

@@ -75,9 +75,11 @@ class FailureJudge:
         self.shock_limit_g = f.shock_limit / G_MPS2
         self.wall_distance = max(0.0, half_free_width - f.lateral_margin)
         self.window = max(1, round(f.slip_window / dt))
-        self._belt: deque[float] = deque()
-        self._prog: deque[float] = deque()
-        self._driven: deque[bool] = deque()
+        self._slip_share = f.slip_min_progress
+        self._pitch_limit = f.backward_pitch_limit
+        self._slide_limit = f.slide_back_distance
+        self._heading_limit = f.heading_limit
+        self._hist: deque[tuple[float, float, bool]] = deque()  # (|belt|, progress, driven) per period
         self._belt_sum = self._prog_sum = 0.0
         self._driven_count = 0
         self._progress = 0.0  # cumulative signed progress
@@ -86,33 +88,49 @@ class FailureJudge:
         self.events: list[Failure] = []
 
     def update(self, s: JudgeInput) -> None:
-        f = self.limits
-        driven = abs(s.commanded_speed) > DRIVEN_SPEED_MPS
-        direction = 1.0 if s.belt_step >= 0.0 else -1.0
-        self._push(abs(s.belt_step), s.progress_step * direction, driven)
-        self._progress += s.progress_step
-        if s.commanded_speed > DRIVEN_SPEED_MPS:  # driven uphill (forward)
-            best = self._progress if self._uphill_best is None else max(self._uphill_best, self._progress)
+        self.judge(*s)
+
+    def judge(self, t: float, commanded_speed: float, belt_step: float, progress_step: float, pitch: float,
+              heading: float, lateral: float, free_fall: float, accel_g: float) -> None:
+        """One sensor period (the fields of :class:`JudgeInput`, in order)."""
+        driven = commanded_speed > DRIVEN_SPEED_MPS or commanded_speed < -DRIVEN_SPEED_MPS
+        hist = self._hist
+        belt, prog = abs(belt_step), progress_step * (1.0 if belt_step >= 0.0 else -1.0)
+        hist.append((belt, prog, driven))
+        self._belt_sum += belt
+        self._prog_sum += prog
+        self._driven_count += driven
+        if len(hist) > self.window:
+            b, p, d = hist.popleft()
+            self._belt_sum -= b
+            self._prog_sum -= p
+            self._driven_count -= d
+        progress = self._progress = self._progress + progress_step
+        if commanded_speed > DRIVEN_SPEED_MPS:  # driven uphill (forward)
+            best = self._uphill_best
+            best = progress if best is None or progress > best else best
             self._uphill_best = best
-            back = best - self._progress
+            back = best - progress
         else:
             self._uphill_best, back = None, 0.0
+        belt_sum = self._belt_sum
         conditions = (
             self._driven_count == self.window
-            and self._belt_sum > MIN_JUDGED_BELT_TRAVEL_M
-            and self._prog_sum < f.slip_min_progress * self._belt_sum,
-            s.pitch > f.backward_pitch_limit,
-            back > f.slide_back_distance,
-            abs(s.heading) > f.heading_limit,
-            abs(s.lateral) >= self.wall_distance,
-            s.free_fall > self.h_max,
-            s.accel_g > self.shock_limit_g,
+            and belt_sum > MIN_JUDGED_BELT_TRAVEL_M
+            and self._prog_sum < self._slip_share * belt_sum,
+            pitch > self._pitch_limit,
+            back > self._slide_limit,
+            abs(heading) > self._heading_limit,
+            abs(lateral) >= self.wall_distance,
+            free_fall > self.h_max,
+            accel_g > self.shock_limit_g,
         )
         if conditions == self._active:  # the usual tick: nothing starts
             return
+        s = JudgeInput(t, commanded_speed, belt_step, progress_step, pitch, heading, lateral, free_fall, accel_g)
         for i, (now, was) in enumerate(zip(conditions, self._active)):
             if now and not was:
-                self.events.append(Failure(mode=JUDGE_MODES[i], t_s=s.t, detail=self._detail(i, s, back)))
+                self.events.append(Failure(mode=JUDGE_MODES[i], t_s=t, detail=self._detail(i, s, back)))
         self._active = conditions
 
     def _detail(self, judge: int, s: JudgeInput, back: float) -> str:
@@ -136,15 +154,3 @@ class FailureJudge:
         if judge == 5:
             return f"free fall {s.free_fall * 1e3:.0f} mm above h_max {self.h_max * 1e3:.0f} mm"
         return f"20 ms mean body acceleration {s.accel_g:.2f} g above {self.shock_limit_g:.2f} g"
-
-    def _push(self, belt: float, prog: float, driven: bool) -> None:
-        self._belt.append(belt)
-        self._prog.append(prog)
-        self._driven.append(driven)
-        self._belt_sum += belt
-        self._prog_sum += prog
-        self._driven_count += driven
-        if len(self._belt) > self.window:
-            self._belt_sum -= self._belt.popleft()
-            self._prog_sum -= self._prog.popleft()
-            self._driven_count -= self._driven.popleft()

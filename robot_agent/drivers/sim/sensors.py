@@ -97,35 +97,38 @@ class SensorNoise:
 
 
 class Imu:
-    """Adds bias, bias walk and white noise to true specific force and angular rate."""
+    """Adds bias, bias walk and white noise to true specific force and angular rate.
+
+    The noise is computed a block of samples at a time (:meth:`noise_rows`, numpy):
+    the bias random walk is a running sum (``np.add.accumulate`` adds in sample order,
+    so each bias equals the one a per-sample ``+=`` gives, bit for bit) and the white
+    terms are products; a sample then adds two numbers per axis (``simulator._frame``).
+    """
 
     def __init__(self, noise: SensorNoise, rng: np.random.Generator) -> None:
         self.noise = noise
         self.accel_bias = [float(b) for b in rng.normal(0.0, 1.0, 3) * noise.accel_bias]
         self.gyro_bias = [float(b) for b in rng.normal(0.0, 1.0, 3) * noise.gyro_bias]
 
-    def measure(self, specific_force: Vec3, rate: Vec3, normals: list[float]) -> tuple[Vec3, Vec3]:
-        """One sample; ``normals`` holds 12 N(0, 1) draws (white ×6, walk ×6)."""
+    def noise_rows(self, normals: np.ndarray) -> np.ndarray:
+        """Noise terms for a block of samples from N(0, 1) draws ``normals`` (rows of ≥ 12:
+        white ×6, walk ×6): per row the accel bias ×3 and gyro bias ×3 after that sample's
+        walk step, then the accel white ×3 and gyro white ×3 terms. Advances the biases."""
         n = self.noise
-        ab, gb = self.accel_bias, self.gyro_bias
-        aw, gw, awalk, gwalk = n.accel_white, n.gyro_white, n.accel_walk, n.gyro_walk
-        ab[0] += awalk * normals[6]
-        ab[1] += awalk * normals[7]
-        ab[2] += awalk * normals[8]
-        gb[0] += gwalk * normals[9]
-        gb[1] += gwalk * normals[10]
-        gb[2] += gwalk * normals[11]
-        accel = (
-            specific_force[0] + ab[0] + aw * normals[0],
-            specific_force[1] + ab[1] + aw * normals[1],
-            specific_force[2] + ab[2] + aw * normals[2],
-        )
-        gyro = (
-            rate[0] + gb[0] + gw * normals[3],
-            rate[1] + gb[1] + gw * normals[4],
-            rate[2] + gb[2] + gw * normals[5],
-        )
-        return accel, gyro
+        out = np.empty((normals.shape[0], 12))
+        for axis, (bias, walk, col) in enumerate(
+            [(self.accel_bias, n.accel_walk, 6 + i) for i in range(3)]
+            + [(self.gyro_bias, n.gyro_walk, 9 + i) for i in range(3)]
+        ):
+            steps = np.empty(normals.shape[0] + 1)
+            steps[0] = bias[axis % 3]
+            np.multiply(walk, normals[:, col], out=steps[1:])
+            out[:, axis] = np.add.accumulate(steps)[1:]
+        np.multiply(n.accel_white, normals[:, 0:3], out=out[:, 6:9])
+        np.multiply(n.gyro_white, normals[:, 3:6], out=out[:, 9:12])
+        self.accel_bias = out[-1, 0:3].tolist()
+        self.gyro_bias = out[-1, 3:6].tolist()
+        return out
 
 
 class Encoders:
@@ -141,6 +144,7 @@ class Encoders:
         self.period = 1.0 / enc.rate
         self._next_sample = 0.0
         self.reading = (0.0, 0.0, 0.0, 0.0)  # left m, right m, front rad, rear rad (held)
+        self._scale_left, self._scale_right = 1.0 + self.slip_left, 1.0 + self.slip_right
 
     def integrate(self, v_left: float, v_right: float, dt: float) -> None:
         self.belt_left += v_left * dt
@@ -152,8 +156,8 @@ class Encoders:
             self._next_sample = (math.floor(t / self.period + 1e-9) + 1) * self.period
             tr, fr = self.track_res, self.flipper_res
             self.reading = (
-                math.floor(self.belt_left * (1.0 + self.slip_left) / tr) * tr,
-                math.floor(self.belt_right * (1.0 + self.slip_right) / tr) * tr,
+                math.floor(self.belt_left * self._scale_left / tr) * tr,
+                math.floor(self.belt_right * self._scale_right / tr) * tr,
                 round(theta_f / fr) * fr,
                 round(theta_r / fr) * fr,
             )

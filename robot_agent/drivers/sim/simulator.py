@@ -21,22 +21,14 @@ from typing import Literal
 
 import numpy as np
 
-from robot_agent.drivers.sim.belts import TRACK_ACCEL_LIMIT_MPS2, ramp
-from robot_agent.drivers.sim.failures import DRIVEN_SPEED_MPS, Failure, FailureJudge, JudgeInput
+from robot_agent.drivers.sim.belts import TRACK_ACCEL_LIMIT_MPS2, _cp
+from robot_agent.drivers.sim.failures import DRIVEN_SPEED_MPS, Failure, FailureJudge
 from robot_agent.drivers.sim.faults import Faults
-from robot_agent.drivers.sim.sensors import (
-    Encoders,
-    Imu,
-    SensorNoise,
-    body_rates,
-    elevation_angles,
-    noise_scale,
-    world_to_body,
-)
+from robot_agent.drivers.sim.sensors import Encoders, Imu, SensorNoise, elevation_angles, noise_scale
 from robot_agent.drivers.sim.stairs_body import stair_edges
-from robot_agent.drivers.sim.truth import SHOCK_WINDOW_S, FreeFallMeter, ShockMeter, Truth, region_of, steps_passed
-from robot_agent.drivers.sim.world import DROP_CLEARANCE_M, BodyState, World, outline_extent
-from robot_agent.drivers.sim.yaw import YawState, yaw_step
+from robot_agent.drivers.sim.truth import SHOCK_WINDOW_S, EdgeCounter, FreeFallMeter, ShockMeter, Truth, region_of
+from robot_agent.drivers.sim.world import DROP_CLEARANCE_M, World, outline_extent
+from robot_agent.drivers.sim.yaw import Yaw
 from shared.messages import ActuatorCommand, SensorFrame
 from shared.profiles import RobotProfile, StairProfile
 from shared.units import G_MPS2
@@ -53,6 +45,29 @@ def _clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
+def _frame(seq: int, t: float, ax: float, ay: float, az: float, ch: float, sh: float, cp: float, sp: float,
+           omega: float, yaw_rate: float, row: list[float], encoders: tuple[float, float, float, float]) -> SensorFrame:
+    """The sensor frame at time t (s) from the world acceleration at the IMU (m/s²), cos/sin of
+    the heading ϕ and of the pitch θp, the pitch rate and yaw rate (rad/s), one noise row
+    (Imu.noise_rows) and the encoder reading."""
+    # specific force in the body frame: Rᵀ (a − g) for R = Ry(−θp) · Rz(ϕ) (sensors.world_to_body)
+    v2 = az + G_MPS2
+    x1 = cp * ax + sp * v2
+    z1 = -sp * ax + cp * v2
+    left, right, ff, fr = encoders
+    return SensorFrame(
+        seq=seq,
+        stamp_s=t,
+        accel_mps2=(ch * x1 + sh * ay + row[0] + row[6], -sh * x1 + ch * ay + row[1] + row[7], z1 + row[2] + row[8]),
+        # body rates of R for dθp/dt and dϕ/dt (sensors.body_rates), plus bias and white noise
+        gyro_radps=(-omega * sh + row[3] + row[9], -omega * ch + row[4] + row[10], yaw_rate + row[5] + row[11]),
+        track_left_m=left,
+        track_right_m=right,
+        flipper_front_rad=ff,
+        flipper_rear_rad=fr,
+    )
+
+
 class Simulator:
     """Kenaf-like robot on a known flight of stairs, stepped one IMU period (``dt``) at a time."""
 
@@ -67,6 +82,14 @@ class Simulator:
         self.physics_dt = self.dt / self.physics_steps
         self.t = 0.0
         self._world: World | None = None
+        self._vmax = robot.tracks.max_speed
+        self._flipper_lo, self._flipper_hi = robot.flippers.angle_min, robot.flippers.angle_max
+        self._step_ramp = TRACK_ACCEL_LIMIT_MPS2 * self.dt  # belt speed change per period at most
+        self._servo_gain, self._servo_max_rate = robot.sim.flipper_servo_gain, robot.flippers.max_rate
+        # What the physics was given in the last period: belt speed (m/s) and the flipper
+        # servos' joint rates (rad/s, front, rear); replaying these alone reproduces the
+        # physics bit for bit (the bare-physics floor of ``stairpilot bench sim``).
+        self.physics_inputs: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     # ------------------------------------------------------------ episode
 
@@ -124,15 +147,16 @@ class Simulator:
         noise = SensorNoise.from_profile(r, self.noise)
         self._imu = Imu(noise, self._rng)
         self._enc = Encoders(r, noise, self._rng)
-        self._skid = float(self._rng.normal()) * noise.yaw_slip
-        self._drift_density = noise.heading_drift
-        self._normals: list[list[float]] = []
-        self._normal_i = 0
+        skid = float(self._rng.normal()) * noise.yaw_slip
+        self._rows: list[list[float]] = []  # per-sample noise terms (Imu.noise_rows) + the yaw draw
+        self._row_i = 0
+        self._block: np.ndarray | None = None  # the draws behind _rows (a dropout recomputes from them)
 
         self._half_free = max(0.0, (self.stairs.width - r.geometry.width) / 2.0)
-        self._yaw = YawState(heading_error_rad, 0.0, 0.0, False, 0.0)
+        self._yaw = Yaw(heading_error_rad, self.dt, r.geometry.tread, skid, noise.heading_drift, self._half_free)
+        self._cos_heading = math.cos(heading_error_rad)
         self._v_left = self._v_right = self._belt = self._cmd_speed = 0.0
-        self._target = (theta_f, theta_r)
+        self._target_f, self._target_r = theta_f, theta_r
         self.t = 0.0
         self._seq = 0
         self._travel = self._belt_travel = 0.0
@@ -141,15 +165,24 @@ class Simulator:
         self._ratio_belt = self._ratio_prog = 0.0
         self._judge = FailureJudge(r, self.dt, self._half_free)
         self._faults = Faults(self.dt)
+        self._edges = EdgeCounter(world.layout)
+        self._last_edge_x = world.layout.edges[-1][0]
+        self._raw = world.raw
+        self._conveyor = world.conveyor
+        self._cog_local = (r.centroids.x_m, r.centroids.y_m)
 
-        self._state: BodyState = world.body_state()
+        st = world.body_state()
+        self._pitch, self._omega = st.pitch, st.pitch_rate
+        (self._ox, self._oz), (self._vox, self._voz) = st.origin, st.origin_velocity
+        self._theta_f, self._theta_r = st.theta_f, st.theta_r
+        self._cog_x, self._cog_z = st.cog
         self._v_lat = 0.0
-        v = self._state.main_cog_velocity
+        v = st.main_cog_velocity
         self._shock = ShockMeter(round(SHOCK_WINDOW_S / self.dt), self.dt, G_MPS2, (v[0], 0.0, v[1]))
-        self._fall = FreeFallMeter(self._state.cog[1])
+        self._fall = FreeFallMeter(self._cog_z)
         self._truth: Truth | None = None
         self._truth_wanted = False
-        frame = self._sense((0.0, 0.0, 0.0))
+        frame = self._sense(0.0, 0.0, 0.0, self._next_row())
         self._faults.deliver(frame)
         return frame
 
@@ -157,111 +190,178 @@ class Simulator:
 
     def step(self, cmd: ActuatorCommand) -> SensorFrame | None:
         """Apply ``cmd`` (clamped to the profile's limits) for one IMU period; return the
-        sensor frame that arrives now (None during a dropout or while a latency fills)."""
-        w = self._require_world()
-        r, dt = self.robot, self.dt
-        self._apply_command(cmd)
-        step_ramp = TRACK_ACCEL_LIMIT_MPS2 * dt
-        self._v_left = ramp(self._v_left, self._cmd_left, step_ramp)
-        self._v_right = ramp(self._v_right, self._cmd_right, step_ramp)
-        # Only the component along the fall line climbs (the yaw model carries the rest).
-        self._belt = belt = 0.5 * (self._v_left + self._v_right) * math.cos(self._yaw.heading)
-        w.conveyor.speed = belt
-        w.target_f, w.target_r = self._target
-        prev = self._state
-        w.update_servos((prev.theta_f, prev.theta_r))
-        w.conveyor.touches = 0
-        w.advance(self.physics_steps, self.physics_dt, record_contacts=self._truth_wanted)
-        self.t += dt
+        sensor frame that arrives now (None during a dropout or while a latency fills).
+
+        Everything below runs once per period from one read of pymunk's state (the
+        physics steps in between are pymunk's alone), as plain float arithmetic in one
+        function: its cost is what the simulator adds to the physics floor
+        (``stairpilot bench sim``). The models it inlines — :class:`World`'s servo law
+        and :meth:`World.body_state`, the belt ramp — are the same expressions, in the
+        same order, as their own functions (tests/test_sim_speed.py checks bit equality).
+        """
+        w = self._world
+        if w is None:
+            raise RuntimeError("Simulator.reset() must be called before stepping or reading it")
+        dt = self.dt
+        isfinite = math.isfinite
+        # The command, clamped: a non-finite speed counts as 0, a non-finite target keeps the last.
+        vmax = self._vmax
+        vl, vr = cmd.track_left_mps, cmd.track_right_mps
+        if not isfinite(vl):
+            vl = 0.0
+        if not isfinite(vr):
+            vr = 0.0
+        vl = -vmax if vl < -vmax else vmax if vl > vmax else vl
+        vr = -vmax if vr < -vmax else vmax if vr > vmax else vr
+        cmd_speed = self._cmd_speed = 0.5 * (vl + vr)
+        lo, hi = self._flipper_lo, self._flipper_hi
+        tf, tr = cmd.flipper_front_rad, cmd.flipper_rear_rad
+        if not isfinite(tf):
+            tf = self._target_f
+        if not isfinite(tr):
+            tr = self._target_r
+        tf = lo if tf < lo else hi if tf > hi else tf
+        tr = lo if tr < lo else hi if tr > hi else tr
+        self._target_f, self._target_r = tf, tr
+        # Belts: rate-limited toward the command (belts.ramp); only the fall-line part climbs.
+        step_ramp = self._step_ramp
+        v = self._v_left
+        v_left = self._v_left = v + step_ramp if vl > v + step_ramp else v - step_ramp if vl < v - step_ramp else vl
+        v = self._v_right
+        v_right = self._v_right = v + step_ramp if vr > v + step_ramp else v - step_ramp if vr < v - step_ramp else vr
+        belt = self._belt = 0.5 * (v_left + v_right) * self._cos_heading
+        conveyor = self._conveyor
+        conveyor.speed = belt
+        w.target_f, w.target_r = tf, tr
+        # Flipper servos (World.update_servos): P law on the angles measured last period.
+        lim, gain = self._servo_max_rate, self._servo_gain
+        rate_f = min(lim, max(-lim, gain * (tf - self._theta_f)))
+        rate_r = min(lim, max(-lim, gain * (tr - self._theta_r)))
+        conveyor.touches = 0
+        conveyor.record = None
+        self.physics_inputs = (belt, rate_f, rate_r)
+        raw = self._raw
+        if raw is not None:
+            _cp.cpSimpleMotorSetRate(raw.front_motor, -rate_f)
+            _cp.cpSimpleMotorSetRate(raw.rear_motor, rate_r)
+            # pymunk's Space.step adds only its lock around cpSpaceStep (deferring shapes added or
+            # removed during a step: the callbacks add and remove nothing).
+            space_step, space, pdt = _cp.cpSpaceStep, raw.space_ptr, self.physics_dt
+            for _ in range(self.physics_steps - 1):
+                space_step(space, pdt)
+            if self._truth_wanted:
+                conveyor.record = []
+            space_step(space, pdt)
+            # The state, read once (World.body_state, without its Vec2d and NamedTuple).
+            main = raw.main
+            pitch = _cp.cpBodyGetAngle(main)
+            omega = _cp.cpBodyGetAngularVelocity(main)
+            vel = _cp.cpBodyGetVelocity(main)  # of the main body's centre of gravity
+            pos = _cp.cpBodyGetPosition(main)  # of its origin
+            theta_f = _cp.cpBodyGetAngle(raw.front) - pitch
+            theta_r = math.pi - (_cp.cpBodyGetAngle(raw.rear) - pitch)
+            vx, vz, ox, oz = vel.x, vel.y, pos.x, pos.y
+            c, s = math.cos(pitch), math.sin(pitch)
+            cx, cz = self._cog_local
+            rx, rz = -(c * cx - s * cz), -(s * cx + c * cz)  # origin − CoG, world frame
+            vox, voz = vx - omega * rz, vz + omega * rx
+            bx, bz, wf, pfx, lfx, lfz, wr, prx, lrx, lrz = w.cog_terms  # whole-robot CoG, body frame
+            ca, sa = math.cos(theta_f), math.sin(theta_f)
+            bx += wf * (pfx + ca * lfx - sa * lfz)
+            bz += wf * (ca * lfz + sa * lfx)
+            ca, sa = -math.cos(theta_r), math.sin(theta_r)  # the rear frame is turned by π − θr
+            bx += wr * (prx + ca * lrx - sa * lrz)
+            bz += wr * (ca * lrz + sa * lrx)
+            cog_x, cog_z = ox + c * bx - s * bz, oz + s * bx + c * bz
+            along = vox * c + voz * s
+        else:  # pragma: no cover - pymunk without its cffi internals: the same through its API
+            w.update_servos((self._theta_f, self._theta_r))
+            w.advance(self.physics_steps, self.physics_dt, record_contacts=self._truth_wanted)
+            st = w.body_state()
+            pitch, omega, (ox, oz), (vox, voz), along = st.pitch, st.pitch_rate, st.origin, st.origin_velocity, st.along
+            (vx, vz), theta_f, theta_r, (cog_x, cog_z) = st.main_cog_velocity, st.theta_f, st.theta_r, st.cog
+        t = self.t = self.t + dt
         self._seq += 1
         self._truth = None
+        rows, i = self._rows, self._row_i
+        if i < len(rows):
+            row = rows[i]
+            self._row_i = i + 1
+        else:
+            row = self._next_row()
 
-        state = self._state = w.body_state()
-        cog = state.cog
-        normals = self._next_normals()
-        old_lateral = self._yaw.lateral
-        self._yaw = y = yaw_step(
-            self._yaw,
-            v_left=self._v_left,
-            v_right=self._v_right,
-            v_sagittal=state.along,
-            drifting=abs(self._cmd_speed) > DRIVEN_SPEED_MPS and region_of(w.layout, cog[0]) == "flight",
-            dt=dt,
-            tread=r.geometry.tread,
-            skid=self._skid,
-            drift_density=self._drift_density,
-            drift_normal=normals[YAW_NORMAL],
-            half_free_width=self._half_free,
-        )
-        v_lat = (y.lateral - old_lateral) / dt
-        self._enc.integrate(self._v_left, self._v_right, dt)
+        yaw = self._yaw
+        old_lateral = yaw.lateral
+        drifting = (cmd_speed > DRIVEN_SPEED_MPS or cmd_speed < -DRIVEN_SPEED_MPS) and not (
+            cog_x < 0.0 or cog_x > self._last_edge_x)  # driven, with the CoG over the flight
+        yaw.step(v_left, v_right, along, drifting, row[YAW_NORMAL])
+        lateral = yaw.lateral
+        v_lat = (lateral - old_lateral) / dt
+        enc = self._enc
+        enc.belt_left += v_left * dt  # Encoders.integrate
+        enc.belt_right += v_right * dt
 
-        belt_step, prog_step = belt * dt, state.along * dt
+        belt_step, prog_step = belt * dt, along * dt
         self._belt_travel += belt_step
         self._travel += prog_step
-        self._push_ratio(belt_step, prog_step)
-        vc = state.main_cog_velocity
-        accel_g = self._shock.update((vc[0], v_lat, vc[1]))
-        fall = self._fall.update(w.conveyor.touches > 0, cog[1])
-        self._judge.update(
-            JudgeInput(self.t, self._cmd_speed, belt_step, prog_step, state.pitch, y.heading, y.lateral, fall, accel_g)
-        )
-
-        vo, vo_prev = state.origin_velocity, prev.origin_velocity
-        accel_world = ((vo[0] - vo_prev[0]) / dt, (v_lat - self._v_lat) / dt, (vo[1] - vo_prev[1]) / dt)
-        self._v_lat = v_lat
-        frame = None if self._faults.dropped(self.t) else self._faults.corrupt(self._sense(accel_world, normals))
-        return self._faults.deliver(frame)
-
-    def _apply_command(self, cmd: ActuatorCommand) -> None:
-        r = self.robot
-        vmax = r.tracks.max_speed
-        vl = cmd.track_left_mps if math.isfinite(cmd.track_left_mps) else 0.0
-        vr = cmd.track_right_mps if math.isfinite(cmd.track_right_mps) else 0.0
-        self._cmd_left, self._cmd_right = _clamp(vl, -vmax, vmax), _clamp(vr, -vmax, vmax)
-        self._cmd_speed = 0.5 * (self._cmd_left + self._cmd_right)
-        lo, hi = r.flippers.angle_min, r.flippers.angle_max
-        tf = cmd.flipper_front_rad if math.isfinite(cmd.flipper_front_rad) else self._target[0]
-        tr = cmd.flipper_rear_rad if math.isfinite(cmd.flipper_rear_rad) else self._target[1]
-        self._target = (_clamp(tf, lo, hi), _clamp(tr, lo, hi))
-
-    def _next_normals(self) -> list[float]:
-        if self._normal_i >= len(self._normals):
-            self._normals = self._rng.standard_normal((NORMAL_BLOCK_STEPS, NORMALS_PER_STEP)).tolist()
-            self._normal_i = 0
-        row = self._normals[self._normal_i]
-        self._normal_i += 1
-        return row
-
-    def _push_ratio(self, belt_step: float, prog_step: float) -> None:
-        self._ratio_hist.append((belt_step, prog_step))
+        hist = self._ratio_hist
+        hist.append((belt_step, prog_step))
         self._ratio_belt += belt_step
         self._ratio_prog += prog_step
-        if len(self._ratio_hist) > self._ratio_window:
-            b, p = self._ratio_hist.popleft()
+        if len(hist) > self._ratio_window:
+            b, p = hist.popleft()
             self._ratio_belt -= b
             self._ratio_prog -= p
+        accel_g = self._shock.update_xyz(vx, v_lat, vz)
+        fall = self._fall.update(conveyor.touches > 0, cog_z)
+        self._judge.judge(t, cmd_speed, belt_step, prog_step, pitch, yaw.heading, lateral, fall, accel_g)
 
-    def _sense(self, accel_world: tuple[float, float, float], normals: list[float] | None = None) -> SensorFrame:
-        """The sensor frame sampled now, from the body's world acceleration at the IMU (m/s²)."""
-        if normals is None:
-            normals = self._next_normals()
-        y, s = self._yaw, self._state
-        ax, ay, az = accel_world
-        force = world_to_body((ax, ay, az + G_MPS2), y.heading, s.pitch)  # specific force
-        rate = body_rates(y.heading, s.pitch_rate, y.yaw_rate)
-        accel, gyro = self._imu.measure(force, rate, normals)
-        left, right, ff, fr = self._enc.sample(self.t, s.theta_f, s.theta_r)
-        return SensorFrame(
-            seq=self._seq,
-            stamp_s=self.t,
-            accel_mps2=accel,
-            gyro_radps=gyro,
-            track_left_m=left,
-            track_right_m=right,
-            flipper_front_rad=ff,
-            flipper_rear_rad=fr,
-        )
+        ax, ay, az = (vox - self._vox) / dt, (v_lat - self._v_lat) / dt, (voz - self._voz) / dt
+        self._v_lat = v_lat
+        self._pitch, self._omega, self._ox, self._oz, self._vox, self._voz = pitch, omega, ox, oz, vox, voz
+        self._theta_f, self._theta_r, self._cog_x, self._cog_z = theta_f, theta_r, cog_x, cog_z
+        heading = yaw.heading
+        ch = self._cos_heading = math.cos(heading)
+        faults = self._faults
+        if faults.passthrough:
+            return faults.pass_through(_frame(self._seq, t, ax, ay, az, ch, math.sin(heading), c, s, omega,
+                                              yaw.yaw_rate, row, self._enc.sample(t, theta_f, theta_r)))
+        if faults.dropped(t):
+            self._skip_row()
+            return faults.deliver(None)
+        return faults.deliver(faults.corrupt(self._sense(ax, ay, az, row)))
+
+    def _next_row(self) -> list[float]:
+        i = self._row_i
+        if i >= len(self._rows):
+            block = self._block = self._rng.standard_normal((NORMAL_BLOCK_STEPS, NORMALS_PER_STEP))
+            self._block_bias0 = (list(self._imu.accel_bias), list(self._imu.gyro_bias))
+            self._rows = np.column_stack((self._imu.noise_rows(block), block[:, YAW_NORMAL])).tolist()
+            i = 0
+        self._row_i = i + 1
+        return self._rows[i]
+
+    def _skip_row(self) -> None:
+        """The sample of the row just taken was never measured (a dropout): its bias walk step
+        did not happen, so the biases of the rows after it are recomputed without it."""
+        i = self._row_i - 1
+        block, rows, imu = self._block, self._rows, self._imu
+        assert block is not None
+        prev = rows[i - 1] if i > 0 else None
+        imu.accel_bias = list(prev[0:3]) if prev else list(self._block_bias0[0])
+        imu.gyro_bias = list(prev[3:6]) if prev else list(self._block_bias0[1])
+        rows[i][0:6] = imu.accel_bias + imu.gyro_bias  # this row: no walk step
+        if i + 1 < len(rows):  # the later rows walk on from there (noise_rows advances the biases)
+            for j, r in enumerate(imu.noise_rows(block[i + 1:]).tolist(), start=i + 1):
+                rows[j][0:6] = r[0:6]
+
+    def _sense(self, ax: float, ay: float, az: float, row: list[float]) -> SensorFrame:
+        """The sensor frame sampled now, from the body's world acceleration at the IMU (m/s²,
+        x, y, z) and this sample's noise row; also keeps cos ϕ for the next period's belts."""
+        y, pitch = self._yaw, self._pitch
+        ch = self._cos_heading = math.cos(y.heading)
+        return _frame(self._seq, self.t, ax, ay, az, ch, math.sin(y.heading), math.cos(pitch), math.sin(pitch),
+                      self._omega, y.yaw_rate, row, self._enc.sample(self.t, self._theta_f, self._theta_r))
 
     # ------------------------------------------------------------ truth and failures
 
@@ -269,38 +369,50 @@ class Simulator:
         """Ground truth now (computed once per sensor period, on demand)."""
         if self._truth is None:
             w = self._require_world()
-            self._truth_wanted = True  # from now on collect contacts during the physics step
-            y, s = self._yaw, self._state
-            cog = s.cog
-            pitch, roll = elevation_angles(s.pitch, y.heading)
+            y = self._yaw
+            pitch, roll = elevation_angles(self._pitch, y.heading)
             ratio = 0.0
             if abs(self._ratio_belt) > 1e-6:
                 ratio = 1.0 - self._ratio_prog / self._ratio_belt
+            recorded = w.conveyor.recorded_points()
+            cog_x = self._cog_x
             self._truth = Truth(
                 t_s=self.t,
-                x_m=s.origin[0],
-                z_m=s.origin[1],
+                x_m=self._ox,
+                z_m=self._oz,
                 pitch_rad=pitch,
                 roll_rad=roll,
                 heading_rad=y.heading,
                 lateral_m=y.lateral,
                 wall_contact=y.wall_contact,
-                cog_x_m=cog[0],
-                cog_z_m=cog[1],
-                flipper_front_rad=s.theta_f,
-                flipper_rear_rad=s.theta_r,
+                cog_x_m=cog_x,
+                cog_z_m=self._cog_z,
+                flipper_front_rad=self._theta_f,
+                flipper_rear_rad=self._theta_r,
                 belt_speed_mps=self._belt,
-                contacts=w.conveyor.record if w.conveyor.record is not None else w.contacts(),
+                contacts=recorded if recorded is not None else w.contacts(),
                 travel_m=self._travel,
                 belt_travel_m=self._belt_travel,
                 slip_ratio=ratio,
                 free_fall_m=self._fall.peak,
                 accel_filtered_g=self._shock.value,
                 accel_peak_g=self._shock.peak,
-                steps_passed=steps_passed(w.layout, cog[0]),
-                region=region_of(w.layout, cog[0]),
+                steps_passed=self._edges(cog_x),
+                region=region_of(w.layout, cog_x),
             )
+            self._truth_wanted = True  # from now on collect contacts during the physics step
         return self._truth
+
+    def roll_and_heading(self) -> tuple[float, float]:
+        """``(truth().roll_rad, truth().heading_rad)`` now, without building the rest."""
+        self._require_world()
+        heading = self._yaw.heading
+        return elevation_angles(self._pitch, heading)[1], heading
+
+    @property
+    def failure_count(self) -> int:
+        """``len(failures())``, without the copy."""
+        return len(self._judge.events) if self._world is not None else 0
 
     def failures(self) -> list[Failure]:
         """Every failure event detected since reset, oldest first."""

@@ -13,6 +13,7 @@ landing impulse does not. The result is the body's *kinematic* acceleration
 
 from __future__ import annotations
 
+from bisect import bisect_left
 from collections import deque
 from typing import Literal
 
@@ -64,13 +65,18 @@ class ShockMeter:
         self.peak = 0.0
 
     def update(self, v: tuple[float, float, float]) -> float:
-        self._v.append(v)
-        old = self._v[0]
-        dx, dy, dz = v[0] - old[0], v[1] - old[1], v[2] - old[2]
-        self.value = (dx * dx + dy * dy + dz * dz) ** 0.5 / self._window_s / self._g
-        if self.value > self.peak:
-            self.peak = self.value
-        return self.value
+        return self.update_xyz(v[0], v[1], v[2])
+
+    def update_xyz(self, vx: float, vy: float, vz: float) -> float:
+        """One period's velocity (m/s, world x, y, z); returns the filtered magnitude (g)."""
+        hist = self._v
+        hist.append((vx, vy, vz))
+        ox, oy, oz = hist[0]
+        dx, dy, dz = vx - ox, vy - oy, vz - oz
+        value = self.value = (dx * dx + dy * dy + dz * dz) ** 0.5 / self._window_s / self._g
+        if value > self.peak:
+            self.peak = value
+        return value
 
 
 class FreeFallMeter:
@@ -104,3 +110,15 @@ def region_of(layout: StairLayout, cog_x: float) -> Region:
 
 def steps_passed(layout: StairLayout, cog_x: float) -> int:
     return sum(1 for ex, _ez in layout.edges if cog_x > ex)
+
+
+class EdgeCounter:
+    """:func:`steps_passed` by bisection over the edges' x (they rise along x)."""
+
+    def __init__(self, layout: StairLayout) -> None:
+        self._xs = [ex for ex, _ez in layout.edges]
+        if self._xs != sorted(self._xs):
+            raise ValueError("stair edges must be in increasing x")
+
+    def __call__(self, cog_x: float) -> int:
+        return bisect_left(self._xs, cog_x) if cog_x == cog_x else 0  # edges with x < cog_x; NaN passes none

@@ -56,6 +56,18 @@ class BodyState(NamedTuple):
     cog: tuple[float, float]  # the whole robot's centre of gravity, m
 
 
+class RawHandles(NamedTuple):
+    """Chipmunk pointers of one world (pymunk's cffi internals; see :attr:`World.raw`)."""
+
+    space: pymunk.Space
+    space_ptr: object
+    main: object
+    front: object
+    rear: object
+    front_motor: object
+    rear_motor: object
+
+
 class Extent(NamedTuple):
     """Outline extremes of the robot in its body frame at given flipper angles (m)."""
 
@@ -149,6 +161,8 @@ class World:
         self._checked = False  # pymunk's own Space.step has run once (its body checks)
         self._gain = robot.sim.flipper_servo_gain
         self._max_rate = fl.max_rate
+        # Whole-robot CoG constants (body frame) as one tuple, for the simulator's read-out.
+        self.cog_terms = (*self._w_main, *self._w_f, *self._w_r)
 
     @staticmethod
     def _flipper_body(
@@ -205,6 +219,37 @@ class World:
             step(raw, dt)
         finally:
             space._locked = False
+
+    @property
+    def raw(self) -> RawHandles | None:
+        """Chipmunk handles for the simulator's per-period path (None without pymunk's cffi
+        internals: then use :meth:`update_servos`, :meth:`advance` and :meth:`body_state`)."""
+        if _cp is None or not self._checked:
+            return None
+        return RawHandles(self.space, self.space._space, self.main._body, self.front._body, self.rear._body,
+                          self.front_motor._constraint, self.rear_motor._constraint)
+
+    def replay(self, inputs: list[tuple[float, float, float]], steps: int, dt: float) -> None:
+        """The bare physics: per period, the belt speed (m/s) and the flipper servos' joint rates
+        (rad/s, front, rear) as :attr:`Simulator.physics_inputs` recorded them, then ``steps``
+        pymunk steps of ``dt`` s; nothing else. Replayed on a world reset like the recorded
+        one, it retraces the simulator's physics bit for bit (the floor of ``bench sim``)."""
+        conveyor = self.conveyor
+        if _cp is None or not self._checked:  # pragma: no cover
+            for belt, rate_f, rate_r in inputs:
+                conveyor.speed = belt
+                self.front_motor.rate, self.rear_motor.rate = -rate_f, rate_r
+                for _ in range(steps):
+                    self.space.step(dt)
+            return
+        space_step, space = _cp.cpSpaceStep, self.space._space
+        set_rate, front, rear = _cp.cpSimpleMotorSetRate, self.front_motor._constraint, self.rear_motor._constraint
+        for belt, rate_f, rate_r in inputs:
+            conveyor.speed = belt
+            set_rate(front, -rate_f)
+            set_rate(rear, rate_r)
+            for _ in range(steps):
+                space_step(space, dt)
 
     # ------------------------------------------------------------ state
 

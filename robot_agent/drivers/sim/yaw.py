@@ -38,6 +38,44 @@ class YawState(NamedTuple):
     yaw_rate: float  # total yaw rate over the last step, rad/s
 
 
+class Yaw:
+    """Heading and lateral offset of one episode, advanced once per sensor period by
+    :meth:`step` (the constants of the model computed once here).
+
+    tread: track centre distance (m); skid: the episode's k_skid; drift_density:
+    ``sim.heading_drift`` scaled by the noise preset (rad/√s); half_free_width:
+    how far the centre may move from the stairs' centre line (m).
+    """
+
+    def __init__(self, heading: float, dt: float, tread: float, skid: float, drift_density: float,
+                 half_free_width: float) -> None:
+        self.heading, self.lateral, self.drift_rate, self.wall_contact, self.yaw_rate = heading, 0.0, 0.0, False, 0.0
+        self.dt, self.tread, self.half_free_width = dt, tread, half_free_width
+        self._turn = 1.0 + skid
+        a = math.exp(-dt / DRIFT_CORRELATION_S)
+        sigma_rate = drift_density / math.sqrt(2.0 * DRIFT_CORRELATION_S)
+        self._decay = a
+        self._kick = sigma_rate * math.sqrt(1.0 - a * a)  # per N(0, 1) draw
+
+    def step(self, v_left: float, v_right: float, v_sagittal: float, drifting: bool, drift_normal: float) -> None:
+        """Advance by one period. v_left, v_right: belt speeds (m/s); v_sagittal: the body's
+        velocity along its x axis in the fall-line plane (m/s); drift_normal: one N(0, 1) draw."""
+        drift = self._decay * self.drift_rate + self._kick * drift_normal if drifting else 0.0
+        rate = (v_right - v_left) / self.tread * self._turn + drift
+        dt = self.dt
+        heading = self.heading + rate * dt
+        cos_h = max(math.cos(heading), MIN_COS_HEADING)
+        lateral = self.lateral + v_sagittal * math.sin(heading) / cos_h * dt
+        half = self.half_free_width
+        wall = abs(lateral) >= half
+        if wall:
+            lateral = math.copysign(half, lateral)
+        self.heading, self.lateral, self.drift_rate, self.wall_contact, self.yaw_rate = heading, lateral, drift, wall, rate
+
+    def state(self) -> YawState:
+        return YawState(self.heading, self.lateral, self.drift_rate, self.wall_contact, self.yaw_rate)
+
+
 def yaw_step(
     s: YawState,
     *,
@@ -52,22 +90,8 @@ def yaw_step(
     drift_normal: float,
     half_free_width: float,
 ) -> YawState:
-    """Advance heading and lateral offset by ``dt`` (s).
-
-    v_left, v_right: belt speeds (m/s); v_sagittal: the body's velocity along its
-    x axis in the fall-line plane (m/s); drift_normal: one N(0, 1) draw.
-    """
-    a = math.exp(-dt / DRIFT_CORRELATION_S)
-    if drifting:
-        sigma_rate = drift_density / math.sqrt(2.0 * DRIFT_CORRELATION_S)
-        drift = a * s.drift_rate + sigma_rate * math.sqrt(1.0 - a * a) * drift_normal
-    else:
-        drift = 0.0
-    rate = (v_right - v_left) / tread * (1.0 + skid) + drift
-    heading = s.heading + rate * dt
-    cos_h = max(math.cos(heading), MIN_COS_HEADING)
-    lateral = s.lateral + v_sagittal * math.sin(heading) / cos_h * dt
-    wall = abs(lateral) >= half_free_width
-    if wall:
-        lateral = math.copysign(half_free_width, lateral)
-    return YawState(heading, lateral, drift, wall, rate)
+    """Advance heading and lateral offset by ``dt`` (s): :meth:`Yaw.step` as a pure function."""
+    y = Yaw(s.heading, dt, tread, skid, drift_density, half_free_width)
+    y.lateral, y.drift_rate = s.lateral, s.drift_rate
+    y.step(v_left, v_right, v_sagittal, drifting, drift_normal)
+    return y.state()
