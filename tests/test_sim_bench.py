@@ -18,6 +18,11 @@ def test_bench_sim_json_reports_the_real_time_factor_and_physics_rate():
     assert result["target"] == "sim" and result["physics_rate_hz"] == 600.0
     assert result["rtf_median"] > 1.0 and len(result["rtf_runs"]) == 1
     assert 0.0 < result["physics_share"] < 1.0
+    # beside it the floor measured in the same run: the bare physics of the same bodies, which
+    # retraces the simulator's physics exactly and is faster than the whole simulator
+    assert result["floor_matches"] is True
+    assert result["floor_rtf_median"] > result["rtf_median"] and 0.0 < result["ratio_to_floor"] < 1.0
+    assert result["meets_target"] == (result["rtf_median"] >= 100.0 or result["ratio_to_floor"] >= 0.66)
 
 
 def test_bench_refuses_bad_values_with_one_line():

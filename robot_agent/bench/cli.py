@@ -37,7 +37,6 @@ from typing import Any
 
 from shared.errors import UserError
 
-SIM_TARGET_RTF = 50.0  # the issue's target: ≥ 50x real time at ≥ 500 Hz physics
 LOCKSTEP_TARGET_RTF = 20.0  # the autonomy issue's target for a 60 s mission in lockstep
 LOCKSTEP_STEPS = 10  # 30°/200 mm with 10 steps: a 62 s ascent, the shortest past 60 s
 MIN_RUNS = 1
@@ -46,91 +45,11 @@ Target = Callable[[argparse.Namespace], dict[str, Any]]
 
 
 def bench_sim(args: argparse.Namespace) -> dict[str, Any]:
-    from robot_agent.drivers.sim import Simulator
-    from robot_agent.drivers.sim import openloop as ol
-    from shared.messages import ActuatorCommand
+    """The mock robot's real-time factor beside its bare-physics floor (robot_agent.bench.sim_speed)."""
+    from robot_agent.bench.sim_speed import bench_sim as run_sim
     from shared.profiles import load_robot, load_stairs
 
-    robot = load_robot(args.robot)
-    stairs = load_stairs(args.stairs)
-    script = ol.ascent_script(robot, ol.in_line_angles(robot))
-    runs: list[dict[str, float]] = []
-    outcome: dict[str, Any] = {}
-    for run in range(args.runs):
-        sim = Simulator(robot, stairs, seed=run, noise="default")
-        sim.reset(placement="ascend")
-        steps = round(args.duration / sim.dt)
-        commands = []
-        for i in range(steps):
-            speed, theta_f, theta_r = script(i * sim.dt, None)  # type: ignore[arg-type]
-            commands.append(
-                ActuatorCommand(
-                    seq=i,
-                    stamp_s=i * sim.dt,
-                    track_left_mps=speed,
-                    track_right_mps=speed,
-                    flipper_front_rad=theta_f,
-                    flipper_rear_rad=theta_r,
-                )
-            )
-        world = sim.world
-        advance = world.advance
-        physics = [0.0]
-
-        def timed_advance(n: int, dt: float, **kw: Any) -> None:
-            t0 = time.perf_counter()
-            advance(n, dt, **kw)
-            physics[0] += time.perf_counter() - t0
-
-        world.advance = timed_advance  # type: ignore[method-assign]
-        truth_time = 0.0
-        perf = time.perf_counter
-        wall0, cpu0 = perf(), time.process_time()
-        for cmd in commands:
-            sim.step(cmd)
-            t0 = perf()
-            sim.truth()
-            truth_time += perf() - t0
-        wall, cpu = perf() - wall0, time.process_time() - cpu0
-        sim_s = steps * sim.dt
-        runs.append(
-            {
-                "wall_s": wall,
-                "cpu_s": cpu,
-                "rtf_wall": sim_s / wall,
-                "rtf_cpu": sim_s / cpu if cpu > 0 else math.inf,
-                "us_per_sensor_step": wall / steps * 1e6,
-                "physics_share": physics[0] / wall,
-                "truth_share": truth_time / wall,
-            }
-        )
-        final = sim.truth()
-        outcome = {
-            "final_region": final.region,
-            "accel_peak_g": round(final.accel_peak_g, 2),
-            "failures": sorted({f.mode for f in sim.failures()}),
-        }
-    median = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
-    return {
-        "target": "sim",
-        "robot": robot.name,
-        "stairs": stairs.name,
-        "sim_seconds": args.duration,
-        "runs": args.runs,
-        "physics_rate_hz": robot.sim.physics_rate,
-        "physics_steps_per_sensor_step": round(robot.sim.physics_rate / robot.imu.rate),
-        "sensor_rate_hz": robot.imu.rate,
-        "threads": 1,  # pymunk and the sensor models run in this one Python thread
-        "rtf_median": round(median["rtf_wall"], 1),
-        "rtf_cpu_median": round(median["rtf_cpu"], 1),
-        "rtf_runs": [round(r["rtf_wall"], 1) for r in runs],
-        "us_per_sensor_step": round(median["us_per_sensor_step"], 1),
-        "physics_share": round(median["physics_share"], 3),
-        "truth_share": round(median["truth_share"], 3),
-        "target_rtf": SIM_TARGET_RTF,
-        "meets_target": median["rtf_wall"] >= SIM_TARGET_RTF,
-        "outcome": outcome,
-    }
+    return run_sim(load_robot(args.robot), load_stairs(args.stairs), args.runs, args.duration)
 
 
 PAPER_CONDITIONS = ("paper-30-200", "paper-30-300", "paper-45-200")  # the paper's §6.2 stairs, n = 4
