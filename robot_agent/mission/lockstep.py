@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -120,6 +120,8 @@ class ScriptedOperator:
 
     def inputs(self, t: float) -> OperatorInputs:
         eps = 1e-9
+        if t + eps < self.next_beat and (not self.pending or t + eps < self.pending[0].t_s):
+            return NO_INPUTS  # most ticks: nothing is due (the test below, done once)
         due = []
         while self.pending and self.pending[0].t_s <= t + eps:
             due.append(self.pending.pop(0).command)
@@ -190,8 +192,14 @@ def initial_heading_error(seed: int, noise: str) -> float:
 # ---------------------------------------------------------------- the runner
 
 
-def run_mission(cfg: MissionConfig) -> MissionResult:
-    """Run one mission in lockstep; see the module docstring."""
+Tap = Callable[[m.SensorFrame | None, OperatorInputs, float, m.ActuatorCommand], None]
+
+
+def run_mission(cfg: MissionConfig, *, tap: Tap | None = None) -> MissionResult:
+    """Run one mission in lockstep; see the module docstring.
+
+    ``tap(frame, inputs, t, command)``, if given, sees every core step (benchmarks
+    record a mission with it to replay its parts alone)."""
     if cfg.noise not in HEADING_SPREAD_DEG:
         raise ValueError(f"noise {cfg.noise!r} unknown; allowed: {', '.join(HEADING_SPREAD_DEG)}")
     wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -219,7 +227,10 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
     t = 0.0
     tick = 0
     script_ids = {s.command.request_id for s in script}
-    cmd = core.step(frame, op.inputs(t), t)
+    inputs = op.inputs(t)
+    cmd = core.step(frame, inputs, t)
+    if tap is not None:
+        tap(frame, inputs, t, cmd)
     while True:
         for ack in core.acks:
             acks.append(ack)
@@ -229,23 +240,29 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
             events.append(ev)
             if ev.kind is m.EventKind.PHASE and ev.phase.value != phases[-1]["phase"]:
                 phases.append({"phase": ev.phase.value, "t_s": round(ev.stamp_s, 3)})
-        sup = core.state.supervisor
-        judge.observe(t, held=core.phase is Phase.SAFE_HOLD, hold_text=f"safe hold: {sup.reason.value} ({sup.detail})",
-                      completed=core.phase is Phase.COMPLETED)
-        if judge.outcome not in ("failed", "refused"):
+        phase = core.phase
+        held, completed = phase is Phase.SAFE_HOLD, phase is Phase.COMPLETED
+        if held or completed:  # else observe has nothing to note
+            sup = core.state.supervisor
+            judge.observe(t, held=held, hold_text=f"safe hold: {sup.reason.value} ({sup.detail})",
+                          completed=completed)
+        if sim.failure_count and judge.outcome not in ("failed", "refused"):
             judge.failures(t, [_seen(f) for f in sim.failures()])
-        if judge.over(t, core.phase.value):
+        if judge.over(t, phase.value):
             break
         if tick % TRUTH_EVERY == 0:
-            tr = sim.truth()
-            max_roll = max(max_roll, abs(tr.roll_rad))
-            max_heading = max(max_heading, abs(tr.heading_rad))
+            roll, heading = sim.roll_and_heading()  # Truth's two fields, without the rest
+            max_roll = max(max_roll, abs(roll))
+            max_heading = max(max_heading, abs(heading))
             if cfg.trace_every and tick % cfg.trace_every == 0:
-                trace.append(_trace_row(core, tr))
+                trace.append(_trace_row(core, sim.truth()))
         frame = sim.step(cmd)
         t = sim.t
         tick += 1
-        cmd = core.step(frame, op.inputs(t), t)
+        inputs = op.inputs(t)
+        cmd = core.step(frame, inputs, t)
+        if tap is not None:
+            tap(frame, inputs, t, cmd)
     truth = sim.truth()
     max_roll = max(max_roll, abs(truth.roll_rad))
     max_heading = max(max_heading, abs(truth.heading_rad))
