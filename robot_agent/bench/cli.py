@@ -1,47 +1,87 @@
-"""``stairpilot bench TARGET``: benchmarks, one registered function per target.
+"""``stairpilot bench TARGET``: benchmarks, one registered target each, each with its own flags
+(``stairpilot bench TARGET --help``).
 
 Each target takes the parsed arguments and returns a JSON-able dict; ``--json``
-prints it as one JSON object, otherwise as ``key: value`` lines. Register a
-new target by adding it to :data:`TARGETS`.
+prints it as one JSON object, otherwise as ``key: value`` lines. Every target
+prints its figure beside a floor measured in the same run, so that a noisy host
+shows in both:
 
-Target ``missions``: the acceptance sweep (robot_agent.mission.lockstep): the paper's
-three stair conditions x ascend/descend x ``--seeds``, with completed counts
-and the shock figures (peak 20 ms acceleration, free fall) per condition.
+* ``sim`` — the mock robot's real-time factor (physics + sensors + truth, one
+  thread, an open-loop ascent) beside the bare physics of the same bodies
+  (robot_agent.bench.sim_speed);
+* ``lockstep`` — a long lockstep mission (simulator + agent core, one thread)
+  beside the core replayed with exact stamps plus the bare physics
+  (robot_agent.bench.lockstep_speed);
+* ``missions`` — the acceptance sweep (paper conditions x directions x seeds) on
+  every core or a Dask cluster, beside perfect scaling of the missions' own times
+  (robot_agent.bench.missions);
+* ``latency`` — abort from the client's call to the stop command at a stand-in
+  driver through a real agent, beside zenoh's bare two-hop round trip
+  (robot_agent.bench.latency);
+* ``estimation`` — the estimator and core per frame with jittered stamps beside
+  exact ones, and import costs (robot_agent.bench.estimation).
 
-Target ``latency``: abort latency from the client's ``abort()`` call to the
-stop command a stand-in driver receives, through a real ``stairpilot agent``
-child, p50/p99 over ``--aborts``, beside zenoh's one-way latency measured in
-the same run (robot_agent.bench.latency).
-
-Target ``lockstep``: real-time factor of a lockstep mission (simulator + agent
-core, one thread, robot_agent.mission.lockstep) of at least ``--duration`` simulated
-seconds: an ascent of the ``--stairs`` flight lengthened to LOCKSTEP_STEPS
-steps (paper-30-200: 62 s), median over ``--runs`` seeds, wall-clock and CPU.
-
-Target ``sim``: real-time factor of the mock robot (physics + sensors + truth,
-one thread) over an open-loop ascent of the paper's stairs, median of ``--runs``:
-wall-clock and process-CPU figures (on a shared machine the CPU figure is the
-one that says what one core can do).
+Register a new target in :data:`TARGETS` with its function, its flags and a line
+of help.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
-import statistics
-import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
+from shared import logs
 from shared.errors import UserError
 
-LOCKSTEP_TARGET_RTF = 20.0  # the autonomy issue's target for a 60 s mission in lockstep
-LOCKSTEP_STEPS = 10  # 30°/200 mm with 10 steps: a 62 s ascent, the shortest past 60 s
 MIN_RUNS = 1
 
-Target = Callable[[argparse.Namespace], dict[str, Any]]
+
+@dataclass(frozen=True)
+class Target:
+    run: Callable[[argparse.Namespace], dict[str, Any]]
+    add_flags: Callable[[argparse.ArgumentParser], None]
+    help: str
+
+
+def _runs_flags(p: argparse.ArgumentParser, *, runs: int, what: str, duration: bool = True) -> None:
+    p.add_argument("--runs", type=int, default=runs, metavar="N",
+                   help=f"{what}; the median is reported (default {runs})")
+    if duration:
+        p.add_argument("--duration", type=float, default=60.0, metavar="S",
+                       help="simulated seconds per run (default 60; lockstep: the shortest mission allowed)")
+    p.add_argument("--stairs", default="paper-30-200", help="stair profile name or TOML path (default paper-30-200)")
+
+
+def _sim_flags(p: argparse.ArgumentParser) -> None:
+    _runs_flags(p, runs=5, what="runs, seeds 0..N-1")
+
+
+def _lockstep_flags(p: argparse.ArgumentParser) -> None:
+    _runs_flags(p, runs=5, what="missions, seeds 0..N-1")
+    p.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
+                   help="sensor noise preset (default: default)")
+
+
+def _latency_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--aborts", type=int, default=200, metavar="N", help="aborts to time (default 200)")
+    p.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
+                   help="the agent's actuator congestion control (default drop)")
+    p.add_argument("--stairs", default="paper-30-200", help="the stairs the client sets (default paper-30-200)")
+
+
+def _estimation_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
+                   help="sensor noise preset of the recorded mission (default: default)")
+
+
+def _missions_flags(p: argparse.ArgumentParser) -> None:
+    from robot_agent.bench.missions import add_flags
+
+    add_flags(p)
 
 
 def bench_sim(args: argparse.Namespace) -> dict[str, Any]:
@@ -52,120 +92,23 @@ def bench_sim(args: argparse.Namespace) -> dict[str, Any]:
     return run_sim(load_robot(args.robot), load_stairs(args.stairs), args.runs, args.duration)
 
 
-PAPER_CONDITIONS = ("paper-30-200", "paper-30-300", "paper-45-200")  # the paper's §6.2 stairs, n = 4
+def bench_lockstep(args: argparse.Namespace) -> dict[str, Any]:
+    """A long lockstep mission beside core replay + bare physics (robot_agent.bench.lockstep_speed)."""
+    from robot_agent.bench.lockstep_speed import bench_lockstep as run_lockstep
+    from shared.profiles import load_robot, load_stairs
 
-
-def parse_seeds(text: str) -> list[int]:
-    """'0-19' or '3' or '0,2,5-7' -> the seeds (whole numbers ≥ 0)."""
-    seeds: list[int] = []
-    try:
-        for part in text.split(","):
-            lo, _, hi = part.strip().partition("-")
-            a, b = int(lo), int(hi) if hi else int(lo)
-            if a < 0 or b < a:
-                raise ValueError
-            seeds.extend(range(a, b + 1))
-    except ValueError:
-        raise UserError(f"--seeds {text!r} is not allowed; expected seeds like 0-19, 3 or 0,2,5-7") from None
-    return seeds
-
-
-def _stats(values: list[float]) -> dict[str, float]:
-    return {"median": round(statistics.median(values), 3), "max": round(max(values), 3)}
+    return run_lockstep(load_robot(args.robot), load_stairs(args.stairs), args.runs, args.duration, args.noise)
 
 
 def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
-    """The acceptance sweep: every paper condition x both directions x the seeds, in lockstep."""
-    from robot_agent.mission.lockstep import MissionConfig, run_mission
-    from shared.messages import Direction
-    from shared.profiles import load_robot, load_stairs
+    """The acceptance sweep on every core or a Dask cluster (robot_agent.bench.missions)."""
+    from robot_agent.bench.missions import bench_missions as run_missions
 
-    robot = load_robot(args.robot)
-    seeds = parse_seeds(args.seeds)
-    mitigation = not args.no_shock_mitigation
-    conditions: list[dict[str, Any]] = []
-    not_completed: list[dict[str, Any]] = []
-    rtfs: list[float] = []
-    cpu_rtfs: list[float] = []
-    wall0 = time.perf_counter()
-    for name in PAPER_CONDITIONS:
-        stairs = load_stairs(name)
-        for direction in Direction:
-            results = []
-            for seed in seeds:
-                r = run_mission(MissionConfig(robot, stairs, direction, seed=seed, noise=args.noise,
-                                              shock_mitigation=mitigation))
-                results.append(r)
-                rtfs.append(r.realtime_factor)
-                cpu_rtfs.append(r.cpu_realtime_factor)
-                if r.outcome != "completed" or r.failures:
-                    not_completed.append({"stairs": name, "direction": direction.value, "seed": seed,
-                                          "outcome": r.outcome, "reason": r.reason})
-            shock_failures = sum(1 for r in results if any(f["mode"] == "excessive_shock" for f in r.failures))
-            conditions.append({
-                "stairs": name, "direction": direction.value, "missions": len(results),
-                "completed": sum(1 for r in results if r.outcome == "completed" and not r.failures),
-                "excessive_shock": shock_failures,
-                "peak_accel_g": _stats([r.peak_accel_g for r in results]),
-                "max_free_fall_mm": _stats([r.max_free_fall_mm for r in results]),
-                "duration_s": _stats([r.duration_s for r in results]),
-                "clearance_mm_min": min(r.clearance_mm for r in results),  # truth: outline past the last edge
-            })
-    return {
-        "target": "missions",
-        "robot": robot.name,
-        "seeds": f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else args.seeds,
-        "noise": args.noise,
-        "shock_mitigation": mitigation,
-        "missions": sum(c["missions"] for c in conditions),
-        "completed": sum(c["completed"] for c in conditions),
-        "conditions": conditions,
-        "not_completed": not_completed,
-        "realtime_factor_median": round(statistics.median(rtfs), 1),
-        "cpu_realtime_factor_median": round(statistics.median(cpu_rtfs), 1),
-        "realtime_factor_min": round(min(rtfs), 1),
-        "wall_s": round(time.perf_counter() - wall0, 1),
-    }
-
-
-def bench_lockstep(args: argparse.Namespace) -> dict[str, Any]:
-    """Real-time factor of one long mission in lockstep, median over ``--runs`` seeds."""
-    from robot_agent.mission.lockstep import MissionConfig, run_mission
-    from shared.messages import Direction
-    from shared.profiles import load_robot, load_stairs
-
-    robot = load_robot(args.robot)
-    base = load_stairs(args.stairs)
-    steps = max(base.steps, LOCKSTEP_STEPS)
-    stairs = dataclasses.replace(base, steps=steps, name=f"{base.name}, {steps} steps")
-    runs = [run_mission(MissionConfig(robot, stairs, Direction.ASCEND, seed=seed, noise=args.noise))
-            for seed in range(args.runs)]
-    short = [r.duration_s for r in runs if r.duration_s < args.duration]
-    if short:
-        raise UserError(f"the lockstep mission on {stairs.name} lasted {min(short):.1f} s, under --duration "
-                        f"{args.duration:g} s; pick longer stairs with --stairs")
-    median = statistics.median(r.realtime_factor for r in runs)
-    return {
-        "target": "lockstep",
-        "robot": robot.name,
-        "stairs": stairs.name,
-        "direction": "ascend",
-        "runs": args.runs,
-        "outcomes": sorted({r.outcome for r in runs}),
-        "sim_seconds_median": round(statistics.median(r.duration_s for r in runs), 2),
-        "ticks_per_sim_second": robot.supervisor.control_rate,
-        "threads": 1,  # the simulator and the agent core step in turn in this one thread
-        "rtf_median": round(median, 1),
-        "rtf_cpu_median": round(statistics.median(r.cpu_realtime_factor for r in runs), 1),
-        "rtf_runs": [r.realtime_factor for r in runs],
-        "us_per_tick": round(1e6 / (median * robot.supervisor.control_rate), 1),
-        "target_rtf": LOCKSTEP_TARGET_RTF,
-        "meets_target": median >= LOCKSTEP_TARGET_RTF,
-    }
+    return run_missions(args)
 
 
 def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
-    """Abort latency through the real agent, beside zenoh's one-way latency (robot_agent.bench.latency)."""
+    """Abort latency through the real agent, beside zenoh's two-hop round trip (robot_agent.bench.latency)."""
     from robot_agent.bench.latency import bench_latency as run_latency
 
     return run_latency(args)
@@ -180,37 +123,40 @@ def bench_estimation(args: argparse.Namespace) -> dict[str, Any]:
 
 
 TARGETS: dict[str, Target] = {
-    "sim": bench_sim,
-    "estimation": bench_estimation,
-    "latency": bench_latency,
-    "missions": bench_missions,
-    "lockstep": bench_lockstep,
+    "sim": Target(bench_sim, _sim_flags, "the simulator's real-time factor beside its bare-physics floor"),
+    "estimation": Target(bench_estimation, _estimation_flags,
+                         "estimator and core cost per frame, jittered beside exact stamps; import costs"),
+    "latency": Target(bench_latency, _latency_flags,
+                      "abort latency client → agent → driver beside zenoh's bare two-hop round trip"),
+    "missions": Target(bench_missions, _missions_flags,
+                       "the acceptance sweep (paper stairs x directions x seeds) on every core or a Dask cluster"),
+    "lockstep": Target(bench_lockstep, _lockstep_flags,
+                       "a long lockstep mission's real-time factor beside core replay + bare physics"),
 }
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("target", choices=sorted(TARGETS), help="what to benchmark")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--runs", type=int, default=3, help="repetitions; the median is reported (default 3)")
-    parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
-    parser.add_argument("--robot", default="kenaf", help="robot profile name or TOML path")
-    parser.add_argument("--stairs", default="paper-30-200", help="stair profile name or TOML path")
-    parser.add_argument("--aborts", type=int, default=200, help="latency: aborts to time (default 200)")
-    parser.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
-                        help="latency: the agent's actuator congestion control (default drop)")
-    parser.add_argument("--seeds", default="0-19", help="missions: seeds, e.g. 0-19 or 0,3,5-7 (default 0-19)")
-    parser.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
-                        help="missions: sensor noise preset (default: default)")
-    parser.add_argument("--no-shock-mitigation", action="store_true",
-                        help="missions: keep eq. (5) through the pitch-down phases (the paper's baseline)")
+    sub = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
+    for name in sorted(TARGETS):
+        target = TARGETS[name]
+        p = sub.add_parser(name, help=target.help, description=target.help)
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+        p.add_argument("--robot", default="kenaf", help="robot profile name or TOML path (default kenaf)")
+        target.add_flags(p)
+        # after the target too (`bench missions --log-level info`); no default here, so a value
+        # given before the target is not overwritten by the sub-parser's default
+        p.add_argument("--log-level", default=argparse.SUPPRESS, choices=logs.LEVELS, metavar="LEVEL",
+                       help="what this process logs on stderr (as before the target)")
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.runs < MIN_RUNS:
-        raise UserError(f"--runs {args.runs} is not allowed; expected a whole number ≥ {MIN_RUNS}")
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise UserError(f"--duration {args.duration} is not allowed; expected a time > 0 s")
-    result = TARGETS[args.target](args)
+    runs = getattr(args, "runs", MIN_RUNS)
+    if runs < MIN_RUNS:
+        raise UserError(f"--runs {runs} is not allowed; expected a whole number ≥ {MIN_RUNS}")
+    duration = getattr(args, "duration", 1.0)
+    if not (math.isfinite(duration) and duration > 0):
+        raise UserError(f"--duration {duration} is not allowed; expected a time > 0 s")
+    result = TARGETS[args.target].run(args)
     if args.json:
         print(json.dumps(result))
     else:
