@@ -10,8 +10,21 @@ enums or integers), of another schema version, with a non-finite number
 anywhere, or with a bad robot/operator/request id. Encoding refuses the same
 things, so whatever :func:`encode` sends, :func:`decode` accepts.
 
+Validation sits where messages come in from the network: :func:`decode`
+refuses everything above, whoever sent it. :func:`encode` refuses the same
+things (for values whose origin this process cannot vouch for: a script, a
+test, a user's numbers); :func:`encode_trusted` is msgspec's encoder alone plus
+the size limit, for values the project makes itself and has already judged (a
+sensor frame its simulator sampled, a command its core computed, telemetry):
+what it sends, the receiver's :func:`decode` still judges.
+
 Decoders and encoders are built once per type and reused (the sensor and
-actuator messages run at 200 Hz).
+actuator messages run at 200 Hz). The checks msgspec's types cannot express
+(finiteness, schema, ids, event codes) take a fast path per message type: one
+sum of every float field is finite exactly when every field is (a NaN or an
+infinity anywhere makes it non-finite; finite fields overflow only beyond
+1e308); only a message that fails it is walked field by field, to name what
+was wrong.
 """
 
 from __future__ import annotations
@@ -40,7 +53,7 @@ from shared.messages import (
     WireError,
 )
 
-__all__ = ["WireError", "encode", "decode", "decode_command", "encode_json", "decode_json"]
+__all__ = ["WireError", "encode", "encode_trusted", "decode", "decode_command", "encode_json", "decode_json"]
 
 T = TypeVar("T")
 
@@ -63,11 +76,33 @@ def encode(msg: msgspec.Struct) -> bytes:
     return payload
 
 
+def encode_trusted(msg: msgspec.Struct) -> bytes:
+    """The msgpack bytes of a message this process made and vouches for (no field checks; the
+    receiver's :func:`decode` judges them). WireError only if it is larger than the payload limit."""
+    payload = _MSGPACK_ENCODER.encode(msg)
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        raise WireError(f"cannot encode {type(msg).__name__}: {len(payload)} bytes is larger than the "
+                        f"{MAX_PAYLOAD_BYTES}-byte limit", "too_large")
+    return payload
+
+
 def decode(payload: Any, type_: type[T] | Any) -> T:
     """The message of ``type_`` in msgpack ``payload`` (bytes-like or zenoh ZBytes).
 
     ``type_`` is a message Struct or the ``Command`` union. Raises WireError.
     """
+    try:
+        decoder = _MSGPACK_DECODERS.get(type_)
+    except TypeError:  # unhashable: a caller's bug, said below
+        decoder = None
+    if decoder is not None and type(payload) is bytes and 0 < len(payload) <= MAX_PAYLOAD_BYTES:
+        try:  # the usual case, without the checks of _as_bytes that bytes of this size pass
+            msg = decoder.decode(payload)
+        except msgspec.MsgspecError:
+            return _decode_with(decoder, payload, type_)  # again, to say what was wrong
+        if not _FAST_CHECKS[type(msg)](msg):
+            _full_check(msg)
+        return msg
     decoder = _decoder(_MSGPACK_DECODERS, type_)
     return _decode_with(decoder, _as_bytes(payload, type_, MAX_PAYLOAD_BYTES), type_)
 
@@ -124,8 +159,41 @@ def _rules_of(cls: type) -> _Rules:
     return _Rules(tuple(floats), tuple(float_tuples), tuple(nested), tuple(ids), free_code)
 
 
+def _fast_check_of(cls: type, rules: _Rules) -> Any:
+    """A function ``msg -> bool``, True when ``msg`` (of ``cls``, as msgspec decoded it) obeys
+    every rule of :func:`_full_check`: schema, ids, event code and one sum of its floats
+    (module docstring). False says only "look closer": :func:`_full_check` names the fault."""
+    terms = [f"(m.{f} if m.{f} is not None else 0.0)" if _optional_float(cls, f) else f"m.{f}" for f in rules.floats]
+    hints = typing.get_type_hints(cls)
+    for f in rules.float_tuples:
+        terms += [f"m.{f}[{i}]" for i in range(len(typing.get_args(hints[f])))]
+    tests = ["m.schema == SCHEMA_VERSION"]
+    if terms:
+        tests.append("isfinite(" + " + ".join(terms) + ")")
+    for field, may_be_empty in rules.ids:
+        tests.append(f"(fullmatch(m.{field}) is not None" + (f" or m.{field} == '')" if may_be_empty else ")"))
+    if rules.free_code:
+        tests.append("m.code in EVENT_CODES")
+    for field in rules.nested:
+        tests.append(f"nonfinite_at(m.{field}) is None")
+    namespace = {"isfinite": math.isfinite, "fullmatch": ID_PATTERN.fullmatch, "SCHEMA_VERSION": SCHEMA_VERSION,
+                 "EVENT_CODES": EVENT_CODES, "nonfinite_at": _nonfinite_at}
+    exec(f"def ok(m):\n    return {' and '.join(tests)}\n", namespace)  # one expression per type, built once
+    return namespace["ok"]
+
+
+def _optional_float(cls: type, field: str) -> bool:
+    return type(None) in typing.get_args(typing.get_type_hints(cls)[field])
+
+
 def _check(msg: Any) -> None:
     """Refuse, with WireError, what msgspec's types cannot: schema, finiteness, ids, codes."""
+    if not _FAST_CHECKS[type(msg)](msg):
+        _full_check(msg)
+
+
+def _full_check(msg: Any) -> None:
+    """:func:`_check` field by field, raising WireError for the first fault (the slow path)."""
     cls = type(msg)
     name = cls.__name__
     rules = _RULES[cls]
@@ -276,3 +344,4 @@ _RULES = {
     for t in MESSAGE_TYPES
     for cls in (typing.get_args(t) if t is Command else (t,))
 }
+_FAST_CHECKS = {cls: _fast_check_of(cls, rules) for cls, rules in _RULES.items()}
