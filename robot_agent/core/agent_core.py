@@ -54,6 +54,7 @@ class OperatorInputs(msgspec.Struct, frozen=True):
     heartbeats: tuple[m.Heartbeat, ...] = ()
     manual: m.ManualSetpoint | None = None  # the newest manual setpoint, if one arrived
     robot_id: str | None = None  # for telemetry and events; None keeps the core's own
+    plans: tuple[commands.StairsPlan, ...] = ()  # set_stairs plans made ahead (commands.plan_stairs)
 
 
 NO_INPUTS = OperatorInputs()
@@ -127,7 +128,8 @@ class AgentCore:
 
         if inputs.commands:
             tick = commands.Tick(t, self.robot, self.limits, sup_in, est.pitch_rad, est.roll_rad,
-                                 est.distance_m, self._sensors_problem(est, t), abort, self.shock_mitigation)
+                                 est.distance_m, self._sensors_problem(est, t), abort, self.shock_mitigation,
+                                 inputs.plans)
             for cmd in inputs.commands:
                 new, ack, notes = commands.handle(st, cmd, tick)
                 if ack.accepted and isinstance(cmd, m.Arm):

@@ -44,6 +44,35 @@ class AgentState(msgspec.Struct, frozen=True):
     plans: dict[Direction, Plan] | None = None  # both directions' plans of the stairs (set_stairs)
 
 
+class StairsPlan(msgspec.Struct, frozen=True):
+    """What set_stairs computes from its values alone (:func:`plan_stairs`): the stairs and both
+    directions' plans, or why the values make no stairs. Pure and picklable, so an edge may
+    compute it ahead, off the control tick (the agent node does, in a worker process), and
+    hand it in with the command (``OperatorInputs.plans``)."""
+
+    incline_rad: float
+    pitch_m: float
+    steps: int
+    stairs: StairProfile | None = None
+    plans: dict[Direction, Plan] | None = None
+    error: str = ""  # the ProfileError's text when the values make no stairs
+
+    def answers(self, cmd: m.SetStairs) -> bool:
+        """Planned for exactly this command's values (the edge plans for its one robot)."""
+        return (self.incline_rad, self.pitch_m, self.steps) == (cmd.incline_rad, cmd.pitch_m, cmd.steps)
+
+
+def plan_stairs(robot: RobotProfile, incline_rad: float, pitch_m: float, steps: int) -> StairsPlan:
+    """The stairs of set_stairs' values and both directions' plans (10-50 ms: the long part of
+    set_stairs). Values that make no stairs give the reason instead."""
+    try:
+        stairs = stairs_from_values(math.degrees(incline_rad), pitch_m * 1000.0, steps, name="operator")
+    except ProfileError as exc:
+        return StairsPlan(incline_rad, pitch_m, steps, error=str(exc))
+    return StairsPlan(incline_rad, pitch_m, steps, stairs,
+                      {d: plan(robot, stairs, d) for d in (Direction.ASCEND, Direction.DESCEND)})
+
+
 class Tick(msgspec.Struct, frozen=True):
     """What a command may look at in this tick (agent clock, SI)."""
 
@@ -57,6 +86,7 @@ class Tick(msgspec.Struct, frozen=True):
     sensors_problem: str = ""  # why the sensors are unusable for arming, "" when fresh and valid
     abort_this_tick: bool = False
     shock_mitigation: bool = True
+    plans: tuple[StairsPlan, ...] = ()  # set_stairs plans computed ahead by the edge
 
 
 class Note(NamedTuple):
@@ -136,12 +166,12 @@ def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
         return refuse(state, cmd, RefusalCode.INVALID_STAIRS,
                       f"set_stairs refused: incline {cmd.incline_rad!r} rad and pitch {cmd.pitch_m!r} m "
                       "must be finite numbers")
-    try:
-        stairs = stairs_from_values(math.degrees(cmd.incline_rad), cmd.pitch_m * 1000.0, cmd.steps,
-                                    name="operator")
-    except ProfileError as exc:
-        return refuse(state, cmd, RefusalCode.INVALID_STAIRS, f"set_stairs refused: {exc}")
-    up, down = plan(tick.robot, stairs, Direction.ASCEND), plan(tick.robot, stairs, Direction.DESCEND)
+    ready = next((p for p in tick.plans if p.answers(cmd)), None)
+    planned = ready if ready is not None else plan_stairs(tick.robot, cmd.incline_rad, cmd.pitch_m, cmd.steps)
+    if planned.stairs is None or planned.plans is None:
+        return refuse(state, cmd, RefusalCode.INVALID_STAIRS, f"set_stairs refused: {planned.error}")
+    stairs = planned.stairs
+    up, down = planned.plans[Direction.ASCEND], planned.plans[Direction.DESCEND]
     preview = merged_preview(up, down)
     shown = f"θs {_deg(stairs.incline)}, p {stairs.pitch * 1000:.0f} mm, n {stairs.steps}"
     if not preview.feasible:

@@ -11,7 +11,12 @@ the core's Ack for it, so a reply comes within one tick.
 
 An abort does not wait for the next tick: its query wakes the loop, which steps
 the core at once with the commands queued so far (the abort wins over the rest
-of its tick, so the extra step never adds motion).
+of its tick, so the extra step never adds motion) and nothing else: the frames,
+heartbeats and setpoints wait for the next tick; the stop command goes out
+first, then the replies and events. Nor does it wait for a set_stairs: the
+plans are computed in a worker process (robot_agent.node.planner) and the
+command reaches the core, with its plan, once they are ready; commands that
+came after it wait with it (their order is kept), an abort does not.
 
 Time: the core's ``t`` is ``time.monotonic()`` of this process (on Linux the
 system-wide monotonic clock, the same one the client library stamps heartbeats
@@ -22,6 +27,7 @@ on it). See docs/agent.md for the QoS choices and the figures.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 import uuid
@@ -41,6 +47,8 @@ from robot_agent.node.inbox import (
     split_frames,
 )
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
+from robot_agent.core.fsm import AT_REST_PHASES
+from robot_agent.node.planner import StairsPlanner
 from robot_agent.estimation.estimator import frame_is_finite
 from shared.rerun_target import RerunTarget
 from robot_agent.core.supervisor import LOOP_OVERRUN_TICKS
@@ -51,7 +59,7 @@ from shared.logs import node_logger
 from shared.messages import RefusalCode
 from shared.profiles import RobotProfile
 from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
-from shared.wire import WireError, encode
+from shared.wire import WireError, encode, encode_trusted
 from shared.zenoh_config import open_local_session, open_session
 
 if TYPE_CHECKING:
@@ -98,6 +106,8 @@ class AgentNode:
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH))
         self._queries = HandoverQueue(QUERY_QUEUE_LENGTH)  # the oldest dropped query is finalised: NO_REPLY
         self._pending: list[tuple[Any, m.Command]] = []  # decoded, waiting for the core
+        self._held: list[tuple[Any, m.Command]] = []  # behind a set_stairs being planned, in order
+        self.planner = StairsPlanner(robot, clock=clock, say=say)
         self._urgent = threading.Event()  # an abort query arrived
         self._frame_came = threading.Event()  # a sensor frame arrived since the last tick
         self._declared: list[Any] = []
@@ -133,6 +143,7 @@ class AgentNode:
             s.declare_subscriber(keys.manual(rid), lambda smp: self._manual.put(smp.payload.to_bytes())),
             s.declare_queryable(keys.all_commands(rid), self._on_query, complete=True),
         ]
+        self.planner.start()
         # declared last: a client that sees the token finds every key served
         self._token = s.liveliness().declare_token(keys.alive(rid))
         return self
@@ -153,9 +164,10 @@ class AgentNode:
         self._send_stop()
         for query in self._queries.drain():
             self._reply_err(query, b"the agent is stopping")
-        for query, _cmd in self._pending:
+        for query, _cmd in self._pending + self._held:
             self._reply_err(query, b"the agent is stopping")
-        self._pending = []
+        self._pending, self._held = [], []
+        self.planner.close()
         declared, self._declared = self._declared, []
         for entity in [self._token, *declared]:
             try:
@@ -208,15 +220,36 @@ class AgentNode:
         return frames, tuple(beats), setpoints
 
     def _take_commands(self) -> None:
-        """Decode the queued queries: refusals are replied now, commands wait for the core."""
+        """Decode the queued queries: refusals are replied now, commands wait for the core; a
+        set_stairs at rest (and whatever comes after it) waits for its plan, an abort never."""
         for query in self._queries.drain():
             payload = query.payload
             read = read_command(str(query.key_expr), payload.to_bytes() if payload is not None else None)
             if isinstance(read, m.Ack):
                 self.counts.commands_refused += 1
                 self._reply(query, read)
+            elif isinstance(read, m.Abort):
+                self._pending.append((query, read))
+            elif self._held or (isinstance(read, m.SetStairs) and self.core.phase in AT_REST_PHASES):
+                if isinstance(read, m.SetStairs):
+                    self.planner.submit(read)
+                self._held.append((query, read))
             else:
                 self._pending.append((query, read))
+
+    def _release_planned(self) -> tuple[Any, ...]:
+        """Move the held commands whose turn has come to the core's queue; the plans ready for them."""
+        plans = []
+        while self._held:
+            query, cmd = self._held[0]
+            if isinstance(cmd, m.SetStairs):
+                done, planned = self.planner.result(cmd)
+                if not done:
+                    break
+                if planned is not None:
+                    plans.append(planned)
+            self._pending.append(self._held.pop(0))
+        return tuple(plans)
 
     def step(self, now: float, *, overrun: bool = False, telemetry: bool = False, urgent: bool = False) -> bool:
         """Run the core once at ``now`` (s, agent clock) and publish; False if an urgent
@@ -227,8 +260,12 @@ class AgentNode:
             if not any(isinstance(cmd, m.Abort) for _q, cmd in self._pending):
                 return False
             self.urgent_steps += 1  # counted before the Ack goes out
-        self._frame_came.clear()  # before draining, as above
-        frames, beats, setpoints = self._take_inputs()
+            # only what the abort needs: frames, heartbeats and setpoints wait for the next tick
+            frames, beats, setpoints, plans = [], (), [], ()
+        else:
+            plans = self._release_planned()
+            self._frame_came.clear()  # before draining, as above
+            frames, beats, setpoints = self._take_inputs()
         fold, frame = split_frames(frames)
         core = self.core
         for f in fold:  # every IMU sample reaches the filters; the step itself runs once
@@ -238,7 +275,7 @@ class AgentNode:
         self.counts.commands += len(pending)
         holder = core.state.authority.holder
         inputs = OperatorInputs(commands=tuple(cmd for _q, cmd in pending), heartbeats=beats,
-                                manual=newest_manual(setpoints, holder), robot_id=self.robot_id)
+                                manual=newest_manual(setpoints, holder), robot_id=self.robot_id, plans=plans)
         command = core.step(frame, inputs, now, loop_overrun=overrun)
         self._put_actuator(command)
         for (query, cmd), ack in zip(pending, core.acks):
@@ -249,7 +286,7 @@ class AgentNode:
         robot_time = core.estimate.t_s
         if telemetry:
             tel = core.telemetry()
-            self._pub_telemetry.put(encode(tel))
+            self._pub_telemetry.put(encode_trusted(tel))  # the core's own numbers, each made finite
             if self.logger is not None:
                 self.logger.offer_telemetry(robot_time, tel, core.state.stairs)
         if self.logger is not None and core.events:
@@ -257,19 +294,19 @@ class AgentNode:
         return True
 
     def _put_actuator(self, command: m.ActuatorCommand) -> None:
-        try:
-            payload = encode(command)
-        except WireError as exc:  # NaN flipper targets: nothing measured yet, no target to give
+        if not math.isfinite(command.track_left_mps + command.track_right_mps + command.flipper_front_rad
+                             + command.flipper_rear_rad):  # NaN flipper targets: nothing measured yet
             self.actuator_unsent += 1
             if self.actuator_unsent == 1:  # normal until the first frame: said once, counted at exit
-                self.say(f"no actuator command sent until the flippers are measured ({exc})")
+                self.say("no actuator command sent until the flippers are measured (flipper targets "
+                         f"{command.flipper_front_rad!r}, {command.flipper_rear_rad!r})")
             return
-        self._pub_actuators.put(payload)
+        self._pub_actuators.put(encode_trusted(command))  # the core's own command, checked just above
         self._last_seq = command.seq
 
     def _put_event(self, ev: m.Event) -> None:
         try:
-            self._pub_events.put(encode(ev))
+            self._pub_events.put(encode_trusted(ev))
         except WireError as exc:
             self.say(f"event not sent: {exc}")
 
