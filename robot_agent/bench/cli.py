@@ -71,6 +71,8 @@ def _latency_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
                    help="the agent's actuator congestion control (default drop)")
     p.add_argument("--stairs", default="paper-30-200", help="the stairs the client sets (default paper-30-200)")
+    p.add_argument("--set-stairs-aborts", type=int, default=50, metavar="N",
+                   help="aborts sent while the agent plans a set_stairs, at rest (default 50; 0: none)")
 
 
 def _estimation_flags(p: argparse.ArgumentParser) -> None:

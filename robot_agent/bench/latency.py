@@ -12,9 +12,20 @@ output. So every figure includes the query's trip, the agent's wake-up and its
 core step, the publish and the actuator command's trip. The abort's Ack round
 trip is reported beside it.
 
-Next to it, zenoh's own one-way latency in the same run: ping-pong with an
-echo child process (``python -m robot_agent.bench.latency echo``), one way =
-round trip / 2, same payload size as a sensor frame.
+The floor, in the same run: zenoh's bare two-hop round trip — this process puts
+a payload the size of a sensor frame, an echo child process (``python -m
+robot_agent.bench.latency echo``) puts it back from its subscriber callback —
+the same two hops as client → agent → driver, with nothing done at the middle
+one; and the same with the first hop a query (a get to the echo's queryable,
+which puts from its callback), as an abort's first hop is. PINGS_PER_TRIAL of
+each follow every abort trial, so a noisy spell of the host hits all alike.
+``zenoh_one_way`` is half the first, as before.
+
+Aborts during set_stairs (``--set-stairs-aborts``): at rest, a set_stairs is sent
+(a thread), then an abort DURING_SET_STAIRS_DELAY_S later, while the agent is
+planning the stairs (10-50 ms); timed to the abort's Ack and to the arrival of
+its hold event. ``overlapped`` counts the trials where the set_stairs was then
+refused because the abort won (the abort was acted on before the planning ended).
 """
 
 from __future__ import annotations
@@ -32,9 +43,14 @@ from contextlib import ExitStack
 from typing import Any
 
 LATENCY_TARGET_P99_S = 0.005  # the issue's target: abort to actuator, p99 ≤ 5 ms
-PING_COUNT = 1000
+PING_COUNT = 1000  # ping-pongs timed after the trials (besides those between them)
+PINGS_PER_TRIAL = 5  # bare two-hop round trips after every abort trial
 PING_WARMUP = 50
+DURING_SET_STAIRS_DELAY_S = (0.006, 0.020)  # abort this long after the set_stairs (uniform): mid-planning
+TWO_HOP_TARGET_RATIO = 1.5  # issue 15: abort p99 ≤ 1.5 x the bare two-hop p99 of the same run
+DURING_SET_STAIRS_TARGET_S = 0.002  # issue 15: an abort during set_stairs acts within 2 ms
 PING_PAYLOAD_BYTES = 160  # about a msgpack SensorFrame
+QUERY_PAYLOAD_BYTES = 80  # about a msgpack Abort
 TRIAL_TIMEOUT_S = 1.0  # bound on every wait inside a trial
 READY_TIMEOUT_S = 90.0
 STAND_IN_FLIPPER_RAD = 0.5  # the stand-in robot's flippers start here (rad)
@@ -131,29 +147,88 @@ def _wait(predicate: Any, timeout_s: float, beat: Any) -> bool:
     return True
 
 
+class PingPong:
+    """Bare two-hop round trips (s) through the echo child: ``key``/ping → ``key``/pong."""
+
+    def __init__(self, session: Any, key: str) -> None:
+        import zenoh
+
+        self._got = threading.Event()
+        self._arrived = 0.0
+        self._sub = session.declare_subscriber(f"{key}/pong", self._on_pong)
+        self._pub = session.declare_publisher(f"{key}/ping", congestion_control=zenoh.CongestionControl.BLOCK,
+                                              priority=zenoh.Priority.REAL_TIME, express=True)
+        self._payload = bytes(PING_PAYLOAD_BYTES)
+        self.round_trips: list[float] = []
+        self.query_round_trips: list[float] = []  # a query to the echo, which puts the pong from its callback
+        self._session, self._query_key = session, f"{key}/query"
+        self._query_qos = {"congestion_control": zenoh.CongestionControl.BLOCK, "priority": zenoh.Priority.REAL_TIME,
+                           "express": True, "consolidation": zenoh.ConsolidationMode.NONE}  # as the client's abort
+
+    def _on_pong(self, _sample: Any) -> None:  # zenoh thread: the time first, as the driver's callback does
+        self._arrived = time.perf_counter()
+        self._got.set()
+
+    def run(self, count: int, *, keep: bool = True) -> None:
+        for _ in range(count):
+            self._got.clear()
+            t0 = time.perf_counter()
+            self._pub.put(self._payload)
+            if self._got.wait(TRIAL_TIMEOUT_S) and keep:
+                self.round_trips.append(self._arrived - t0)
+            if self._session is not None:  # and the same two hops with a query first, as an abort goes
+                self._got.clear()
+                t0 = time.perf_counter()
+                replies = self._session.get(self._query_key, payload=self._payload[:QUERY_PAYLOAD_BYTES],
+                                            timeout=TRIAL_TIMEOUT_S, **self._query_qos)
+                if self._got.wait(TRIAL_TIMEOUT_S) and keep:
+                    self.query_round_trips.append(self._arrived - t0)
+                for _reply in replies:  # until the echo finalises the query
+                    pass
+
+    def close(self) -> None:
+        self._sub.undeclare()
+        self._pub.undeclare()
+
+
 def ping_pong(session: Any, key: str, count: int = PING_COUNT) -> list[float]:
     """One-way latencies (s) = round trip / 2 to the echo child on ``key``/ping → ``key``/pong."""
-    import zenoh
-
-    got = threading.Event()
-    sub = session.declare_subscriber(f"{key}/pong", lambda _s: got.set())
-    pub = session.declare_publisher(f"{key}/ping", congestion_control=zenoh.CongestionControl.BLOCK,
-                                    priority=zenoh.Priority.REAL_TIME, express=True)
-    payload = bytes(PING_PAYLOAD_BYTES)
-    out: list[float] = []
+    pings = PingPong(session, key)
     try:
-        for i in range(count + PING_WARMUP):
-            got.clear()
-            t0 = time.perf_counter()
-            pub.put(payload)
-            if not got.wait(TRIAL_TIMEOUT_S):
-                continue
-            if i >= PING_WARMUP:
-                out.append((time.perf_counter() - t0) / 2.0)
+        pings.run(PING_WARMUP, keep=False)
+        pings.run(count)
     finally:
-        sub.undeclare()
-        pub.undeclare()
-    return out
+        pings.close()
+    return [rt / 2.0 for rt in pings.round_trips]
+
+
+class EventWatch:
+    """Arrival time (perf_counter) of the agent's first hold event after :meth:`arm`."""
+
+    def __init__(self, session: Any, robot_id: str) -> None:
+        from shared import keys
+
+        self._lock = threading.Lock()
+        self._from: float | None = None
+        self.hold_at: float | None = None
+        self._sub = session.declare_subscriber(keys.events(robot_id), self._on_event)
+
+    def _on_event(self, sample: Any) -> None:  # zenoh thread
+        from shared.messages import Event, EventKind
+        from shared.wire import decode
+
+        now = time.perf_counter()
+        ev = decode(sample.payload, Event)
+        with self._lock:
+            if ev.kind is EventKind.HOLD and self._from is not None and self.hold_at is None:
+                self.hold_at = now
+
+    def arm(self, from_s: float) -> None:
+        with self._lock:
+            self._from, self.hold_at = from_s, None
+
+    def close(self) -> None:
+        self._sub.undeclare()
 
 
 def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
@@ -197,10 +272,14 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         for setup in (client.take_control(), client.set_stairs(stairs.incline, stairs.pitch, stairs.steps)):
             if not setup.accepted:
                 raise UserError(f"bench latency: {setup.describe()}")
+        pings = PingPong(session, f"bench/{robot_id}")
+        stack.callback(pings.close)
+        pings.run(PING_WARMUP, keep=False)
         stops: list[float] = []
         acks: list[float] = []
         failed: list[str] = []
         for i in range(aborts):
+            pings.run(PINGS_PER_TRIAL)
             beat()
             steps = ([client.reset] if i else []) + [lambda: client.arm(Direction.ASCEND), client.start]
             results = [step() for step in steps]
@@ -217,10 +296,15 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
                 continue
             stops.append(driver.stopped_at - t0)  # type: ignore[operator]
             acks.append(result.elapsed_s)
-        one_way = ping_pong(session, f"bench/{robot_id}")
+        during = _aborts_during_set_stairs(session, client, robot_id, stairs, getattr(args, "set_stairs_aborts", 0),
+                                           beat, pings)
+        pings.run(PING_COUNT)
     if not stops:
         raise UserError(f"bench latency: no abort was timed ({failed[:3]})")
     stop_q = _quantiles(stops)
+    two_hop = _quantiles(pings.round_trips)
+    query_hop = _quantiles(pings.query_round_trips)
+    ratio = stop_q["p99_ms"] / two_hop["p99_ms"]
     return {
         "target": "latency",
         "robot": robot.name,
@@ -232,11 +316,66 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         "control_rate_hz": robot.supervisor.control_rate,
         "abort_to_actuator": stop_q,
         "abort_ack_round_trip": _quantiles(acks),
-        "zenoh_one_way": _quantiles(one_way) if one_way else None,
+        "zenoh_two_hop_round_trip": two_hop,  # the floor: two hops (put, put) with nothing in between
+        "abort_p99_over_two_hop_p99": round(ratio, 2),
+        # the same with the first hop a query, as an abort's is (a get to a queryable that puts)
+        "zenoh_query_two_hop_round_trip": query_hop,
+        "abort_p99_over_query_two_hop_p99": round(stop_q["p99_ms"] / query_hop["p99_ms"], 2),
+        "zenoh_one_way": _quantiles([rt / 2.0 for rt in pings.round_trips]),
+        "during_set_stairs": during,
         "target_p99_ms": LATENCY_TARGET_P99_S * 1e3,
         "meets_target": stop_q["p99_ms"] <= LATENCY_TARGET_P99_S * 1e3,
+        "target_two_hop_ratio": TWO_HOP_TARGET_RATIO,
+        "meets_two_hop_target": ratio <= TWO_HOP_TARGET_RATIO,
         "zenoh_version": importlib.metadata.version("eclipse-zenoh"),
     }
+
+
+def _aborts_during_set_stairs(session: Any, client: Any, robot_id: str, stairs: Any, trials: int, beat: Any,
+                              pings: PingPong) -> dict[str, Any] | None:
+    """Aborts sent while the agent plans a set_stairs, at rest (module docstring)."""
+    import random
+
+    if trials <= 0:
+        return None
+    watch = EventWatch(session, robot_id)
+    rng = random.Random(0x5E7)
+    acks: list[float] = []
+    holds: list[float] = []
+    overlapped = 0
+    try:
+        for _ in range(trials):
+            beat()
+            pings.run(PINGS_PER_TRIAL)
+            client.reset()  # out of the last trial's hold (the first: after the moving trials)
+            beat()
+            later: dict[str, Any] = {}
+            sender = threading.Thread(target=lambda: later.setdefault(
+                "r", client.set_stairs(stairs.incline, stairs.pitch, stairs.steps)), daemon=True)
+            sender.start()
+            time.sleep(rng.uniform(*DURING_SET_STAIRS_DELAY_S))
+            t0 = time.perf_counter()
+            watch.arm(t0)
+            result = client.abort()
+            sender.join(TRIAL_TIMEOUT_S * 2)
+            _wait(lambda: watch.hold_at is not None, TRIAL_TIMEOUT_S, beat)
+            if not result.accepted:
+                continue
+            acks.append(result.elapsed_s)
+            if watch.hold_at is not None:
+                holds.append(watch.hold_at - t0)
+            stairs_result = later.get("r")
+            overlapped += stairs_result is not None and not stairs_result.accepted
+    finally:
+        watch.close()
+    if not acks:
+        return {"trials": trials, "timed": 0}
+    ack_q = _quantiles(acks)
+    return {"trials": trials, "timed": len(acks), "overlapped": overlapped,
+            "delay_ms": [d * 1e3 for d in DURING_SET_STAIRS_DELAY_S],
+            "abort_ack_round_trip": ack_q, "abort_to_hold_event": _quantiles(holds) if holds else None,
+            "target_ms": DURING_SET_STAIRS_TARGET_S * 1e3,
+            "meets_target": ack_q["p99_ms"] <= DURING_SET_STAIRS_TARGET_S * 1e3}
 
 
 def echo_main(port: int, key: str) -> int:
@@ -252,6 +391,13 @@ def echo_main(port: int, key: str) -> int:
         pub = session.declare_publisher(f"{key}/pong", congestion_control=zenoh.CongestionControl.BLOCK,
                                         priority=zenoh.Priority.REAL_TIME, express=True)
         session.declare_subscriber(f"{key}/ping", lambda s: pub.put(s.payload))
+        pong = bytes(PING_PAYLOAD_BYTES)
+
+        def on_query(query: Any) -> None:
+            pub.put(pong)
+            query.drop()  # finalised: the asker's get() ends now
+
+        session.declare_queryable(f"{key}/query", on_query, complete=True)
         print("echo ready", file=sys.stderr, flush=True)
         stop.wait()
     return 0

@@ -18,6 +18,7 @@ planned there, in the tick, as before: slower, never wrong.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
 import time
 from collections.abc import Callable
@@ -32,13 +33,33 @@ PLAN_TIMEOUT_S = 1.0  # after this, plan in the tick instead (a stuck or overloa
 # the client's command timeout, so that the operator still gets the answer
 
 
-def _quiet_worker() -> None:
-    """Ctrl-C reaches the whole process group: the agent shuts the worker down itself."""
+WORKER_NICENESS = 15  # planning gives way to the control loop, the drivers and the operator's client
+
+
+_ROBOT: RobotProfile | None = None  # the worker's robot, given once at its start
+
+
+def _start_worker(robot: RobotProfile) -> None:
+    """Ctrl-C reaches the whole process group: the agent shuts the worker down itself. And the
+    worker yields the CPU to everything else on the robot: on two cores, a planner at the
+    agent's own priority slowed an abort during set_stairs from ~1 to ~8 ms at p99. The robot
+    profile is sent once, here, not pickled with every command."""
+    global _ROBOT
+    _ROBOT = robot
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.nice(WORKER_NICENESS)
+    except OSError:  # pragma: no cover - not permitted here: plan at the same priority
+        pass
 
 
 def _warm_up() -> bool:
     return True  # importing this module's dependencies in the worker is the point
+
+
+def _plan(incline_rad: float, pitch_m: float, steps: int) -> StairsPlan:
+    assert _ROBOT is not None
+    return plan_stairs(_ROBOT, incline_rad, pitch_m, steps)
 
 
 class StairsPlanner:
@@ -57,7 +78,7 @@ class StairsPlanner:
         try:
             method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
             self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method),
-                                             initializer=_quiet_worker)
+                                             initializer=_start_worker, initargs=(self.robot,))
             self._warm = self._pool.submit(_warm_up)
         except (OSError, RuntimeError) as exc:  # pragma: no cover - no processes allowed here
             self.say(f"set_stairs will be planned in the control tick: no planner process ({exc})")
@@ -74,7 +95,7 @@ class StairsPlanner:
         future = None
         if self.ready:
             try:
-                future = self._pool.submit(plan_stairs, self.robot, cmd.incline_rad, cmd.pitch_m, cmd.steps)
+                future = self._pool.submit(_plan, cmd.incline_rad, cmd.pitch_m, cmd.steps)
             except RuntimeError as exc:  # the pool broke (a worker died): the core plans from now on
                 self.say(f"set_stairs planned in the control tick from now on: {exc}")
                 self._pool = None
