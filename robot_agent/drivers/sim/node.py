@@ -8,6 +8,11 @@ ground truth and a status, and log the world to rerun. Ticks are scheduled by
 absolute deadlines (``start + k·dt``), so the rate never drifts; a late tick
 runs at once and is counted (docs/simulator.md, "Driver node").
 
+A stop acts when it arrives, as a motor driver's would: the callback also wakes
+the loop, which judges what came at once; when the newest valid command stops
+the tracks that the command in force drives, the simulator takes it from the
+next physics step (``Simulator.command_now``), not at the next sensor period.
+
 QoS: sensor frames ``DROP``, ``REAL_TIME`` — a control loop wants the newest
 frame now, never a queue of old ones, and a slow subscriber must not stall the
 simulator — but **not express**: express sends every frame as its own batch,
@@ -19,6 +24,7 @@ burst test: 14 lost express, 0 batched, for ~0.1 ms more latency). Truth
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 import uuid
@@ -40,10 +46,10 @@ from robot_agent.drivers.gate import (
 from shared import keys
 from shared.errors import UserError
 from shared.logs import node_logger
-from shared.messages import MAX_FAILURE_DETAIL, GroundTruthFailure, SensorFrame
+from shared.messages import MAX_FAILURE_DETAIL, ActuatorCommand, GroundTruthFailure, SensorFrame
 from shared.profiles import RobotProfile, StairProfile
 from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
-from shared.wire import WireError, encode
+from shared.wire import encode, encode_trusted
 from shared.zenoh_config import open_local_session, open_session
 
 TRUTH_RATE_HZ = 50.0  # truth on zenoh and the rerun time series
@@ -152,12 +158,19 @@ def run_node(
     pub_failures = session.declare_publisher(keys.sim_failures(robot_id),
                                              congestion_control=zenoh.CongestionControl.BLOCK,
                                              reliability=zenoh.Reliability.RELIABLE)
-    # the callback only queues the bytes: decoding and judging happen in the loop
-    commands = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(s.payload.to_bytes()))
+    # the callback only queues the bytes (and wakes the loop): decoding and judging happen in the loop
+    arrived = threading.Event()
+
+    def on_command(sample: zenoh.Sample) -> None:
+        queue.put(sample.payload.to_bytes())
+        arrived.set()
+
+    commands = session.declare_subscriber(keys.actuators(robot_id), on_command)
     if logger is not None:
         logger.log_static()
 
-    frames = unencodable = status_seq = 0
+    frames = unencodable = status_seq = stops_on_arrival = 0
+    in_force: ActuatorCommand | None = None  # what the last sim.step was given
     reported_failures = 0
     was_stopped = True
     last = first
@@ -165,13 +178,35 @@ def run_node(
 
     def publish(frame: SensorFrame) -> None:
         nonlocal frames, unencodable
-        try:
-            pub_sensors.put(encode(frame))
+        a, g = frame.accel_mps2, frame.gyro_radps
+        if math.isfinite(frame.stamp_s + a[0] + a[1] + a[2] + g[0] + g[1] + g[2] + frame.track_left_m
+                         + frame.track_right_m + frame.flipper_front_rad + frame.flipper_rear_rad):
+            pub_sensors.put(encode_trusted(frame))  # the simulator's own frame, judged finite just above
             frames += 1
-        except WireError as exc:  # a NaN reading (a fault injection, a blown-up model): not sent
+        else:  # a NaN reading (a fault injection, a blown-up model): not sent
             unencodable += 1
             if unencodable == 1:
-                _say(f"sensor frame not sent: {exc}")
+                _say("sensor frame not sent: a reading is not finite")
+
+    def judge(payloads: list[bytes], tick: int) -> None:
+        for payload in payloads:
+            reason = gate.offer(payload, tick)
+            if reason is not None and (held := refusals.admit(sim.t)) is not None:
+                more = f" ({held} more refused since the last line)" if held else ""
+                _say(f"refused actuator command: {reason}{more}")
+
+    def stop_on_arrival(now: float) -> None:
+        """Judge what came during the period; a stop of moving tracks acts from the next physics step."""
+        nonlocal stops_on_arrival
+        judge(queue.drain(), k + 1)  # for the tick that ends this period
+        if gate.stopped(k + 1) or in_force is None:
+            return
+        newest = gate.command_for(k + 1, sim.t, (last.flipper_front_rad, last.flipper_rear_rad))
+        moving = in_force.track_left_mps != 0.0 or in_force.track_right_mps != 0.0
+        if moving and newest.track_left_mps == 0.0 and newest.track_right_mps == 0.0:
+            period_start = sched.deadline_s - dt  # the wall time the sim's current period began
+            sim.command_now(newest, min(max(0.0, now - period_start), dt * (1.0 - 1e-9)))
+            stops_on_arrival += 1
 
     def status(wall_s: float) -> SimStatus:
         return SimStatus(
@@ -191,24 +226,23 @@ def run_node(
     while not stop.is_set():
         if duration_s is not None and sim.t >= duration_s - 0.5 * dt:
             break
-        while (wait := sched.wait_s(clock())) > 0.0 and not stop.wait(wait):
-            pass  # a wait that returned a little early waits again
+        while (wait := sched.wait_s(clock())) > 0.0 and not stop.is_set():
+            if arrived.wait(wait):  # a command came during the period
+                arrived.clear()
+                stop_on_arrival(clock())
         if stop.is_set():
             break
         t0 = clock()
         late.add(max(0.0, sched.start_tick(t0).late_s))
         k += 1
-        for payload in queue.drain():
-            reason = gate.offer(payload, k)
-            if reason is not None and (held := refusals.admit(sim.t)) is not None:
-                more = f" ({held} more refused since the last line)" if held else ""
-                _say(f"refused actuator command: {reason}{more}")
+        arrived.clear()
+        judge(queue.drain(), k)
         stopped = gate.stopped(k)
         if stopped != was_stopped and gate.valid:
             _say(f"no valid actuator command for {COMMAND_TIMEOUT_S:g} s: tracks stopped, flippers held"
                  if stopped else "actuator commands resumed")
         was_stopped = stopped
-        cmd = gate.command_for(k, sim.t, (last.flipper_front_rad, last.flipper_rear_rad))
+        cmd = in_force = gate.command_for(k, sim.t, (last.flipper_front_rad, last.flipper_rear_rad))
         frame = sim.step(cmd)
         if frame is not None:
             publish(frame)
@@ -242,7 +276,7 @@ def run_node(
     commands.undeclare()
     token.undeclare()
     counts = {"frames_published": frames, "commands_valid": gate.valid, "commands_refused": gate.refused,
-              "commands_dropped": queue.dropped, "failures": reported_failures,
+              "commands_dropped": queue.dropped, "stops_on_arrival": stops_on_arrival, "failures": reported_failures,
               "rerun_log_calls": logger.calls if logger is not None else 0}
     return NodeReport(
         node="sim", wall_time_s=final.wall_time_s, ticks=k, missed_deadlines=sched.missed,

@@ -45,6 +45,15 @@ def _clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
+class _Split:
+    """A sensor period in two or more parts (Simulator.command_now): what ran so far."""
+
+    def __init__(self, command: ActuatorCommand) -> None:
+        self.command = command  # the command for the rest of the period
+        self.steps_done = 0  # physics steps already run
+        self.belt_m = self.left_m = self.right_m = 0.0  # belt travel of those steps (m)
+
+
 def _frame(seq: int, t: float, ax: float, ay: float, az: float, ch: float, sh: float, cp: float, sp: float,
            omega: float, yaw_rate: float, row: list[float], encoders: tuple[float, float, float, float]) -> SensorFrame:
     """The sensor frame at time t (s) from the world acceleration at the IMU (m/s²), cos/sin of
@@ -156,6 +165,11 @@ class Simulator:
         self._yaw = Yaw(heading_error_rad, self.dt, r.geometry.tread, skid, noise.heading_drift, self._half_free)
         self._cos_heading = math.cos(heading_error_rad)
         self._v_left = self._v_right = self._belt = self._cmd_speed = 0.0
+        self._v_base = (0.0, 0.0)  # belt speeds at the start of the period (the ramp's base)
+        self._rates = (0.0, 0.0)  # flipper servo joint rates of this period (rad/s)
+        self._split: _Split | None = None  # a period a command_now divided
+        self._last_command = ActuatorCommand(seq=0, stamp_s=0.0, track_left_mps=0.0, track_right_mps=0.0,
+                                             flipper_front_rad=theta_f, flipper_rear_rad=theta_r)
         self._target_f, self._target_r = theta_f, theta_r
         self.t = 0.0
         self._seq = 0
@@ -195,51 +209,34 @@ class Simulator:
         Everything below runs once per period from one read of pymunk's state (the
         physics steps in between are pymunk's alone), as plain float arithmetic in one
         function: its cost is what the simulator adds to the physics floor
-        (``stairpilot bench sim``). The models it inlines — :class:`World`'s servo law
-        and :meth:`World.body_state`, the belt ramp — are the same expressions, in the
-        same order, as their own functions (tests/test_sim_speed.py checks bit equality).
+        (``stairpilot bench sim``). The models it inlines — :meth:`World.body_state`; in
+        :meth:`_take_command` the belt ramp and World's servo law — are the same
+        expressions, in the same order, as their own functions (tests/test_sim_speed.py
+        checks bit equality).
         """
         w = self._world
         if w is None:
             raise RuntimeError("Simulator.reset() must be called before stepping or reading it")
         dt = self.dt
-        isfinite = math.isfinite
-        # The command, clamped: a non-finite speed counts as 0, a non-finite target keeps the last.
-        vmax = self._vmax
-        vl, vr = cmd.track_left_mps, cmd.track_right_mps
-        if not isfinite(vl):
-            vl = 0.0
-        if not isfinite(vr):
-            vr = 0.0
-        vl = -vmax if vl < -vmax else vmax if vl > vmax else vl
-        vr = -vmax if vr < -vmax else vmax if vr > vmax else vr
-        cmd_speed = self._cmd_speed = 0.5 * (vl + vr)
-        lo, hi = self._flipper_lo, self._flipper_hi
-        tf, tr = cmd.flipper_front_rad, cmd.flipper_rear_rad
-        if not isfinite(tf):
-            tf = self._target_f
-        if not isfinite(tr):
-            tr = self._target_r
-        tf = lo if tf < lo else hi if tf > hi else tf
-        tr = lo if tr < lo else hi if tr > hi else tr
-        self._target_f, self._target_r = tf, tr
-        # Belts: rate-limited toward the command (belts.ramp); only the fall-line part climbs.
-        step_ramp = self._step_ramp
-        v = self._v_left
-        v_left = self._v_left = v + step_ramp if vl > v + step_ramp else v - step_ramp if vl < v - step_ramp else vl
-        v = self._v_right
-        v_right = self._v_right = v + step_ramp if vr > v + step_ramp else v - step_ramp if vr < v - step_ramp else vr
-        belt = self._belt = 0.5 * (v_left + v_right) * self._cos_heading
+        split = self._split
+        if split is None:  # the usual period: this command from its start
+            self._v_base = (self._v_left, self._v_right)
+            self._take_command(cmd)
+            done = 0
+        elif split.steps_done == 0:  # a command came before the first physics step: as usual
+            self._split = split = None
+            self._take_command(cmd)
+            done = 0
+        else:  # a command arrived during the period (command_now): the rest of it under the newest
+            if cmd is not split.command:
+                self._take_command(cmd)
+            done = split.steps_done
+        cmd_speed, v_left, v_right, belt = self._cmd_speed, self._v_left, self._v_right, self._belt
+        rate_f, rate_r = self._rates
         conveyor = self._conveyor
-        conveyor.speed = belt
-        w.target_f, w.target_r = tf, tr
-        # Flipper servos (World.update_servos): P law on the angles measured last period.
-        lim, gain = self._servo_max_rate, self._servo_gain
-        rate_f = min(lim, max(-lim, gain * (tf - self._theta_f)))
-        rate_r = min(lim, max(-lim, gain * (tr - self._theta_r)))
-        conveyor.touches = 0
+        if split is None:
+            conveyor.touches = 0
         conveyor.record = None
-        self.physics_inputs = (belt, rate_f, rate_r)
         raw = self._raw
         if raw is not None:
             _cp.cpSimpleMotorSetRate(raw.front_motor, -rate_f)
@@ -247,7 +244,7 @@ class Simulator:
             # pymunk's Space.step adds only its lock around cpSpaceStep (deferring shapes added or
             # removed during a step: the callbacks add and remove nothing).
             space_step, space, pdt = _cp.cpSpaceStep, raw.space_ptr, self.physics_dt
-            for _ in range(self.physics_steps - 1):
+            for _ in range(self.physics_steps - 1 - done):
                 space_step(space, pdt)
             if self._truth_wanted:
                 conveyor.record = []
@@ -276,7 +273,7 @@ class Simulator:
             along = vox * c + voz * s
         else:  # pragma: no cover - pymunk without its cffi internals: the same through its API
             w.update_servos((self._theta_f, self._theta_r))
-            w.advance(self.physics_steps, self.physics_dt, record_contacts=self._truth_wanted)
+            w.advance(self.physics_steps - done, self.physics_dt, record_contacts=self._truth_wanted)
             st = w.body_state()
             pitch, omega, (ox, oz), (vox, voz), along = st.pitch, st.pitch_rate, st.origin, st.origin_velocity, st.along
             (vx, vz), theta_f, theta_r, (cog_x, cog_z) = st.main_cog_velocity, st.theta_f, st.theta_r, st.cog
@@ -290,6 +287,12 @@ class Simulator:
         else:
             row = self._next_row()
 
+        if split is not None:  # the period's belt travel and mean speeds, part by part
+            self._split = None
+            rest = (self.physics_steps - done) * self.physics_dt
+            belt_step = split.belt_m + belt * rest
+            left_step, right_step = split.left_m + v_left * rest, split.right_m + v_right * rest
+            v_left, v_right = left_step / dt, right_step / dt
         yaw = self._yaw
         old_lateral = yaw.lateral
         drifting = (cmd_speed > DRIVEN_SPEED_MPS or cmd_speed < -DRIVEN_SPEED_MPS) and not (
@@ -298,10 +301,14 @@ class Simulator:
         lateral = yaw.lateral
         v_lat = (lateral - old_lateral) / dt
         enc = self._enc
-        enc.belt_left += v_left * dt  # Encoders.integrate
-        enc.belt_right += v_right * dt
-
-        belt_step, prog_step = belt * dt, along * dt
+        if split is None:
+            enc.belt_left += v_left * dt  # Encoders.integrate
+            enc.belt_right += v_right * dt
+            belt_step = belt * dt
+        else:
+            enc.belt_left += left_step
+            enc.belt_right += right_step
+        prog_step = along * dt
         self._belt_travel += belt_step
         self._travel += prog_step
         hist = self._ratio_hist
@@ -330,6 +337,85 @@ class Simulator:
             self._skip_row()
             return faults.deliver(None)
         return faults.deliver(faults.corrupt(self._sense(ax, ay, az, row)))
+
+    def _take_command(self, cmd: ActuatorCommand) -> None:
+        """The command, clamped (a non-finite speed counts as 0, a non-finite target keeps the last),
+        as this period's belt speeds (rate-limited from the last period's), belt speed along the
+        fall line and flipper servo rates (World.update_servos' P law on the angles measured at
+        the end of the last period)."""
+        isfinite = math.isfinite
+        vmax = self._vmax
+        vl, vr = cmd.track_left_mps, cmd.track_right_mps
+        if not isfinite(vl):
+            vl = 0.0
+        if not isfinite(vr):
+            vr = 0.0
+        vl = -vmax if vl < -vmax else vmax if vl > vmax else vl
+        vr = -vmax if vr < -vmax else vmax if vr > vmax else vr
+        self._cmd_speed = 0.5 * (vl + vr)
+        lo, hi = self._flipper_lo, self._flipper_hi
+        tf, tr = cmd.flipper_front_rad, cmd.flipper_rear_rad
+        if not isfinite(tf):
+            tf = self._target_f
+        if not isfinite(tr):
+            tr = self._target_r
+        tf = lo if tf < lo else hi if tf > hi else tf
+        tr = lo if tr < lo else hi if tr > hi else tr
+        self._target_f, self._target_r = tf, tr
+        # Belts: rate-limited toward the command (belts.ramp); only the fall-line part climbs.
+        step_ramp = self._step_ramp
+        v, u = self._v_base
+        v_left = self._v_left = v + step_ramp if vl > v + step_ramp else v - step_ramp if vl < v - step_ramp else vl
+        v_right = self._v_right = u + step_ramp if vr > u + step_ramp else u - step_ramp if vr < u - step_ramp else vr
+        belt = self._belt = 0.5 * (v_left + v_right) * self._cos_heading
+        w = self._world
+        assert w is not None
+        self._conveyor.speed = belt
+        w.target_f, w.target_r = tf, tr
+        lim, gain = self._servo_max_rate, self._servo_gain
+        rates = self._rates = (min(lim, max(-lim, gain * (tf - self._theta_f))),
+                               min(lim, max(-lim, gain * (tr - self._theta_r))))
+        self.physics_inputs = (belt, *rates)
+        self._last_command = cmd
+
+    def command_now(self, cmd: ActuatorCommand, at_s: float) -> None:
+        """A command that arrives ``at_s`` seconds into the period the next :meth:`step` completes
+        (0 ≤ at_s < dt) takes effect at the first physics step after it, as a motor driver acts on
+        a command when it comes, not at the next sensor sample: the physics steps before at_s run
+        now under the command in force, the rest at the next ``step`` under ``cmd`` (or a newer
+        command given to it). The belts start from the same speeds, limited by the same
+        acceleration, as a command given at the period's start; the period's belt travel is added
+        up part by part. ``command_now(cmd, 0.0)`` then ``step(cmd)`` is ``step(cmd)`` exactly."""
+        self._require_world()
+        if not (math.isfinite(at_s) and 0.0 <= at_s < self.dt):
+            raise ValueError(f"at_s = {at_s!r} must be within the sensor period [0, {self.dt:g}) s")
+        split = self._split
+        if split is None:  # the period starts here, under the command in force
+            self._v_base = (self._v_left, self._v_right)
+            self._take_command(self._last_command)
+            self._conveyor.touches = 0
+            split = self._split = _Split(cmd)
+        steps = min(self.physics_steps - 1, int(at_s / self.physics_dt + 1e-9)) - split.steps_done
+        if steps > 0:
+            rate_f, rate_r = self._rates
+            w = self._world
+            assert w is not None
+            raw = self._raw
+            if raw is not None:
+                _cp.cpSimpleMotorSetRate(raw.front_motor, -rate_f)
+                _cp.cpSimpleMotorSetRate(raw.rear_motor, rate_r)
+                for _ in range(steps):
+                    _cp.cpSpaceStep(raw.space_ptr, self.physics_dt)
+            else:  # pragma: no cover
+                w.update_servos((self._theta_f, self._theta_r))
+                w.advance(steps, self.physics_dt)
+            part = steps * self.physics_dt
+            split.steps_done += steps
+            split.belt_m += self._belt * part
+            split.left_m += self._v_left * part
+            split.right_m += self._v_right * part
+        split.command = cmd
+        self._take_command(cmd)
 
     def _next_row(self) -> list[float]:
         i = self._row_i
