@@ -1,9 +1,14 @@
 """``stairpilot bench latency``: how long an abort takes to stop the tracks, through the real agent.
 
-Set-up, all on loopback with a port of its own: ``stairpilot agent`` as a child
-process; in this process a stand-in driver (:class:`StandInDriver`: frames of a
-level robot at the IMU rate, an ideal flipper servo, subscribed to the
-actuator key) and an operator client.
+Set-up, all on loopback with a port of its own, three processes as on a robot:
+``stairpilot agent``, a stand-in driver (:class:`StandInDriver`: frames of a
+level robot at the IMU rate, an ideal flipper servo, subscribed to the actuator
+key; ``python -m robot_agent.bench.latency standin``) and this one, the operator
+client. The driver stamps each command's arrival in its subscriber callback and
+tells this process, on ``bench/<id>/driver``, when its tracks start and stop
+being driven (perf_counter is the system-wide monotonic clock, so its stamps
+compare with this process's). In a process of its own its callback never waits
+for this one's GIL (the client thread wakes up with the Ack at the same moment).
 
 One trial: reset (after the first), arm, start; wait until the driver has been
 sent a moving command (tracks ≠ 0); then ``client.abort()`` and time it until
@@ -36,6 +41,7 @@ import math
 import os
 import signal
 import statistics
+import struct
 import sys
 import threading
 import time
@@ -70,12 +76,15 @@ class StandInDriver:
     """A level robot at rest for the agent: frames at ``rate_hz``, flippers follow their
     targets at once, belts integrate the commanded speeds. Records actuator arrivals."""
 
-    def __init__(self, session: Any, robot: Any, robot_id: str) -> None:
+    def __init__(self, session: Any, robot: Any, robot_id: str, *, report: bool = False) -> None:
         import zenoh
 
         from shared import keys
 
         self.rate_hz = robot.imu.rate
+        # moving <-> still transitions, stamped on arrival, for a bench in another process
+        self._report = session.declare_publisher(driver_key(robot_id), congestion_control=zenoh.CongestionControl.BLOCK,
+                                                 reliability=zenoh.Reliability.RELIABLE) if report else None
         self._pub = session.declare_publisher(keys.sensors(robot_id), congestion_control=zenoh.CongestionControl.DROP,
                                               priority=zenoh.Priority.REAL_TIME, express=True)
         self._sub = session.declare_subscriber(keys.actuators(robot_id), self._on_command)
@@ -99,9 +108,12 @@ class StandInDriver:
         with self._lock:
             self._flippers = (cmd.flipper_front_rad, cmd.flipper_rear_rad)
             self._speeds = (cmd.track_left_mps, cmd.track_right_mps)
+            changed = self.moving == still
             self.moving = not still
             if still and self._watch_from is not None and self.stopped_at is None and now >= self._watch_from:
                 self.stopped_at = now
+        if changed and self._report is not None:
+            self._report.put(DRIVER_REPORT.pack(not still, now))
 
     def watch_stop(self, from_s: float) -> None:
         with self._lock:
@@ -135,6 +147,41 @@ class StandInDriver:
         self._thread.join(2.0)
         self._sub.undeclare()
         self._pub.undeclare()
+        if self._report is not None:
+            self._report.undeclare()
+
+
+DRIVER_REPORT = struct.Struct("<?d")  # (tracks driven, perf_counter at the command's arrival)
+
+
+def driver_key(robot_id: str) -> str:
+    return f"bench/{robot_id}/driver"
+
+
+class DriverWatch:
+    """What the stand-in driver child reports: whether its tracks are driven, and the first
+    stop it saw after :meth:`watch_stop` (its arrival stamp, perf_counter)."""
+
+    def __init__(self, session: Any, robot_id: str) -> None:
+        self._lock = threading.Lock()
+        self.moving = False
+        self._watch_from: float | None = None
+        self.stopped_at: float | None = None
+        self._sub = session.declare_subscriber(driver_key(robot_id), self._on_report)
+
+    def _on_report(self, sample: Any) -> None:  # zenoh thread
+        moving, at = DRIVER_REPORT.unpack(sample.payload.to_bytes())
+        with self._lock:
+            self.moving = moving
+            if not moving and self._watch_from is not None and self.stopped_at is None and at >= self._watch_from:
+                self.stopped_at = at
+
+    def watch_stop(self, from_s: float) -> None:
+        with self._lock:
+            self._watch_from, self.stopped_at = from_s, None
+
+    def close(self) -> None:
+        self._sub.undeclare()
 
 
 def _wait(predicate: Any, timeout_s: float, beat: Any) -> bool:
@@ -255,10 +302,13 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
             [sys.executable, "-m", "robot_agent.bench.latency", "echo", str(port), f"bench/{robot_id}"], name="echo"))
         agent = stack.enter_context(ChildProcess(stairpilot_argv(
             "agent", "--robot", args.robot, "--robot-id", robot_id, "--actuator-qos", qos, *zenoh_flags), name="agent"))
+        driver = DriverWatch(session, robot_id)
+        stack.callback(driver.close)
+        standin = stack.enter_context(ChildProcess(
+            [sys.executable, "-m", "robot_agent.bench.latency", "standin", str(port), robot_id], name="standin"))
         echo.wait_for_line("echo ready", READY_TIMEOUT_S)
         agent.wait_for_line("ready", READY_TIMEOUT_S)
-        driver = StandInDriver(session, robot, robot_id).start()
-        stack.callback(driver.close)
+        standin.wait_for_line("stand-in ready", READY_TIMEOUT_S)
         client = stack.enter_context(StairpilotClient(session, robot_id, "bench"))
         wait_for_link(session, client, robot_id)
         wait_for_subscriber(session, f"bench/{robot_id}/ping", 5.0)
@@ -411,7 +461,7 @@ def stand_in_main(port: int, robot_id: str) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     with open_session(make_config(connect_ports=[port])) as session:
-        driver = StandInDriver(session, load_robot("kenaf"), robot_id).start()
+        driver = StandInDriver(session, load_robot("kenaf"), robot_id, report=True).start()
         print("stand-in ready", file=sys.stderr, flush=True)
         stop.wait()
         driver.close()
