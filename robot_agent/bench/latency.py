@@ -319,9 +319,13 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
                 client.beat()
 
         beat()
-        for setup in (client.take_control(), client.set_stairs(stairs.incline, stairs.pitch, stairs.steps)):
-            if not setup.accepted:
-                raise UserError(f"bench latency: {setup.describe()}")
+        taken = client.take_control()
+        if not taken.accepted:
+            raise UserError(f"bench latency: {taken.describe()}")
+        client.reset()  # a hold from the start-up (the driver's first frames came late): cleared, else refused
+        set_up = client.set_stairs(stairs.incline, stairs.pitch, stairs.steps)
+        if not set_up.accepted:
+            raise UserError(f"bench latency: {set_up.describe()}")
         pings = PingPong(session, f"bench/{robot_id}")
         stack.callback(pings.close)
         pings.run(PING_WARMUP, keep=False)
