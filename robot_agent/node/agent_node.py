@@ -16,10 +16,12 @@ replies the Ack, all on zenoh's thread (the least work per trip, as zenoh's own
 z_pong replies from its callback; the one thing a callback here does beyond
 queueing); the loop publishes the step's events (their publisher blocks). When
 the loop is inside a tick (it holds the core), the callback queues the query as
-every other and wakes the loop, which steps the core for it right after. Nor does it wait for a set_stairs: the
-plans are computed in a worker process (robot_agent.node.planner) and the
-command reaches the core, with its plan, once they are ready; commands that
-came after it wait with it (their order is kept), an abort does not.
+every other and wakes the loop, which steps the core for it right after.
+
+Nor does anything wait for a set_stairs: its plans are computed in a worker
+process (robot_agent.node.planner) and the command reaches the core, with them,
+once they are ready; commands that came after it wait with it (their order is
+kept), an abort does not.
 
 Time: the core's ``t`` is ``time.monotonic()`` of this process (on Linux the
 system-wide monotonic clock, the same one the client library stamps heartbeats
