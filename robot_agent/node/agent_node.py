@@ -9,14 +9,11 @@ then publishes the actuator command, the tick's events (every one) and, every
 ``telemetry_every`` ticks, the telemetry; it replies each command query with
 the core's Ack for it, so a reply comes within one tick.
 
-An abort does not wait for the next tick, nor for the loop to wake: the query
-callback itself steps the core with that abort alone — no frame, heartbeat or
-setpoint, which wait for the next tick —, publishes the hold command and
-replies the Ack, all on zenoh's thread (the least work per trip, as zenoh's own
-z_pong replies from its callback; the one thing a callback here does beyond
-queueing); the loop publishes the step's events (their publisher blocks). When
-the loop is inside a tick (it holds the core), the callback queues the query as
-every other and wakes the loop, which steps the core for it right after.
+An abort does not wait for the next tick: its query wakes the loop, which steps
+the core at once with the commands queued so far (the abort wins over the rest
+of its tick, so the extra step never adds motion) and nothing else — frames,
+heartbeats and setpoints wait for the next tick —, puts the hold command first,
+then the replies and events.
 
 Nor does anything wait for a set_stairs: its plans are computed in a worker
 process (robot_agent.node.planner) and the command reaches the core, with them,
@@ -113,9 +110,7 @@ class AgentNode:
         self._pending: list[tuple[Any, m.Command]] = []  # decoded, waiting for the core
         self._held: list[tuple[Any, m.Command]] = []  # behind a set_stairs being planned, in order
         self.planner = StairsPlanner(robot, clock=clock, say=say)
-        self._urgent = threading.Event()  # an abort query arrived (or its step left events to publish)
-        self._core_lock = threading.Lock()  # one thread steps the core at a time: the loop, or an abort callback
-        self._deferred_events: list[m.Event] = []  # from an abort stepped in its callback, for the loop to put
+        self._urgent = threading.Event()  # an abort query arrived
         self._frame_came = threading.Event()  # a sensor frame arrived since the last tick
         self._declared: list[Any] = []
         self.ticks, self.late = Histogram(), Histogram()
@@ -159,44 +154,16 @@ class AgentNode:
         self._sensors.put((self.clock(), sample.payload.to_bytes()))
         self._frame_came.set()
 
-    def _on_query(self, query: zenoh.Query) -> None:  # zenoh thread: enqueue (kept until replied) ...
-        is_abort = str(query.key_expr).endswith("/abort")
-        if is_abort and self._abort_now(query):  # ... or, an abort, acted on here and now
-            return
+    def _on_query(self, query: zenoh.Query) -> None:  # zenoh thread: enqueue only (kept until replied)
         self._queries.put(query)
-        if is_abort:
+        if str(query.key_expr).endswith("/abort"):
             self._urgent.set()
-
-    def _abort_now(self, query: zenoh.Query) -> bool:
-        """Step the core for this abort alone, here on zenoh's thread, and send the hold command
-        and the Ack (module docstring). False when the loop holds the core (it is in a tick) or the
-        payload is not a readable abort: then the query goes the usual way."""
-        if not self._declared or not self._core_lock.acquire(blocking=False):
-            return False
-        try:
-            payload = query.payload
-            cmd = read_command(str(query.key_expr), payload.to_bytes() if payload is not None else None)
-            if not isinstance(cmd, m.Abort):
-                return False  # a refusal: the loop replies it
-            self.urgent_steps += 1  # counted before the Ack goes out
-            self.counts.commands += 1
-            core = self.core
-            command = core.step(None, OperatorInputs(commands=(cmd,), robot_id=self.robot_id), self.clock())
-            self._put_actuator(command)
-            ack = core.acks[0]
-            self._reply(query, ack if ack.request_id == cmd.request_id else _mismatch(cmd, ack))
-            self._deferred_events.extend(core.events)
-        finally:
-            self._core_lock.release()
-        self._urgent.set()  # the loop puts the events
-        return True
 
     def close(self) -> None:
         """Tell the driver to stop, answer what is still queued, undeclare (idempotent)."""
         if not self._declared:
             return
-        with self._core_lock:
-            self._send_stop()
+        self._send_stop()
         for query in self._queries.drain():
             self._reply_err(query, b"the agent is stopping")
         for query, _cmd in self._pending + self._held:
@@ -289,16 +256,7 @@ class AgentNode:
     def step(self, now: float, *, overrun: bool = False, telemetry: bool = False, urgent: bool = False) -> bool:
         """Run the core once at ``now`` (s, agent clock) and publish; False if an urgent
         wake-up found no abort to act on (then nothing ran and everything waits)."""
-        with self._core_lock:
-            return self._step(now, overrun, telemetry, urgent)
-
-    def _step(self, now: float, overrun: bool, telemetry: bool, urgent: bool) -> bool:
         self._urgent.clear()  # before draining: an abort queued after this wakes us again
-        deferred, self._deferred_events = self._deferred_events, []
-        for ev in deferred:  # from an abort stepped in its callback since the last step
-            self._put_event(ev)
-        if deferred and self.logger is not None:
-            self.logger.offer_events(self.core.estimate.t_s, deferred)
         self._take_commands()
         if urgent:
             if not any(isinstance(cmd, m.Abort) for _q, cmd in self._pending):
