@@ -222,10 +222,11 @@ def _headless(session, nodes: DemoNodes, robot: profiles.RobotProfile, stairs: p
             say("restarting the simulator (placement descend) and the agent for the descent")
             nodes.stop_all()
         _start(nodes, session, direction.value, f"agent-{direction.value}")
-        sim = nodes.sim
         cfg = MissionConfig(robot, stairs, direction, seed=seed, timeout_s=MISSION_TIMEOUT_S)
         truth = mission_live.TruthWatch()
         truth_sub = session.declare_subscriber(keys.truth(nodes.robot_id), truth.on_sample)
+        failures = mission_live.FailureWatch()  # the simulator's ground-truth failures, on zenoh
+        failures_sub = session.declare_subscriber(keys.sim_failures(nodes.robot_id), failures.on_sample)
         try:
             with StairpilotClient(session, nodes.robot_id, OPERATOR_ID) as client:
                 mission_live.wait_for_link(session, client, nodes.robot_id)
@@ -238,8 +239,7 @@ def _headless(session, nodes: DemoNodes, robot: profiles.RobotProfile, stairs: p
                 client.events()  # what settling caused (a reset) was reported already: not part of the mission
                 narrated = Narrator(client, direction.value, show, time.monotonic())
                 try:
-                    result = mission_live.drive(narrated, cfg, truth=truth,
-                                                failures=lambda: mission_live.failures_in_log(sim.stderr_text()))
+                    result = mission_live.drive(narrated, cfg, truth=truth, failures=failures)
                 except DemoStopped:
                     # stopped mid-climb: stop the robot first, then let the demo unwind
                     r = client.abort(timeout_s=0.5)
@@ -247,6 +247,7 @@ def _headless(session, nodes: DemoNodes, robot: profiles.RobotProfile, stairs: p
                     raise
         finally:
             truth_sub.undeclare()
+            failures_sub.undeclare()
         show(format_result(cfg, result))
         outcomes.append((direction, result.outcome))
         if result.outcome != "completed":
