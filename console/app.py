@@ -38,7 +38,7 @@ from console.widgets.event_log import EventLog
 from console.widgets.result_line import ResultLine
 from console.widgets.stairs_form import StairsFields
 from shared.client import HeartbeatPacer, StairpilotClient
-from shared.messages import Phase, PlanPreview
+from shared.messages import STALE_AFTER_S, Phase, PlanPreview
 from shared.profiles import RobotProfile, load_robot
 
 REFRESH_HZ = 20.0  # the loop: heartbeat due?, manual setpoint, redraw due?
@@ -56,7 +56,7 @@ class ConsoleApp(CommandActions, App[None]):
 
     def __init__(self, session: zenoh.Session, *, robot_id: str | None = None, operator: str = "operator",
                  observer: bool = False, robot: RobotProfile | None = None,
-                 initial_form: dict[str, str] | None = None, stale_after_s: float = fmt.STALE_AFTER_S,
+                 initial_form: dict[str, str] | None = None, stale_after_s: float = STALE_AFTER_S,
                  refresh_hz: float = REFRESH_HZ, command_timeout_s: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, wall_clock: Callable[[], float] = time.time,
                  viewer: ViewerLauncher | None = None) -> None:

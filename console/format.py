@@ -10,7 +10,7 @@ import math
 import time
 from collections.abc import Mapping
 
-from shared.messages import Direction, Event, HoldReason, Phase, PlanPreview
+from shared.messages import STALE_AFTER_S, Direction, Event, HoldReason, Phase, PlanPreview
 
 # ---------------------------------------------------------------- numbers
 
@@ -89,7 +89,6 @@ PHASE_SEQUENCE: dict[Direction, tuple[Phase, ...]] = {
 OFF_SEQUENCE = frozenset({Phase.PAUSED, Phase.MANUAL, Phase.SAFE_HOLD})
 
 CLIMBING = frozenset(PHASE_SEQUENCE[Direction.ASCEND][2:-1] + PHASE_SEQUENCE[Direction.DESCEND][2:-1])
-AT_REST = frozenset({Phase.IDLE, Phase.COMPLETED})
 
 
 def phase_label(phase: Phase | None) -> str:
@@ -127,9 +126,6 @@ def hold_text(reason: HoldReason) -> str:
 
 
 # ---------------------------------------------------------------- link
-
-STALE_AFTER_S = 0.5  # telemetry older than this is STALE: arming is disabled
-
 
 def link_text(robot_id: str | None, age_s: float | None, alive: bool, stale_after_s: float = STALE_AFTER_S) -> str:
     """The link state in words: NO ROBOT, WAITING, LINK OK, or STALE (with the age)."""

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from console import format as fmt
 from console.validate import StairsForm
-from shared.messages import Direction, Phase, PlanPreview, SupervisorState, Telemetry
+from shared.messages import AT_REST_PHASES, STALE_AFTER_S, Direction, Phase, PlanPreview, SupervisorState, Telemetry
 
 
 class Link(str, enum.Enum):
@@ -57,7 +57,7 @@ class ConsoleView:
     form_errors: Mapping[str, str] = field(default_factory=dict)
     sent: SentStairs | None = None
     level_tolerance_rad: float = math.radians(5.0)
-    stale_after_s: float = fmt.STALE_AFTER_S
+    stale_after_s: float = STALE_AFTER_S
     just_armed: bool = False  # this console's Arm was accepted and telemetry has not caught up yet
 
     @property
@@ -122,7 +122,7 @@ def _robot_checks(v: ConsoleView) -> list[Check]:
     if t is None:
         return [Check("phase", False, "unknown: no telemetry"), Check("supervisor", False, "unknown: no telemetry"),
                 Check("level", False, "unknown: no telemetry")]
-    if t.phase in fmt.AT_REST:
+    if t.phase in AT_REST_PHASES:
         phase = Check("phase", True, f"robot {fmt.phase_label(t.phase)}")
     elif t.phase is Phase.SAFE_HOLD:
         phase = Check("phase", False, "robot in SAFE HOLD: reset first [R]")
@@ -194,7 +194,7 @@ def local_refusal(command: str, v: ConsoleView) -> str:
     if command == "set_stairs":
         if v.form is None:
             return "send stairs: the form has errors: " + "; ".join(v.form_errors.values())
-        if phase not in fmt.AT_REST:
+        if phase not in AT_REST_PHASES:
             return f"send stairs: the stairs can change only at rest, the robot is {fmt.phase_label(phase)}"
     elif command == "arm":
         failed = [c.detail for c in prearm_checks(v) if not c.ok]

@@ -1,7 +1,8 @@
 """The rerun key: open a viewer where there is a display, else say how to connect one. Never blocks.
 
 The agent and the simulator stream to a viewer with ``--rerun connect`` (to
-``rerun+http://127.0.0.1:9876/proxy`` unless given another address), so the
+``shared.rerun_target.DEFAULT_VIEWER_URL``, ``rerun+http://127.0.0.1:9876/proxy``,
+unless given another address), so the
 console's part is to start that viewer — ``rerun`` with no arguments listens
 there — or, on a machine without a display (SSH), to tell the operator how
 to view the robot elsewhere. :func:`viewer_plan` decides (pure);
@@ -19,8 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-VIEWER_PORT = 9876  # rerun's default gRPC port: what a bare `rerun` listens on
-VIEWER_URL = f"rerun+http://127.0.0.1:{VIEWER_PORT}/proxy"
+from shared.rerun_target import DEFAULT_VIEWER_PORT, DEFAULT_VIEWER_URL
 
 
 @dataclass(frozen=True)
@@ -53,13 +53,13 @@ def viewer_plan(env: Mapping[str, str], rerun_exe: str | None, robot_id: str | N
     if not has_display(env):
         return ViewerPlan("instructions", (
             "no display here (DISPLAY/WAYLAND_DISPLAY unset): on a machine with one run `rerun` "
-            f"(it listens on port {VIEWER_PORT}), forward that port to this one "
-            f"(`ssh -R {VIEWER_PORT}:127.0.0.1:{VIEWER_PORT} this-host`), then {_how_to_stream(robot_id)}; "
+            f"(it listens on port {DEFAULT_VIEWER_PORT}), forward that port to this one "
+            f"(`ssh -R {DEFAULT_VIEWER_PORT}:127.0.0.1:{DEFAULT_VIEWER_PORT} this-host`), then {_how_to_stream(robot_id)}; "
             "or record with `stairpilot monitor --record run.rrd` and open it with `rerun run.rrd`"))
     if rerun_exe is None:
         return ViewerPlan("instructions", "the `rerun` viewer is not installed here (pip package rerun-sdk); "
                           f"install it, run `rerun`, then {_how_to_stream(robot_id)}")
-    return ViewerPlan("spawn", f"rerun viewer opened, listening on {VIEWER_URL}: {_how_to_stream(robot_id)}",
+    return ViewerPlan("spawn", f"rerun viewer opened, listening on {DEFAULT_VIEWER_URL}: {_how_to_stream(robot_id)}",
                       (rerun_exe,))
 
 

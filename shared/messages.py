@@ -29,6 +29,8 @@ __all__ = [
     "ID_RULE",
     "WireError",
     "Phase",
+    "AT_REST_PHASES",
+    "STALE_AFTER_S",
     "Direction",
     "SupervisorState",
     "HoldReason",
@@ -111,6 +113,12 @@ class Phase(str, enum.Enum):
     PAUSED = "paused"
     MANUAL = "manual"
     SAFE_HOLD = "safe_hold"
+
+
+# Phases in which the robot neither moves nor is armed: the only ones in which the stairs may
+# change and an arm may begin, and in which the supervisor's ``armed_or_moving`` is False. One
+# set for the FSM, the agent's commands, the console's pre-arm checks and the demo's settle.
+AT_REST_PHASES = frozenset({Phase.IDLE, Phase.COMPLETED})
 
 
 class Direction(str, enum.Enum):
@@ -202,6 +210,12 @@ class ActuatorCommand(_Wire, kw_only=True):
 
 
 # ---------------------------------------------------------------- agent -> world
+
+
+# Telemetry older than this (s since it arrived, on the receiver's clock) is STALE: the console
+# disables arming and every moving command, the monitor and the demo's settle say so. One limit
+# for every receiver; several telemetry periods, well within supervisor.heartbeat_timeout_s.
+STALE_AFTER_S = 0.5
 
 
 class Telemetry(_Wire, kw_only=True):

@@ -11,7 +11,9 @@ from urllib.parse import urlsplit
 
 from shared.errors import UserError
 
-DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
+DEFAULT_VIEWER_PORT = 9876  # rerun's default gRPC port: what a bare `rerun` listens on
+# Where ``--rerun connect`` streams and what the console's viewer key opens: the one definition.
+DEFAULT_VIEWER_URL = f"rerun+http://127.0.0.1:{DEFAULT_VIEWER_PORT}/proxy"
 
 
 class RerunTarget(NamedTuple):

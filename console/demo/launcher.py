@@ -21,14 +21,12 @@ import zenoh
 from shared import keys
 from shared.client import HeartbeatPacer
 from shared.discovery import wait_for_queryable, wait_for_token
-from shared.messages import Phase, SupervisorState
-from console.monitor.monitor import STALE_AFTER_S
+from shared.messages import AT_REST_PHASES, STALE_AFTER_S, Phase, SupervisorState
 from shared.proc import ChildProcess, realtime_prefix, stairpilot_argv
 from shared.zenoh_config import PORT_ENV
 
 READY_TIMEOUT_S = 60.0  # a cold start (imports, profile load, zenoh) takes 1-3 s; CI machines are slower
 STOP_TIMEOUT_S = 5.0  # SIGTERM grace per child before SIGKILL
-AT_REST = frozenset({Phase.IDLE, Phase.COMPLETED})
 
 
 class DemoNodes:
@@ -137,7 +135,7 @@ def settle(client, say: Callable[[str], None], *, clock: Callable[[], float] = t
             if tel is not None and tel.phase is Phase.SAFE_HOLD:
                 break
             fresh = sample is not None and now - sample.received_s < STALE_AFTER_S
-            if not (fresh and tel.phase in AT_REST and tel.supervisor is SupervisorState.OK):
+            if not (fresh and tel.phase in AT_REST_PHASES and tel.supervisor is SupervisorState.OK):
                 steady_since = now
             elif now - steady_since >= SETTLE_S:
                 return resets

@@ -30,11 +30,10 @@ import zenoh
 
 from shared import keys
 from shared.discovery import RobotWatcher
-from shared.messages import Event, HoldReason, Phase, SupervisorState, Telemetry, WireError
+from shared.messages import STALE_AFTER_S, Event, HoldReason, Phase, SupervisorState, Telemetry, WireError
 from shared.wire import decode
 
 STATUS_PERIOD_S = 1.0  # one status line per robot per second
-STALE_AFTER_S = 0.5  # telemetry older than this (s, at the monitor) is STALE: the console's limit too
 POLL_S = 0.05  # the loop drains the taps this often: events are printed within 50 ms
 NO_ROBOT_LINE = "no robot yet: no agent token, telemetry or event seen"
 TAP_CAPACITY = 200_000  # messages a tap holds undrained (~1 h of 50 Hz telemetry); then the oldest go

@@ -7,7 +7,7 @@ from rich.text import Text
 from console import format as fmt
 from console.model import ConsoleView, Link
 from console.widgets.panel import Panel
-from shared.messages import Phase
+from shared.messages import AT_REST_PHASES, Phase
 
 BANNER_CLASSES = ("phase-unknown", "phase-hold", "phase-caution", "phase-manual", "phase-climbing",
                   "phase-rest", "phase-stale")
@@ -19,7 +19,7 @@ class PhaseBanner(Panel):
     def show(self, v: ConsoleView) -> None:
         tel = v.telemetry
         label = fmt.phase_label(v.phase)
-        if tel is not None and tel.direction is not None and v.phase is not None and v.phase not in fmt.AT_REST:
+        if tel is not None and tel.direction is not None and v.phase is not None and v.phase not in AT_REST_PHASES:
             label += f"   ·   {fmt.direction_label(tel.direction)}"
         if tel is not None and v.phase is Phase.SAFE_HOLD:
             label += f"   ·   {fmt.hold_text(tel.hold_reason).upper()}"

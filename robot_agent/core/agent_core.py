@@ -43,7 +43,7 @@ from robot_agent.core.supervisor import (
     supervise,
 )
 from shared import messages as m
-from shared.messages import ActuatorCommand, EventKind, Phase, RefusalCode, Telemetry
+from shared.messages import AT_REST_PHASES, ActuatorCommand, EventKind, Phase, RefusalCode, Telemetry
 from shared.profiles import RobotProfile
 
 
@@ -162,7 +162,7 @@ class AgentCore:
             flipper_rear_ref_rad=refs.rear if refs is not None else None,
             flipper_rear_meas_rad=est.flipper_rear_rad,
             last_heartbeat_t_s=a.heartbeat_t_s,
-            armed_or_moving=f.phase not in fsm.AT_REST_PHASES,
+            armed_or_moving=f.phase not in AT_REST_PHASES,
             abort_requested=abort,
             loop_overrun=overrun,
         )

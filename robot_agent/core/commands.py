@@ -29,7 +29,7 @@ from robot_agent.core.supervisor import (
     reset_refusal,
 )
 from shared import messages as m
-from shared.messages import Ack, Direction, EventKind, Phase, PlanPreview, RefusalCode
+from shared.messages import AT_REST_PHASES, Ack, Direction, EventKind, Phase, PlanPreview, RefusalCode
 from shared.profiles import ProfileError, RobotProfile, StairProfile, stairs_from_values
 
 
@@ -127,7 +127,7 @@ def merged_preview(ascend: Plan, descend: Plan) -> PlanPreview:
 
 
 def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
-    if state.fsm.phase not in fsm.AT_REST_PHASES:
+    if state.fsm.phase not in AT_REST_PHASES:
         return refuse(state, cmd, RefusalCode.NOT_IDLE,
                       f"set_stairs refused: the stairs can only change at rest (idle or completed), "
                       f"not in {state.fsm.phase.value}")
@@ -167,7 +167,7 @@ def _level_problem(tick: Tick) -> str:
 
 def _arm(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
     problems: list[tuple[RefusalCode, str]] = []
-    if state.fsm.phase not in fsm.AT_REST_PHASES:
+    if state.fsm.phase not in AT_REST_PHASES:
         problems.append((RefusalCode.NOT_IDLE, f"the robot is in {state.fsm.phase.value}, not idle"))
     if not motion_allowed(state.supervisor):
         problems.append((RefusalCode.HOLD_ACTIVE, "the supervisor holds the robot"

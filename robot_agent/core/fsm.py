@@ -29,7 +29,7 @@ from msgspec.structs import replace
 from robot_agent.laws import common as laws
 from robot_agent.laws import phase_refs
 from robot_agent.laws.plan import Plan
-from shared.messages import Direction, Phase
+from shared.messages import AT_REST_PHASES, Direction, Phase  # AT_REST_PHASES: defined once, in shared
 from shared.profiles import RobotProfile
 
 # Landing after pitch-down ascend: once odometry puts the CoG this far past the
@@ -46,9 +46,6 @@ CLIMBING_PHASES = frozenset({
     Phase.PITCH_UP_ASCEND, Phase.NORMAL_CLIMBING_UP, Phase.PITCH_DOWN_ASCEND,
     Phase.DESCEND_READY, Phase.PITCH_UP_DESCEND, Phase.NORMAL_CLIMBING_DOWN, Phase.PITCH_DOWN_DESCEND,
 })
-# Phases in which the robot neither moves nor is armed: the supervisor's
-# ``armed_or_moving`` is False only here.
-AT_REST_PHASES = frozenset({Phase.IDLE, Phase.COMPLETED})
 FIRST_PHASE = {Direction.ASCEND: Phase.PITCH_UP_ASCEND, Direction.DESCEND: Phase.DESCEND_READY}
 
 
