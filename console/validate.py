@@ -14,11 +14,13 @@ from dataclasses import dataclass
 
 from robot_agent.laws.plan import Plan, plan
 from shared.messages import Direction, PlanPreview
-from shared.profiles import ProfileError, RobotProfile, stairs_from_values
+from shared.profiles import ProfileError, RobotProfile, StairProfile, field_range, stairs_from_values
+from shared.robot_geometry import longest_pitch
 
-# The stair profile's own field ranges (shared.profiles.StairProfile), in form units.
-PITCH_RANGE_MM = (10.0, 3000.0)
-STEPS_RANGE = (1, 200)
+# The stair profile's own field ranges, read off its field specs (shared.profiles.StairProfile):
+# the very ranges stairs_from_values checks the agent's SetStairs with. Form units = file units.
+PITCH_RANGE_MM = field_range(StairProfile, "pitch")
+STEPS_RANGE = field_range(StairProfile, "steps")
 
 
 @dataclass(frozen=True)
@@ -57,12 +59,6 @@ def check_incline(text: str, robot: RobotProfile) -> FieldResult:
     return FieldResult(math.radians(value))
 
 
-def max_pitch_m(robot: RobotProfile) -> float:
-    """The longest step pitch (m) the robot can span: its length L = l_f + l_m + l_r must be ≥ 2p."""
-    g = robot.geometry
-    return (g.l_f + g.l_m + g.l_r) / 2.0
-
-
 def check_pitch(text: str, robot: RobotProfile) -> FieldResult:
     """Step pitch p typed in millimetres → m: a stair's range, and L ≥ 2p for this robot."""
     value, err = _number(text, "pitch", "millimetres", "200")
@@ -71,7 +67,7 @@ def check_pitch(text: str, robot: RobotProfile) -> FieldResult:
     lo, hi = PITCH_RANGE_MM
     if not lo <= value <= hi:
         return FieldResult(None, f"pitch {value:g} mm is outside {lo:g} to {hi:g} mm")
-    longest = max_pitch_m(robot) * 1000.0
+    longest = longest_pitch(robot) * 1000.0  # L ≥ 2p, as the plan checks it
     if value > longest + 1e-9:
         return FieldResult(None, f"pitch {value:g} mm is too long for {robot.name}: its length "
                                  f"{2 * longest:.0f} mm spans at most {longest:.0f} mm (L ≥ 2p)")

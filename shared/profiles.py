@@ -40,6 +40,19 @@ def text(doc: str) -> Any:
     return field(metadata={"doc": doc})
 
 
+def field_range(cls: type, name: str) -> tuple[Any, Any]:
+    """The allowed range (lo, hi) of a numeric profile field, in its file unit, as its
+    :func:`spec` declares it: what the loader and :func:`stairs_from_values` check, so that a
+    form can check the same, e.g. ``field_range(StairProfile, "pitch") == (10, 3000)`` (mm).
+
+    KeyError for a field that does not exist or is not numeric.
+    """
+    for f in dataclasses.fields(cls):
+        if f.name == name and "lo" in f.metadata:
+            return f.metadata["lo"], f.metadata["hi"]
+    raise KeyError(f"{cls.__name__} has no numeric profile field {name!r}")
+
+
 # ---------------------------------------------------------------- robot profile
 
 

@@ -54,6 +54,13 @@ def main_body_centroid(robot: RobotProfile) -> Point:
     return (c.x_m, c.y_m)
 
 
+def longest_pitch(robot: RobotProfile) -> float:
+    """The longest step pitch p (m) the robot spans: its flat length L = l_f + l_m + l_r
+    must be at least 2p (paper §2.2, docs/conventions.md), so p ≤ L / 2."""
+    g = robot.geometry
+    return (g.l_f + g.l_m + g.l_r) / 2.0
+
+
 def total_mass(robot: RobotProfile) -> float:
     m = robot.masses
     return m.m_f + m.m_m + m.m_r

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from console.validate import check_direction, check_form, check_incline, check_pitch, check_steps, local_preview
+from robot_agent.laws.plan import plan
 from shared.messages import Direction
-from shared.profiles import load_robot
+from shared.profiles import ProfileError, load_robot, stairs_from_values
 
 KENAF = load_robot("kenaf")
 
@@ -20,6 +23,30 @@ def test_a_pitch_longer_than_half_the_robot_is_refused_with_the_limit():
     g = KENAF.geometry
     half_length_mm = (g.l_f + g.l_m + g.l_r) / 2.0 * 1000.0  # L ≥ 2p: Kenaf's L = 780 mm
     assert f"{half_length_mm:.0f} mm" in r.error and "L ≥ 2p" in r.error and "500" in r.error
+
+
+def test_the_pitch_and_steps_fields_refuse_what_the_agents_stairs_check_refuses():
+    # the stair profile's spec: pitch 10-3000 mm, steps 1-200; the form says so in those figures
+    long_robot = dataclasses.replace(KENAF, geometry=dataclasses.replace(KENAF.geometry, l_m=6.0))
+    for text, robot in (("10", KENAF), ("3000", long_robot)):
+        assert check_pitch(text, robot).ok
+        stairs_from_values(30, float(text), 4)  # the agent takes it too
+    for text in ("9.9", "3000.1"):
+        assert "outside 10 to 3000 mm" in check_pitch(text, long_robot).error
+        with pytest.raises(ProfileError):
+            stairs_from_values(30, float(text), 4)
+    assert check_steps("1").ok and check_steps("200").ok
+    assert "outside 1-200" in check_steps("201").error
+    with pytest.raises(ProfileError):
+        stairs_from_values(30, 200, 201)
+
+
+def test_the_form_and_the_plan_draw_l_ge_2p_at_the_same_pitch():
+    # Kenaf: L = 780 mm, so 390 mm is the longest pitch for the form and the plan alike
+    at, beyond = stairs_from_values(30, 390, 4), stairs_from_values(30, 390.5, 4)
+    assert check_pitch("390", KENAF).ok and not any("L >= 2p" in r for r in plan(KENAF, at, Direction.ASCEND).reasons)
+    assert "L ≥ 2p" in check_pitch("390.5", KENAF).error
+    assert any("L >= 2p" in r for r in plan(KENAF, beyond, Direction.ASCEND).reasons)
 
 
 def test_a_good_pitch_is_converted_to_metres():

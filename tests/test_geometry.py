@@ -138,6 +138,14 @@ def test_belt_angles_turn_with_the_body(tf, tr, pitch):
     assert wrapped(pitched.rear - level.rear + pitch) == pytest.approx(0.0, abs=1e-9)
 
 
+# ---------------------------------------------------------------- L ≥ 2p
+
+
+def test_longest_pitch_is_half_the_flat_length():
+    # Table 1: L = 155 + 470 + 155 = 780 mm, so L ≥ 2p allows p up to 390 mm
+    assert rg.longest_pitch(KENAF) == pytest.approx(0.390, abs=1e-12)
+
+
 # ---------------------------------------------------------------- centre of gravity
 
 

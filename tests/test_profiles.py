@@ -123,6 +123,22 @@ def test_paper_stairs_are_in_si():
     assert s.riser == "vertical"
 
 
+def test_field_range_is_the_spec_in_file_units_and_what_the_stairs_check_refuses():
+    # StairProfile declares pitch 10-3000 mm and steps 1-200 (its field specs)
+    assert profiles.field_range(profiles.StairProfile, "pitch") == (10, 3000)
+    assert profiles.field_range(profiles.StairProfile, "steps") == (1, 200)
+    assert profiles.field_range(profiles.Geometry, "l_f") == (1, 2000)
+    # the ends are what stairs_from_values (the agent's SetStairs check) allows and refuses
+    assert stairs_from_values(30, 10, 1).pitch == pytest.approx(0.010)
+    assert stairs_from_values(30, 3000, 200).steps == 200
+    for pitch_mm, steps in ((9.9, 4), (3000.1, 4), (200, 0), (200, 201)):
+        with pytest.raises(ProfileError):
+            stairs_from_values(30, pitch_mm, steps)
+    for cls, name in ((profiles.StairProfile, "riser"), (profiles.StairProfile, "nope")):
+        with pytest.raises(KeyError, match=name):
+            profiles.field_range(cls, name)
+
+
 def test_profiles_are_frozen():
     p = load_robot("kenaf")
     with pytest.raises(dataclasses.FrozenInstanceError):

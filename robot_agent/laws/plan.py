@@ -17,7 +17,7 @@ from robot_agent.laws import descend as dsc
 from robot_agent.laws.common import pitch_up_front_angle, pitch_up_rear_angle
 from shared.messages import Direction, PlanPreview
 from shared.profiles import RobotProfile, StairProfile
-from shared.robot_geometry import cog_offsets, taper_angles
+from shared.robot_geometry import cog_offsets, longest_pitch, taper_angles
 
 _FIXED_POINT_ITERATIONS = 8  # the CoG moves with the flipper it sets; converges to 1e-9 rad in ~4
 
@@ -176,7 +176,7 @@ class _Checks:
 
 def _basic_checks(robot: RobotProfile, stairs: StairProfile, ck: _Checks) -> bool:
     """Checks that need no law; False if the stairs are too degenerate to plan at all."""
-    g, c = robot.geometry, robot.controller
+    c = robot.controller
     ts, p, n = stairs.incline, stairs.pitch, stairs.steps
     if n < 1:
         ck.reasons.append(f"steps {n} breaks n >= 1: a flight needs at least one step")
@@ -187,9 +187,9 @@ def _basic_checks(robot: RobotProfile, stairs: StairProfile, ck: _Checks) -> boo
         ck.reasons.append(
             f"inclination {_deg(ts)} is outside this robot's range {_deg(c.incline_min)} to {_deg(c.incline_max)}"
         )
-    length = g.l_f + g.l_m + g.l_r
-    if length < 2.0 * p:
-        ck.reasons.append(f"pitch {_mm(p)} breaks L >= 2p: L = {_mm(length)} allows at most {_mm(length / 2.0)}")
+    longest = longest_pitch(robot)  # L / 2
+    if p > longest:
+        ck.reasons.append(f"pitch {_mm(p)} breaks L >= 2p: L = {_mm(2.0 * longest)} allows at most {_mm(longest)}")
     margin = support_margin(robot, ts)
     if margin <= p:
         ck.reasons.append(
