@@ -8,9 +8,17 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
 
-from shared.messages import STALE_AFTER_S, Direction, Event, HoldReason, Phase, PlanPreview
+from shared.messages import (
+    STALE_AFTER_S,
+    AscendPreview,
+    DescendPreview,
+    Direction,
+    Event,
+    HoldReason,
+    Phase,
+    PlanPreview,
+)
 
 # ---------------------------------------------------------------- numbers
 
@@ -151,26 +159,29 @@ def event_line(event: Event, received_epoch_s: float) -> str:
 
 # ---------------------------------------------------------------- plan preview
 
-# Preview value names (PlanPreview.values, SI with the unit in the suffix) worth
-# showing, in display order, with their labels and equations.
-PREVIEW_ROWS: tuple[tuple[str, str], ...] = (
+# The rows of each direction's preview, in display order: (field of its part, label with the
+# equation). Each name is a field of that direction's Struct (AscendPreview, DescendPreview:
+# SI, the unit in the suffix); tests/test_console_format.py fails if one is renamed.
+_NORMAL_ROWS = (  # both directions' normal climbing references
     ("normal_front_rad", "normal front flipper (eq. 5)"),
     ("normal_rear_rad", "normal rear flipper (eq. 5)"),
-    ("pitch_up_exit_pitch_rad", "pitch-up → normal at (eq. 9)"),
-    ("h_m", "free-fall margin h (eq. 10)"),
-    ("pitch_down_front_rad", "pitch-down front flipper (eq. 10)"),
-    ("pitch_down_rear_rad", "pitch-down rear flipper (eq. 12)"),
-    ("switch_distance_m", "pitch-down at travel (eq. 14)"),
-    ("ready_rear_rad", "descend-ready rear flipper (eq. 17)"),
-    ("ready_level_pitch_rad", "ready → pitch-up at (eq. 20)"),
-    ("normal_entry_pitch_rad", "pitch-up → normal at (eq. 26)"),
-    ("critical_pitch_rad", "critical pitch (eq. 28)"),
-    ("pitch_down_pitch_rad", "normal → pitch-down below (eq. 29)"),
 )
-ASCEND_ONLY = frozenset({"pitch_up_exit_pitch_rad", "h_m", "pitch_down_front_rad", "pitch_down_rear_rad",
-                         "switch_distance_m"})
-DESCEND_ONLY = frozenset({"ready_rear_rad", "ready_level_pitch_rad", "normal_entry_pitch_rad",
-                          "critical_pitch_rad", "pitch_down_pitch_rad"})
+PREVIEW_ROWS: dict[Direction, tuple[tuple[str, str], ...]] = {
+    Direction.ASCEND: _NORMAL_ROWS + (
+        ("pitch_up_exit_pitch_rad", "pitch-up → normal at (eq. 9)"),
+        ("h_m", "free-fall margin h (eq. 10)"),
+        ("pitch_down_front_rad", "pitch-down front flipper (eq. 10)"),
+        ("pitch_down_rear_rad", "pitch-down rear flipper (eq. 12)"),
+        ("switch_distance_m", "pitch-down at travel (eq. 14)"),
+    ),
+    Direction.DESCEND: _NORMAL_ROWS + (
+        ("ready_rear_rad", "descend-ready rear flipper (eq. 17)"),
+        ("ready_level_pitch_rad", "ready → pitch-up at (eq. 20)"),
+        ("normal_entry_pitch_rad", "pitch-up → normal at (eq. 26)"),
+        ("critical_pitch_rad", "critical pitch (eq. 28)"),
+        ("pitch_down_pitch_rad", "normal → pitch-down below (eq. 29)"),
+    ),
+}
 
 
 def preview_value(name: str, value: float) -> str:
@@ -186,28 +197,26 @@ def preview_value(name: str, value: float) -> str:
     return f"{value:g}"
 
 
-def preview_rows(values: Mapping[str, float], direction: Direction) -> list[tuple[str, str]]:
-    """(label, value) rows of a preview for one direction, in display order."""
-    other = DESCEND_ONLY if direction is Direction.ASCEND else ASCEND_ONLY
-    return [(label, preview_value(name, values[name])) for name, label in PREVIEW_ROWS
-            if name in values and name not in other]
+def preview_part(preview: PlanPreview, direction: Direction) -> AscendPreview | DescendPreview | None:
+    """The preview's plan of ``direction``; None when that direction was not planned."""
+    return preview.ascend if direction is Direction.ASCEND else preview.descend
+
+
+def preview_rows(preview: PlanPreview, direction: Direction) -> list[tuple[str, str]]:
+    """(label, value) rows of a preview for one direction, in display order; a value the
+    plan has not got (a refused direction's thresholds) has no row."""
+    part = preview_part(preview, direction)
+    if part is None:
+        return []
+    rows = [(name, label, getattr(part, name)) for name, label in PREVIEW_ROWS[direction]]
+    return [(label, preview_value(name, value)) for name, label, value in rows if value is not None]
 
 
 def reasons_for(preview: PlanPreview, direction: Direction) -> list[str]:
-    """The refusal reasons that concern ``direction``.
-
-    The agent merges both directions into one preview and prefixes a reason
-    that concerns one of them with ``"ascend: "`` or ``"descend: "``; a
-    reason without a prefix concerns both.
-    """
-    own, other = f"{direction.value}: ", f"{'descend' if direction is Direction.ASCEND else 'ascend'}: "
-    out = []
-    for r in preview.reasons:
-        if r.startswith(own):
-            out.append(r[len(own):])
-        elif not r.startswith(other):
-            out.append(r)
-    return out
+    """The refusal reasons that concern ``direction``: its plan's own; the preview's
+    reasons when that direction was not planned at all (the values are not stairs)."""
+    part = preview_part(preview, direction)
+    return list(preview.reasons if part is None else part.reasons)
 
 
 def stairs_summary(incline_rad: float, pitch_m: float, steps: int) -> str:
@@ -217,5 +226,6 @@ def stairs_summary(incline_rad: float, pitch_m: float, steps: int) -> str:
 
 
 def feasible_for(preview: PlanPreview, direction: Direction) -> bool:
-    """Whether the preview allows climbing in ``direction`` (see :func:`reasons_for`)."""
-    return preview.feasible and not reasons_for(preview, direction)
+    """Whether the preview allows climbing in ``direction``: its plan is there and feasible."""
+    part = preview_part(preview, direction)
+    return part is not None and part.feasible

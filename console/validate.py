@@ -147,7 +147,8 @@ def local_plan(robot: RobotProfile, form: StairsForm) -> Plan | PlanPreview:
         stairs = stairs_from_values(math.degrees(form.incline_rad), form.pitch_m * 1000.0, form.steps,
                                     name="console")
     except ProfileError as exc:
-        return PlanPreview(feasible=False, reasons=[str(exc)], values={})
+        return PlanPreview(feasible=False, reasons=[str(exc)], incline_rad=form.incline_rad, pitch_m=form.pitch_m,
+                           steps=form.steps, ascend=None, descend=None)
     return plan(robot, stairs, form.direction)
 
 

@@ -53,6 +53,8 @@ __all__ = [
     "ManualOverride",
     "Command",
     "COMMANDS",
+    "AscendPreview",
+    "DescendPreview",
     "PlanPreview",
     "Ack",
     "Heartbeat",
@@ -61,7 +63,7 @@ __all__ = [
 ]  # and encode, decode, ... from shared.wire, loaded on first use (__getattr__ at the end)
 
 SCHEMA_VERSION = 1
-MAX_PAYLOAD_BYTES = 8192  # msgpack on zenoh; the largest real message (an Ack with a plan) is < 2 kB
+MAX_PAYLOAD_BYTES = 8192  # msgpack on zenoh; the largest real message (an Ack with a plan) is < 4 kB
 MAX_JSON_BYTES = 4 * MAX_PAYLOAD_BYTES  # one JSON line in a file: floats and escapes grow in text
 
 # robot_id, operator_id, request_id: safe in logs, file names and zenoh key chunks.
@@ -323,12 +325,57 @@ COMMANDS: dict[str, type[_Command]] = {
 }
 
 
+class _DirectionPreview(_Wire, kw_only=True):
+    """One direction's plan of the stairs: feasible or why not, and what it will use (SI).
+
+    The normal climbing references exist for any stairs the plan could look at; a
+    value that needs the direction's laws is None when that direction is refused.
+    """
+
+    feasible: bool
+    reasons: list[str]  # why this direction is refused, each a sentence with its figures; [] when feasible
+    speed_mps: float  # main track speed, + = forward (ascend), - = backward (descend)
+    normal_front_rad: float  # front flipper in normal climbing, Δf, eq. (5)
+    normal_rear_rad: float  # rear flipper in normal climbing, Δr, eq. (5)
+
+
+class AscendPreview(_DirectionPreview, kw_only=True):
+    """Climbing up: thresholds and references of eqs. (9)-(14)."""
+
+    pitch_up_exit_pitch_rad: float | None  # pitch-up → normal climbing at pitch θs − e_p, eq. (9)
+    h_m: float | None  # free-fall margin h, eq. (10)
+    pitch_down_front_rad: float | None  # pitch-down front flipper, eq. (10)
+    pitch_down_rear_rad: float | None  # pitch-down rear flipper, eq. (12)
+    switch_distance_m: float | None  # normal → pitch-down at this travel, eq. (14)
+
+
+class DescendPreview(_DirectionPreview, kw_only=True):
+    """Climbing down: thresholds and references of eqs. (17)-(29)."""
+
+    ready_rear_rad: float | None  # descend-ready rear flipper θde, eq. (17)
+    ready_level_pitch_rad: float | None  # descend-ready → pitch-up at pitch −e_p, eq. (20)
+    normal_entry_pitch_rad: float | None  # pitch-up → normal climbing-down at pitch θs − e_p, eq. (26)
+    critical_pitch_rad: float | None  # eq. (28)
+    pitch_down_pitch_rad: float | None  # normal → pitch-down below this pitch, eq. (29)
+
+
 class PlanPreview(_Wire, kw_only=True):
-    """What the agent will do with the stairs it accepted (degrees/mm are for display only)."""
+    """What the agent will do with the stairs (SI; degrees/mm are for display only).
+
+    ``ascend`` and ``descend`` are each direction's plan, None for a direction not
+    planned (the console's local preview plans one; stairs that are not even stairs,
+    none). ``feasible`` is either direction's; ``reasons`` is every reason of a
+    refused direction, prefixed with it (``"descend: ..."``) unless both share it:
+    the list the Ack's text gives. Read a direction's own from its part.
+    """
 
     feasible: bool
     reasons: list[str]
-    values: dict[str, float]  # named thresholds and angles, SI
+    incline_rad: float  # θs
+    pitch_m: float  # p
+    steps: Int64  # n
+    ascend: AscendPreview | None
+    descend: DescendPreview | None
 
 
 class Ack(_Wire, kw_only=True):

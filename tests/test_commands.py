@@ -10,7 +10,6 @@ import math
 
 import pytest
 
-from robot_agent.core import commands
 from robot_agent.core import fsm
 from robot_agent.core.authority import Authority
 from robot_agent.core.commands import AgentState, Tick, handle
@@ -66,9 +65,12 @@ def test_set_stairs_accepts_the_paper_stairs_with_a_plan_preview():
     _, ack, _ = handle(in_control(), cmd(m.SetStairs, incline_rad=S30.incline, pitch_m=S30.pitch, steps=4), tick())
     assert st.stairs.incline == pytest.approx(S30.incline) and st.stairs.steps == 4
     assert ack.plan is not None and ack.plan.feasible and ack.plan.reasons == []
-    # the preview holds both directions' thresholds, SI, names ending in their unit
-    assert "switch_distance_m" in ack.plan.values and "critical_pitch_rad" in ack.plan.values
-    assert ack.plan.values["ascend_speed_mps"] > 0 > ack.plan.values["descend_speed_mps"]
+    # the preview holds both directions' plans, typed, SI: the stairs as sent, §6.2's speeds
+    pv = ack.plan
+    assert (pv.incline_rad, pv.pitch_m, pv.steps) == (pytest.approx(DEG(30)), pytest.approx(0.2), 4)
+    assert pv.ascend.feasible and pv.ascend.speed_mps == pytest.approx(0.05)  # 50 mm/s forward
+    assert pv.descend.feasible and pv.descend.speed_mps == pytest.approx(-0.05)  # 50 mm/s backward
+    assert pv.ascend.switch_distance_m > 0 and pv.descend.critical_pitch_rad > 0
     assert "feasible to ascend and descend" in ack.text
     assert wire.decode(wire.encode(ack), m.Ack) == ack  # fits on the wire
 
@@ -78,6 +80,9 @@ def test_set_stairs_refuses_a_pitch_that_breaks_l_ge_2p():
     assert ack.code is RefusalCode.INVALID_STAIRS
     assert "breaks L >= 2p" in ack.text and "390 mm" in ack.text  # L = 780 mm allows at most 390
     assert ack.plan is not None and not ack.plan.feasible
+    # the same reason for both directions: once in the text, unprefixed, and in each part
+    assert ack.text.count("breaks L >= 2p") == 1 and "ascend: " not in ack.text
+    assert all(any("breaks L >= 2p" in r for r in part.reasons) for part in (ack.plan.ascend, ack.plan.descend))
 
 
 def test_set_stairs_refuses_an_inclination_outside_the_robot_range():
@@ -150,6 +155,8 @@ def test_stairs_feasible_one_way_only_arm_that_way_only():
     s45 = load_stairs("paper-45-200")
     st, ack, _ = handle(in_control(), cmd(m.SetStairs, incline_rad=s45.incline, pitch_m=s45.pitch, steps=4), t)
     assert ack.accepted and "feasible to descend" in ack.text and "ascend: pitch-down ascend front" in ack.text
+    assert not ack.plan.ascend.feasible and ack.plan.descend.feasible and ack.plan.feasible
+    assert ack.plan.ascend.reasons[0].startswith("pitch-down ascend front flipper (eq. 10) needs -8")
     ack = refused(st, cmd(m.Arm, direction=Direction.ASCEND), t)
     assert ack.code is RefusalCode.INVALID_STAIRS and "outside the flipper range" in ack.text
     _, ack, _ = handle(st, cmd(m.Arm, direction=Direction.DESCEND), t)
@@ -260,10 +267,10 @@ def test_an_unknown_command_is_refused_by_name():
     assert "set_stairs" in ack.text  # lists the known ones
 
 
-def test_merged_preview_prefixes_the_refused_direction():
-    from robot_agent.laws.plan import plan
-
-    up = plan(KENAF, S30, Direction.ASCEND)
-    bad = plan(KENAF, dataclasses.replace(S30, pitch=0.45), Direction.DESCEND)
-    p = commands.merged_preview(up, bad)
-    assert p.feasible and p.reasons and all(r.startswith("descend: ") for r in p.reasons)
+def test_the_largest_plan_preview_fits_on_the_wire():
+    # a Kenaf whose flippers reach only -30°: both directions refused with flipper-range reasons,
+    # each reason in the Ack's text, its merged reasons and its direction's part
+    robot = dataclasses.replace(KENAF, flippers=dataclasses.replace(KENAF.flippers, angle_min=DEG(-30)))
+    t = msgspec.structs.replace(tick(), robot=robot)
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(51), pitch_m=3.0, steps=200), t)
+    assert ack.plan is not None and len(wire.encode(ack)) < m.MAX_PAYLOAD_BYTES

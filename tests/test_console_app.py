@@ -9,6 +9,7 @@ agent and simulator. Every wait is a bounded loop on a condition.
 from __future__ import annotations
 
 import asyncio
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -18,11 +19,13 @@ import zenoh
 
 from console.app import make_app
 from console.manual import Deadman, ManualDrive, ManualRates
+from robot_agent.laws.plan import merged_preview, plan
 from shared import keys
 from shared.messages import (
     Abort,
     Ack,
     Arm,
+    Direction,
     Heartbeat,
     HoldReason,
     ManualSetpoint,
@@ -35,6 +38,7 @@ from shared.messages import (
     TakeControl,
     Telemetry,
 )
+from shared.profiles import ProfileError, load_robot, stairs_from_values
 from shared.wire import decode, decode_command, encode
 
 pytestmark = pytest.mark.live
@@ -43,6 +47,16 @@ ROBOT = "fake-1"
 ME = "op-a"
 WAIT_S = 5.0
 SIZE = (120, 40)
+
+
+def agent_preview(cmd: SetStairs) -> PlanPreview | None:
+    """The preview the agent's Ack carries for these stairs: Kenaf's plan of both directions."""
+    try:
+        stairs = stairs_from_values(math.degrees(cmd.incline_rad), cmd.pitch_m * 1000.0, cmd.steps)
+    except ProfileError:
+        return None
+    kenaf = load_robot("kenaf")
+    return merged_preview(plan(kenaf, stairs, Direction.ASCEND), plan(kenaf, stairs, Direction.DESCEND))
 
 
 def telemetry(**kw) -> Telemetry:
@@ -96,7 +110,7 @@ class FakeRobot:
         self.received.append(cmd)
         tag = type(cmd).__struct_config__.tag
         code, text = self.refuse.get(tag, (RefusalCode.NONE, f"{tag} done"))
-        plan = PlanPreview(feasible=True, reasons=[], values={}) if isinstance(cmd, SetStairs) else None
+        plan = agent_preview(cmd) if isinstance(cmd, SetStairs) else None
         ack = Ack(request_id=cmd.request_id, command=tag, accepted=code is RefusalCode.NONE, code=code, text=text,
                   plan=plan)
         if ack.accepted and tag in self.after:

@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import math
 
+import dataclasses
+
+import msgspec
+
 from console import format as fmt
-from robot_agent.core.commands import merged_preview
-from robot_agent.laws.plan import plan
-from shared.messages import Direction, Phase
+from console.validate import StairsForm, local_preview
+from robot_agent.laws.plan import merged_preview, plan
+from shared.messages import AscendPreview, DescendPreview, Direction, Phase
 from shared.profiles import load_robot, stairs_from_values
 
 KENAF = load_robot("kenaf")
+PARTS = {Direction.ASCEND: AscendPreview, Direction.DESCEND: DescendPreview}
 
 
 def test_angles_show_in_degrees_with_sign_and_no_negative_zero():
@@ -70,25 +75,67 @@ def test_link_is_stale_only_beyond_half_a_second():
     assert fmt.link_text(None, None, False).startswith("NO ROBOT")
 
 
+def test_every_preview_row_names_a_field_of_its_directions_struct():
+    # a renamed field of AscendPreview / DescendPreview must fail here, not blank a row
+    for direction, rows in fmt.PREVIEW_ROWS.items():
+        fields = {f.name: f for f in msgspec.structs.fields(PARTS[direction])}
+        for name, _label in rows:
+            assert name in fields, f"{direction.value} row {name!r} is not a field of {PARTS[direction].__name__}"
+            assert fields[name].type in (float, float | None), name  # a number, shown by its unit suffix
+    assert set(fmt.PREVIEW_ROWS) == set(Direction)
+
+
 def test_preview_of_the_papers_stairs_shows_eq9_threshold_as_incline_minus_detection_error():
     stairs = stairs_from_values(30.0, 200.0, 4)
-    rows = dict(fmt.preview_rows(plan(KENAF, stairs, Direction.ASCEND).preview().values, Direction.ASCEND))
+    rows = dict(fmt.preview_rows(plan(KENAF, stairs, Direction.ASCEND).preview(), Direction.ASCEND))
     # eq. (9): normal climbing begins when the pitch reaches θs − e_p = 30° − 2.9°
     assert rows["pitch-up → normal at (eq. 9)"] == "+27.1°"
     assert rows["free-fall margin h (eq. 10)"] == "50 mm"  # the profile's h at 30°
+    assert rows["normal front flipper (eq. 5)"] == "+10.4°"  # Δf = asin((84 − 56) / 155)
     assert not any("eq. 28" in label for label in rows)  # descent rows stay out of an ascent
+    assert len(rows) == 7
 
 
-def test_reasons_of_the_agents_merged_preview_are_split_by_direction():
-    good = plan(KENAF, stairs_from_values(30.0, 200.0, 4), Direction.ASCEND)
-    bad = plan(KENAF, stairs_from_values(30.0, 370.0, 4), Direction.DESCEND)
-    preview = merged_preview(good, bad)  # the agent's own merge: refused descend reasons are prefixed
-    assert fmt.feasible_for(preview, Direction.ASCEND)
-    assert not fmt.feasible_for(preview, Direction.DESCEND)
-    reasons = fmt.reasons_for(preview, Direction.DESCEND)
-    assert reasons and all(not r.startswith("descend: ") for r in reasons)
-    assert any("falling backward" in r for r in reasons)
-    assert fmt.reasons_for(preview, Direction.ASCEND) == []
+def test_the_descent_rows_of_the_agents_preview():
+    stairs = stairs_from_values(30.0, 200.0, 4)
+    preview = merged_preview(plan(KENAF, stairs, Direction.ASCEND), plan(KENAF, stairs, Direction.DESCEND))
+    rows = dict(fmt.preview_rows(preview, Direction.DESCEND))
+    assert rows["descend-ready rear flipper (eq. 17)"] == "-36.0°"  # θde, §6.2
+    assert rows["ready → pitch-up at (eq. 20)"] == "-2.9°"  # −e_p
+    assert rows["pitch-up → normal at (eq. 26)"] == "+27.1°"  # θs − e_p
+    assert not any("eq. 10" in label for label in rows)  # ascent rows stay out of a descent
+    assert list(rows)[:2] == ["normal front flipper (eq. 5)", "normal rear flipper (eq. 5)"]
+
+
+def test_reasons_of_the_agents_merged_preview_are_each_directions_own():
+    # a Kenaf with slow flippers: the front cannot swing down within the lead, so ascend is refused
+    slow = dataclasses.replace(KENAF, flippers=dataclasses.replace(KENAF.flippers, max_rate=math.radians(20)))
+    stairs = stairs_from_values(30.0, 200.0, 4)
+    preview = merged_preview(plan(slow, stairs, Direction.ASCEND), plan(slow, stairs, Direction.DESCEND))
+    assert fmt.feasible_for(preview, Direction.DESCEND) and fmt.reasons_for(preview, Direction.DESCEND) == []
+    assert not fmt.feasible_for(preview, Direction.ASCEND)
+    (reason,) = fmt.reasons_for(preview, Direction.ASCEND)
+    assert reason.startswith("the front flipper needs 3.08 s to swing to -51.2°")  # no "ascend: " to strip
+    # the refused direction shows the rows that need no law (eq. 5) and no thresholds
+    assert [label for label, _ in fmt.preview_rows(preview, Direction.ASCEND)] == [
+        "normal front flipper (eq. 5)", "normal rear flipper (eq. 5)"]
+
+
+def test_reasons_shared_by_both_refused_directions_are_shown_for_each():
+    stairs = stairs_from_values(30.0, 370.0, 4)  # at 30° a 370 mm pitch risks a backward fall
+    preview = merged_preview(plan(KENAF, stairs, Direction.ASCEND), plan(KENAF, stairs, Direction.DESCEND))
+    for direction in Direction:
+        assert not fmt.feasible_for(preview, direction)
+        (reason,) = fmt.reasons_for(preview, direction)
+        assert "falling backward" in reason
+
+
+def test_values_that_are_not_stairs_have_no_plan_and_say_why():
+    preview = local_preview(KENAF, StairsForm(math.radians(30.0), 0.2, 0, Direction.ASCEND))  # no steps
+    assert preview.ascend is None and preview.descend is None
+    assert not fmt.feasible_for(preview, Direction.ASCEND) and fmt.preview_rows(preview, Direction.ASCEND) == []
+    (reason,) = fmt.reasons_for(preview, Direction.ASCEND)
+    assert "steps" in reason
 
 
 def test_stairs_summary_reads_as_the_confirm_question_wants():

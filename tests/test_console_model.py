@@ -9,8 +9,9 @@ import pytest
 
 from console.model import ConsoleView, Link, SentStairs, arm_allowed, local_refusal, prearm_checks
 from console.validate import StairsForm, local_preview
+from robot_agent.laws.plan import merged_preview, plan
 from shared.messages import Direction, HoldReason, Phase, SupervisorState, Telemetry
-from shared.profiles import load_robot
+from shared.profiles import load_robot, stairs_from_values
 
 KENAF = load_robot("kenaf")
 ME = "op-a"
@@ -103,6 +104,19 @@ def test_refused_stairs_and_an_infeasible_direction_block_arming():
     preview = local_preview(KENAF, bad_form)
     v = ready(form=bad_form, sent=SentStairs(bad_form.incline_rad, 0.37, 4, True, preview, ""))
     assert "falling backward" in failed(v)["plan"]
+
+
+def test_the_robots_preview_is_read_for_the_direction_in_the_form():
+    # Kenaf at 30° with a 10 mm pitch: up is fine; down, eq. (28)'s critical pitch (1.9°) is under e_p
+    stairs = stairs_from_values(30.0, 10.0, 4)
+    preview = merged_preview(plan(KENAF, stairs, Direction.ASCEND), plan(KENAF, stairs, Direction.DESCEND))
+    up = StairsForm(math.radians(30.0), 0.010, 4, Direction.ASCEND)
+    sent = SentStairs(up.incline_rad, up.pitch_m, up.steps, True, preview, "stairs set; feasible to ascend")
+    assert arm_allowed(ready(form=up, sent=sent))
+    down = ready(form=replace(up, direction=Direction.DESCEND), sent=sent)
+    assert not arm_allowed(down)
+    assert failed(down)["plan"] == ("descend refused: the switch to pitch-down descend would never fire: "
+                                    "eq. (28) gives critical pitch 1.9°, not above e_p = 2.9° (eq. 29)")
 
 
 def test_invalid_form_blocks_sending_the_stairs_with_the_fields_message():

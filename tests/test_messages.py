@@ -40,7 +40,19 @@ SAMPLES: dict[type, msgspec.Struct] = {
     m.ManualOverride: m.ManualOverride(request_id="r-3", operator_id="alice", enable=True),
     m.Ack: m.Ack(
         request_id="r-1", command="set_stairs", accepted=True, code=m.RefusalCode.NONE, text="ok",
-        plan=m.PlanPreview(feasible=True, reasons=[], values={"theta_f_rad": 0.4, "h_m": 0.05}),
+        plan=m.PlanPreview(
+            feasible=True, reasons=["descend: too steep"], incline_rad=0.52, pitch_m=0.2, steps=4,
+            ascend=m.AscendPreview(
+                feasible=True, reasons=[], speed_mps=0.05, normal_front_rad=0.18, normal_rear_rad=0.18,
+                pitch_up_exit_pitch_rad=0.47, h_m=0.05, pitch_down_front_rad=-0.89, pitch_down_rear_rad=-0.29,
+                switch_distance_m=0.54,
+            ),
+            descend=m.DescendPreview(  # refused: the values of its laws are None
+                feasible=False, reasons=["too steep"], speed_mps=-0.05, normal_front_rad=0.18,
+                normal_rear_rad=0.18, ready_rear_rad=None, ready_level_pitch_rad=None,
+                normal_entry_pitch_rad=None, critical_pitch_rad=None, pitch_down_pitch_rad=None,
+            ),
+        ),
     ),
     m.Heartbeat: m.Heartbeat(operator_id="alice", seq=9, stamp_s=12.5),
     m.ManualSetpoint: m.ManualSetpoint(
@@ -206,6 +218,21 @@ def test_unknown_field_inside_a_nested_struct_is_refused():
     fields = fields_of(m.Ack)
     fields["plan"]["cost"] = 1.0
     assert "unknown field `cost`" in refused(raw(fields), m.Ack, "invalid")
+    fields = fields_of(m.Ack)
+    fields["plan"]["ascend"]["cost"] = 1.0
+    assert "unknown field `cost` - at `$.plan.ascend`" in refused(raw(fields), m.Ack, "invalid")
+
+
+def test_a_plan_preview_names_each_value_and_refuses_a_missing_one():
+    fields = fields_of(m.Ack)
+    del fields["plan"]["ascend"]["h_m"]  # a refused plan sends None, never leaves a value out
+    assert "missing required field `h_m` - at `$.plan.ascend`" in refused(raw(fields), m.Ack, "invalid")
+    fields = fields_of(m.Ack)
+    fields["plan"]["descend"]["critical_pitch_rad"] = "0.29"
+    assert "`$.plan.descend.critical_pitch_rad`" in refused(raw(fields), m.Ack, "invalid")
+    fields = fields_of(m.Ack)
+    fields["plan"]["ascend"] = None  # a direction not planned
+    assert decode(raw(fields), m.Ack).plan.ascend is None
 
 
 @pytest.mark.parametrize(("items", "got"), [([0.0, 9.8], 2), ([0.0, 0.0, 9.8, 1.0], 4)])
@@ -261,9 +288,7 @@ def _float_paths(value: object, path: str = "$", keys: tuple = ()):
         yield path, keys
     elif isinstance(value, dict):
         for k, item in value.items():
-            # PlanPreview.values is a free dict (keys in brackets); every other dict is a Struct
-            step = f"[{k!r}]" if path.endswith(".values") else f".{k}"
-            yield from _float_paths(item, path + step, (*keys, k))
+            yield from _float_paths(item, f"{path}.{k}", (*keys, k))  # every dict is a Struct
     elif isinstance(value, (list, tuple)):
         for i, item in enumerate(value):
             yield from _float_paths(item, f"{path}[{i}]", (*keys, i))
@@ -292,7 +317,7 @@ def test_every_float_field_is_covered():
     paths = {(c.values[0].__name__, c.values[1]) for c in NONFINITE_CASES}
     assert ("SensorFrame", "$.accel_mps2[2]") in paths
     assert ("Telemetry", "$.heading_error_rad") in paths and ("Telemetry", "$.link_age_s") in paths
-    assert ("Ack", "$.plan.values['h_m']") in paths
+    assert ("Ack", "$.plan.ascend.h_m") in paths and ("Ack", "$.plan.incline_rad") in paths
     assert len([p for t, p in paths if t == "Telemetry"]) == 12
 
 

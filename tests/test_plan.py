@@ -10,7 +10,7 @@ import pytest
 from robot_agent.laws import common as laws
 from robot_agent.laws import phase_refs
 from robot_agent.laws.descend import PIState
-from robot_agent.laws.plan import plan, support_margin
+from robot_agent.laws.plan import merged_preview, plan, support_margin
 from shared import robot_geometry as rg
 from shared import stair_geometry as sg
 from shared.cli import main
@@ -171,27 +171,91 @@ def test_every_reason_is_listed_at_once():
 # ---------------------------------------------------------------- preview
 
 
-def test_preview_carries_si_values_and_survives_the_wire():
-    p = plan(KENAF, load_stairs("paper-30-200"), Direction.ASCEND)
-    pv = p.preview()
-    assert pv.feasible and pv.reasons == []
-    assert pv.values["switch_distance_m"] == p.ascend.switch_distance
-    assert pv.values["pitch_down_front_rad"] == p.ascend.pitch_down_front
-    assert pv.values["incline_rad"] == pytest.approx(DEG(30))
+# Kenaf by hand: taper angle Δ = asin((r_f − r_m) / l_f) = asin(28 / 155) for both flippers
+# (eq. 1, exact form: the lower belt in line with the main track's); §6.2: e_p = 2.9°, θde = −36°.
+TAPER = math.asin((84 - 56) / 155)
+E_P = DEG(2.9)
+ASCEND_LAW_VALUES = ("pitch_up_exit_pitch_rad", "h_m", "pitch_down_front_rad", "pitch_down_rear_rad",
+                     "switch_distance_m")
+DESCEND_LAW_VALUES = ("ready_rear_rad", "ready_level_pitch_rad", "normal_entry_pitch_rad", "critical_pitch_rad",
+                      "pitch_down_pitch_rad")
+
+
+def test_ascend_preview_carries_the_plan_in_si_and_survives_the_wire():
+    pv = plan(KENAF, load_stairs("paper-30-200"), Direction.ASCEND).preview()
+    assert pv.feasible and pv.reasons == [] and pv.descend is None  # one direction planned
+    assert (pv.incline_rad, pv.pitch_m, pv.steps) == (pytest.approx(DEG(30)), pytest.approx(0.2), 4)
+    a = pv.ascend
+    assert a.feasible and a.reasons == [] and a.speed_mps == pytest.approx(0.05)  # §6.2: 50 mm/s forward
+    assert a.normal_front_rad == pytest.approx(TAPER) and a.normal_rear_rad == pytest.approx(TAPER)  # eq. (5)
+    assert a.pitch_up_exit_pitch_rad == pytest.approx(DEG(30) - E_P)  # eq. (9): θs − e_p
+    assert a.h_m == pytest.approx(0.050)  # §6.2: h = 50 mm at 30°
+    assert math.degrees(a.pitch_down_front_rad) == pytest.approx(-51.8, abs=1.0)  # geometry.md's figure
+    assert a.pitch_down_rear_rad < TAPER  # eq. (12): rotated down from in line until it meets the flight
+    assert 0 < a.switch_distance_m < 4 * 0.2  # the switch fires before the flight's length is travelled
     back = msgspec.msgpack.decode(msgspec.msgpack.encode(pv), type=PlanPreview)
     assert back == pv
 
 
-def test_preview_of_a_refusal_has_the_reasons():
-    p = plan(KENAF, stairs_from_values(30, 500, 4), Direction.ASCEND)
-    pv = p.preview()
-    assert not pv.feasible and pv.reasons == list(p.reasons)
-    assert "switch_distance_m" not in pv.values
+def test_descend_preview_carries_the_thresholds_of_eqs_17_to_29():
+    pv = plan(KENAF, load_stairs("paper-30-200"), Direction.DESCEND).preview()
+    assert pv.feasible and pv.ascend is None
+    d = pv.descend
+    assert d.speed_mps == pytest.approx(-0.05)  # §6.2: 50 mm/s backward
+    assert d.normal_front_rad == pytest.approx(TAPER) and d.normal_rear_rad == pytest.approx(TAPER)  # eq. (5)
+    assert d.ready_rear_rad == pytest.approx(DEG(-36))  # eq. (17): θde
+    assert d.ready_level_pitch_rad == pytest.approx(-E_P)  # eq. (20)
+    assert d.normal_entry_pitch_rad == pytest.approx(DEG(30) - E_P)  # eq. (26)
+    assert 0 < d.critical_pitch_rad < DEG(30)  # eq. (28): between level and the stairs
+    assert d.pitch_down_pitch_rad == pytest.approx(d.critical_pitch_rad - E_P)  # eq. (29)
 
 
-def test_preview_omits_dropped_eq25():
-    pv = plan(KENAF, load_stairs("paper-45-200"), Direction.DESCEND).preview()
-    assert "normal_entry_front_rad" not in pv.values and "critical_pitch_rad" in pv.values
+def test_preview_of_a_refusal_has_its_reasons_and_no_law_values():
+    pv = plan(KENAF, stairs_from_values(30, 500, 4), Direction.ASCEND).preview()
+    a = pv.ascend
+    assert not pv.feasible and not a.feasible
+    assert "pitch 500 mm breaks L >= 2p: L = 780 mm allows at most 390 mm" in a.reasons
+    assert pv.reasons == a.reasons  # one direction planned: its reasons as they are, unprefixed
+    assert all(getattr(a, name) is None for name in ASCEND_LAW_VALUES)
+    assert a.normal_front_rad == pytest.approx(TAPER)  # eq. (5) needs no law: there for any stairs
+
+
+# ---------------------------------------------------------------- the agent's merged preview
+
+SLOW_FLIPPERS = with_flippers(max_rate=DEG(20))  # the front cannot swing to −51° within the 2 s lead
+
+
+def test_merged_preview_is_feasible_either_way_and_prefixes_only_the_refused_directions_reasons():
+    s30 = load_stairs("paper-30-200")
+    pv = merged_preview(plan(SLOW_FLIPPERS, s30, Direction.ASCEND), plan(SLOW_FLIPPERS, s30, Direction.DESCEND))
+    assert pv.feasible and not pv.ascend.feasible and pv.descend.feasible
+    (reason,) = pv.ascend.reasons
+    assert reason.startswith("the front flipper needs 3.08 s to swing")  # 61.6° at 20°/s
+    assert pv.reasons == [f"ascend: {reason}"]  # for the Ack's text
+    assert pv.descend.reasons == [] and pv.descend.ready_rear_rad == pytest.approx(DEG(-36))
+    assert all(getattr(pv.ascend, name) is None for name in ASCEND_LAW_VALUES)
+
+
+def test_merged_preview_of_stairs_both_directions_refuse():
+    # 500 mm breaks L >= 2p and risks a backward fall either way: shared reasons, unprefixed
+    s = stairs_from_values(30, 500, 4)
+    pv = merged_preview(plan(KENAF, s, Direction.ASCEND), plan(KENAF, s, Direction.DESCEND))
+    assert not pv.feasible and pv.ascend.reasons == pv.descend.reasons == pv.reasons
+    assert pv.reasons[0] == "pitch 500 mm breaks L >= 2p: L = 780 mm allows at most 390 mm"
+    assert all(getattr(pv.descend, name) is None for name in DESCEND_LAW_VALUES)
+    # flippers that reach only −30°: each direction refused for its own flipper, prefixed
+    narrow = with_flippers(angle_min=DEG(-30))
+    s30 = load_stairs("paper-30-200")
+    pv = merged_preview(plan(narrow, s30, Direction.ASCEND), plan(narrow, s30, Direction.DESCEND))
+    assert pv.reasons == ["ascend: " + pv.ascend.reasons[0], "descend: " + pv.descend.reasons[0]]
+    assert pv.ascend.reasons[0].startswith("pitch-down ascend front flipper (eq. 10) needs -51.2°")
+    assert pv.descend.reasons[0].startswith("descend-ready rear flipper (eq. 17) needs -36.0°")
+
+
+def test_merged_preview_takes_the_ascend_plan_first():
+    s30 = load_stairs("paper-30-200")
+    with pytest.raises(ValueError):
+        merged_preview(plan(KENAF, s30, Direction.DESCEND), plan(KENAF, s30, Direction.ASCEND))
 
 
 # ---------------------------------------------------------------- phase → references
@@ -259,7 +323,8 @@ def test_cli_refusal_exits_2_with_the_reasons(capsys):
 def test_cli_json_is_the_preview(capsys):
     assert main(["plan", "--stairs", "paper-45-200", "--direction", "descend", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["feasible"] is True and data["values"]["incline_rad"] == pytest.approx(DEG(45))
+    assert data["feasible"] is True and data["incline_rad"] == pytest.approx(DEG(45)) and data["ascend"] is None
+    assert data["descend"]["normal_entry_pitch_rad"] == pytest.approx(DEG(45 - 2.9))  # eq. (26): θs − e_p
 
 
 @pytest.mark.parametrize(

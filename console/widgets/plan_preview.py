@@ -26,7 +26,7 @@ class PlanPreviewPanel(Panel):
             t.append(f" REFUSED to {direction.value} ", "bold white on red")
             for r in reasons or ["the plan is refused"]:
                 t.append(f"\n • {r}", "red")
-        rows = fmt.preview_rows(preview.values, direction)
+        rows = fmt.preview_rows(preview, direction)
         for label, value in rows:
             t.append(f"\n  {label:<34}", "").append(f"{value:>9}", "cyan")
         self.put(t)

@@ -19,7 +19,7 @@ from msgspec.structs import replace
 from robot_agent.core import authority as auth
 from robot_agent.core import fsm
 from robot_agent.core.fsm import Course, FsmState, Trigger
-from robot_agent.laws.plan import Plan, plan
+from robot_agent.laws.plan import Plan, merged_preview, plan
 from robot_agent.core.supervisor import (
     SupervisorInputs,
     SupervisorLimits,
@@ -106,24 +106,6 @@ def _deg(rad: float) -> str:
 
 
 # ---------------------------------------------------------------- set stairs
-
-
-def merged_preview(ascend: Plan, descend: Plan) -> PlanPreview:
-    """One preview for both directions: feasible if either is; the reasons of a refused
-    direction prefixed with it; values of both (speed as ascend_/descend_speed_mps)."""
-    a, d = ascend.preview(), descend.preview()
-    if not ascend.feasible and not descend.feasible:
-        common = [r for r in a.reasons if r in d.reasons]
-        reasons = common + [f"ascend: {r}" for r in a.reasons if r not in common] \
-            + [f"descend: {r}" for r in d.reasons if r not in common]
-    else:
-        reasons = [f"{name}: {r}" for name, p in (("ascend", a), ("descend", d)) if not p.feasible
-                   for r in p.reasons]
-    values = {k: v for k, v in a.values.items() if k != "speed_mps"}
-    values.update({k: v for k, v in d.values.items() if k not in values and k != "speed_mps"})
-    values["ascend_speed_mps"] = ascend.speed
-    values["descend_speed_mps"] = descend.speed
-    return PlanPreview(feasible=ascend.feasible or descend.feasible, reasons=reasons, values=values)
 
 
 def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:

@@ -4,6 +4,9 @@ thresholds and reference angles (all SI)?
 ``plan(robot, stairs, direction)`` is pure. A refused plan lists every reason
 it found, each a sentence with the figures; a feasible plan carries what the
 stair FSM needs (robot_agent.laws.phase_refs reads it). Derivations: docs/laws.md.
+
+The wire's typed preview is built here too: :func:`merged_preview` of both
+directions' plans (the SetStairs Ack's), :meth:`Plan.preview` of one.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from typing import Callable
 from robot_agent.laws import ascend as asc
 from robot_agent.laws import descend as dsc
 from robot_agent.laws.common import pitch_up_front_angle, pitch_up_rear_angle
-from shared.messages import Direction, PlanPreview
+from shared.messages import AscendPreview, DescendPreview, Direction, PlanPreview
 from shared.profiles import RobotProfile, StairProfile
 from shared.robot_geometry import cog_offsets, longest_pitch, taper_angles
 
@@ -89,39 +92,66 @@ class Plan:
         return self.delta_r
 
     def preview(self) -> PlanPreview:
-        """The plan as the wire's PlanPreview: values in SI, names ending in their unit."""
-        values: dict[str, float] = {
-            "incline_rad": self.incline,
-            "pitch_m": self.pitch,
-            "steps": float(self.steps),
-            "speed_mps": self.speed,
-            "delta_f_rad": self.delta_f,
-            "delta_r_rad": self.delta_r,
-            "normal_front_rad": self.normal_front,
-            "normal_rear_rad": self.normal_rear,
-            "c_l_m": self.c_l,
-            "c_h_m": self.c_h,
-        }
-        for part in (self.ascend, self.descend):
-            if part is not None:
-                for name, unit in _UNITS[type(part)].items():
-                    v = getattr(part, name)
-                    if v is not None:
-                        values[f"{name}_{unit}" if unit else name] = float(v)
-        return PlanPreview(feasible=self.feasible, reasons=list(self.reasons), values=values)
+        """This plan alone as the wire's PlanPreview (the other direction None; its reasons
+        as they are): the console's local preview and ``stairpilot plan --json``."""
+        up = self.direction is Direction.ASCEND
+        return PlanPreview(
+            feasible=self.feasible, reasons=list(self.reasons), incline_rad=self.incline, pitch_m=self.pitch,
+            steps=self.steps, ascend=ascend_preview(self) if up else None,
+            descend=None if up else descend_preview(self),
+        )
 
 
-_UNITS: dict[type, dict[str, str]] = {
-    AscendPlan: {
-        "h": "m", "pitch_up_exit_pitch": "rad", "edge_offset": "m", "pitch_down_front": "rad",
-        "fall_pitch": "rad", "pitch_down_rear": "rad", "cog_over_edge_travel": "m",
-        "normal_entry_offset": "m", "switch_lead": "m", "switch_distance": "m", "front_swing_time": "s",
-    },
-    DescendPlan: {
-        "ready_rear": "rad", "ready_pitch": "rad", "ready_level_pitch": "rad", "normal_entry_front": "rad",
-        "normal_entry_pitch": "rad", "critical_pitch": "rad", "pitch_down_pitch": "rad", "k_p": "", "k_i": "",
-    },
-}
+def ascend_preview(p: Plan) -> AscendPreview:
+    """An ascend plan as the preview's ascend part: SI, None where a refused plan has no value."""
+    if p.direction is not Direction.ASCEND:
+        raise ValueError(f"ascend_preview of a {p.direction.value} plan")
+    a = p.ascend
+    return AscendPreview(
+        feasible=p.feasible, reasons=list(p.reasons), speed_mps=p.speed,
+        normal_front_rad=p.normal_front, normal_rear_rad=p.normal_rear,
+        pitch_up_exit_pitch_rad=None if a is None else a.pitch_up_exit_pitch,
+        h_m=None if a is None else a.h,
+        pitch_down_front_rad=None if a is None else a.pitch_down_front,
+        pitch_down_rear_rad=None if a is None else a.pitch_down_rear,
+        switch_distance_m=None if a is None else a.switch_distance,
+    )
+
+
+def descend_preview(p: Plan) -> DescendPreview:
+    """A descend plan as the preview's descend part: SI, None where a refused plan has no value."""
+    if p.direction is not Direction.DESCEND:
+        raise ValueError(f"descend_preview of an {p.direction.value} plan")
+    d = p.descend
+    return DescendPreview(
+        feasible=p.feasible, reasons=list(p.reasons), speed_mps=p.speed,
+        normal_front_rad=p.normal_front, normal_rear_rad=p.normal_rear,
+        ready_rear_rad=None if d is None else d.ready_rear,
+        ready_level_pitch_rad=None if d is None else d.ready_level_pitch,
+        normal_entry_pitch_rad=None if d is None else d.normal_entry_pitch,
+        critical_pitch_rad=None if d is None else d.critical_pitch,
+        pitch_down_pitch_rad=None if d is None else d.pitch_down_pitch,
+    )
+
+
+def merged_preview(ascend: Plan, descend: Plan) -> PlanPreview:
+    """The agent's one preview of the stairs, both directions' plans (what a SetStairs Ack carries).
+
+    Feasible if either direction is. ``reasons`` (the list the Ack's text gives): every reason of
+    a refused direction prefixed with it (``"descend: ..."``); when both are refused, a reason they
+    share comes first and unprefixed. Each direction's own reasons stay unprefixed in its part.
+    """
+    up, down = ascend_preview(ascend), descend_preview(descend)  # ValueError if swapped
+    if not ascend.feasible and not descend.feasible:
+        common = [r for r in ascend.reasons if r in descend.reasons]
+        reasons = common + [f"ascend: {r}" for r in ascend.reasons if r not in common] \
+            + [f"descend: {r}" for r in descend.reasons if r not in common]
+    else:
+        reasons = [f"{p.direction.value}: {r}" for p in (ascend, descend) if not p.feasible for r in p.reasons]
+    return PlanPreview(
+        feasible=ascend.feasible or descend.feasible, reasons=reasons, incline_rad=ascend.incline,
+        pitch_m=ascend.pitch, steps=ascend.steps, ascend=up, descend=down,
+    )
 
 
 def _deg(rad: float) -> str:
