@@ -19,7 +19,7 @@ from msgspec.structs import replace
 from robot_agent.core import authority as auth
 from robot_agent.core import fsm
 from robot_agent.core.fsm import Course, FsmState, Trigger
-from robot_agent.laws.plan import Plan, plan
+from robot_agent.laws.plan import Plan, merged_preview, plan
 from robot_agent.core.supervisor import (
     SupervisorInputs,
     SupervisorLimits,
@@ -29,7 +29,7 @@ from robot_agent.core.supervisor import (
     reset_refusal,
 )
 from shared import messages as m
-from shared.messages import Ack, Direction, EventKind, Phase, PlanPreview, RefusalCode
+from shared.messages import AT_REST_PHASES, Ack, Direction, EventKind, Phase, PlanPreview, RefusalCode
 from shared.profiles import ProfileError, RobotProfile, StairProfile, stairs_from_values
 
 
@@ -108,26 +108,8 @@ def _deg(rad: float) -> str:
 # ---------------------------------------------------------------- set stairs
 
 
-def merged_preview(ascend: Plan, descend: Plan) -> PlanPreview:
-    """One preview for both directions: feasible if either is; the reasons of a refused
-    direction prefixed with it; values of both (speed as ascend_/descend_speed_mps)."""
-    a, d = ascend.preview(), descend.preview()
-    if not ascend.feasible and not descend.feasible:
-        common = [r for r in a.reasons if r in d.reasons]
-        reasons = common + [f"ascend: {r}" for r in a.reasons if r not in common] \
-            + [f"descend: {r}" for r in d.reasons if r not in common]
-    else:
-        reasons = [f"{name}: {r}" for name, p in (("ascend", a), ("descend", d)) if not p.feasible
-                   for r in p.reasons]
-    values = {k: v for k, v in a.values.items() if k != "speed_mps"}
-    values.update({k: v for k, v in d.values.items() if k not in values and k != "speed_mps"})
-    values["ascend_speed_mps"] = ascend.speed
-    values["descend_speed_mps"] = descend.speed
-    return PlanPreview(feasible=ascend.feasible or descend.feasible, reasons=reasons, values=values)
-
-
 def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
-    if state.fsm.phase not in fsm.AT_REST_PHASES:
+    if state.fsm.phase not in AT_REST_PHASES:
         return refuse(state, cmd, RefusalCode.NOT_IDLE,
                       f"set_stairs refused: the stairs can only change at rest (idle or completed), "
                       f"not in {state.fsm.phase.value}")
@@ -167,7 +149,7 @@ def _level_problem(tick: Tick) -> str:
 
 def _arm(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
     problems: list[tuple[RefusalCode, str]] = []
-    if state.fsm.phase not in fsm.AT_REST_PHASES:
+    if state.fsm.phase not in AT_REST_PHASES:
         problems.append((RefusalCode.NOT_IDLE, f"the robot is in {state.fsm.phase.value}, not idle"))
     if not motion_allowed(state.supervisor):
         problems.append((RefusalCode.HOLD_ACTIVE, "the supervisor holds the robot"
