@@ -20,7 +20,7 @@ import rerun.blueprint as rrb
 
 from shared.errors import UserError
 from shared.profiles import StairProfile
-from shared.rerun_target import RerunTarget
+from shared.rerun_target import DEFAULT_VIEWER_PORT, RerunTarget
 from shared.stair_geometry import profile
 
 APPLICATION_ID = "stairpilot"
@@ -61,7 +61,7 @@ def open_recording(
     if target.kind == "spawn" and not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
         warn("rerun: no display here (DISPLAY and WAYLAND_DISPLAY are unset), so no viewer is spawned; "
              "record with --rerun save=FILE.rrd and open it with `rerun FILE.rrd`, or start "
-             "`rerun --serve-grpc --bind 127.0.0.1` and use --rerun connect=127.0.0.1:9876")
+             f"`rerun --serve-grpc --bind 127.0.0.1` and use --rerun connect=127.0.0.1:{DEFAULT_VIEWER_PORT}")
         return None
     if target.kind == "connect" and not _listening(target.where):
         warn(f"rerun: no viewer listens at {target.where}; start one first (`rerun`, or "
