@@ -62,8 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     module.add_arguments(parser)
     logs.add_log_arguments(parser)
     args = parser.parse_args(argv[1:])
-    logs.setup(args.log_level)
     try:
+        logs.setup(args.log_level)
         return int(module.run(args) or 0)
     except UserError as exc:
         print(f"stairpilot {name}: error: {exc}", file=sys.stderr)

@@ -39,13 +39,19 @@ class _StderrHandler(logging.StreamHandler):
 
 
 def add_log_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--log-level", default=DEFAULT_LEVEL, choices=LEVELS, metavar="LEVEL",
+    p.add_argument("--log-level", default=DEFAULT_LEVEL, metavar="LEVEL",
                    help=f"what this process logs on stderr: {', '.join(LEVELS)} (default {DEFAULT_LEVEL}); "
                         "zenoh's own log: set RUST_LOG (e.g. RUST_LOG=zenoh=info)")
 
 
 def setup(level: str = DEFAULT_LEVEL) -> None:
-    """Log ``stairpilot.*`` at ``level`` to stderr in the one format; zenoh's log if RUST_LOG asks."""
+    """Log ``stairpilot.*`` at ``level`` to stderr in the one format; zenoh's log if RUST_LOG asks.
+
+    UserError (one line) for a level that is not one of LEVELS."""
+    if level not in LEVELS:
+        from shared.errors import UserError
+
+        raise UserError(f"--log-level {level!r} is not a level; use one of {', '.join(LEVELS)}")
     root = logging.getLogger("stairpilot")
     root.setLevel(getattr(logging, level.upper()))
     if not any(getattr(h, "_stairpilot", False) for h in root.handlers):
