@@ -27,6 +27,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "mission": ("robot_agent.mission.cli", "run a scripted stair mission on the simulated robot"),
     "console": ("console.cli", "open the operator console (Textual TUI)"),
     "sim": ("robot_agent.drivers.sim.cli", "run the simulated robot as a zenoh driver node (real time)"),
+    "driver": ("robot_agent.drivers.ros2.cli", "run a real robot's hardware driver: ros2 (a ROS 2 robot over rmw_zenoh)"),
     "agent": ("robot_agent.node.cli", "run the robot agent (autonomy core) as a zenoh node"),
     "monitor": ("console.monitor.cli", "headless remote monitoring: status line per second, events, recording"),
     "demo": ("console.demo.cli", "start the simulated robot and agent, and open the console on them"),

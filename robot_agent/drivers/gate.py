@@ -53,6 +53,17 @@ def check_command(payload: bytes, limits: CommandLimits) -> ActuatorCommand | st
         cmd: ActuatorCommand = decode(payload, ActuatorCommand)
     except WireError as exc:
         return str(exc)
+    return check_values(cmd, limits)
+
+
+def check_values(cmd: ActuatorCommand, limits: CommandLimits) -> ActuatorCommand | str:
+    """``cmd``, or one line saying why its values are refused: a non-finite number, a track
+    speed beyond the profile's limit, a flipper target outside the flipper range. For a
+    command built by the driver itself (e.g. from a robot's own messages), not decoded."""
+    for name in ("track_left_mps", "track_right_mps", "flipper_front_rad", "flipper_rear_rad"):
+        value = getattr(cmd, name)
+        if not math.isfinite(value):
+            return f"{name} = {value!r} is not a finite number"
     v = limits.max_track_mps + LIMIT_TOLERANCE
     for side, speed in (("left", cmd.track_left_mps), ("right", cmd.track_right_mps)):
         if abs(speed) > v:
@@ -90,7 +101,18 @@ class CommandGate:
 
     def offer(self, payload: bytes, tick: int) -> str | None:
         """Judge one payload received before ``tick``; None if accepted, else the reason."""
-        result = check_command(payload, self.limits)
+        return self._judged(check_command(payload, self.limits), tick)
+
+    def offer_command(self, cmd: ActuatorCommand, tick: int) -> str | None:
+        """Judge one command the driver built itself (values only); None if accepted, else the reason."""
+        return self._judged(check_values(cmd, self.limits), tick)
+
+    def refuse(self, reason: str) -> str:
+        """Count a command the driver could not even read (e.g. a robot message that does not
+        decode); returns ``reason``. The last valid command stays in force."""
+        return self._judged(reason, 0)  # type: ignore[return-value]
+
+    def _judged(self, result: ActuatorCommand | str, tick: int) -> str | None:
         if isinstance(result, str):
             self.refused += 1
             self.last_refusal = result

@@ -10,7 +10,9 @@ Directions, with the profile's ``[ros2]`` table (:class:`Ros2Mapping`, SI):
   ``TwistStamped``) for the tracks and a ``std_msgs/Float64MultiArray`` or
   ``trajectory_msgs/JointTrajectory`` for the flipper position targets
   (:func:`command_messages`);
-* and back, for a mock robot: :func:`track_speeds`, :func:`flipper_targets`.
+* and back, for a mock robot: :func:`track_speeds`, :func:`twist_track_speeds`,
+  :func:`flipper_targets` (commands in), :func:`robot_messages` (a frame out as
+  the robot's Imu and JointState).
 
 Conventions (docs/hardware-contract.md, docs/ros2.md):
 
@@ -51,6 +53,9 @@ __all__ = [
     "CommandMessages",
     "command_messages",
     "flipper_targets",
+    "twist_track_speeds",
+    "joint_names",
+    "robot_messages",
     "joint_positions",
     "sensor_frame",
     "SensorMerger",
@@ -167,8 +172,40 @@ def flipper_targets(msg: Any, m: Ros2Mapping) -> tuple[float, float]:
     )
 
 
+def twist_track_speeds(msg: Any, m: Ros2Mapping) -> tuple[float, float]:
+    """A Twist or TwistStamped -> (left, right) belt speeds (m/s): what a mock robot's base does."""
+    tw = msg.twist if _typename(msg) == T.TWIST_STAMPED else msg
+    return track_speeds(float(tw.linear.x), float(tw.angular.z), m.tread)
+
+
 def _typename(msg: Any) -> str:
     return type(msg).__msgtype__
+
+
+# ---------------------------------------------------------------- a mock robot's sensors
+
+
+def joint_names(m: Ros2Mapping) -> tuple[str, str, str, str]:
+    """The four joints in the order a mock robot's JointState lists them: left, right, front, rear."""
+    return (m.track_left_joint, m.track_right_joint, m.flipper_front_joint, m.flipper_rear_joint)
+
+
+def robot_messages(frame: SensorFrame, m: Ros2Mapping, stamp_ns: int, imu_frame_id: str = "imu_link") -> tuple[Any, Any]:
+    """What a robot publishes for one sample: ``(Imu, JointState)``, both stamped ``stamp_ns``.
+
+    The inverse of :func:`sensor_frame` with the track joints' origin at 0: joint
+    angle = sign × belt / sprocket radius; flipper joint = sign × (contract − offset).
+    A NaN reading stays NaN (CDR carries it): the driver passes it on as the contract says.
+    """
+    r = m.sprocket_radius
+    positions = (
+        m.track_left_sign * frame.track_left_m / r,
+        m.track_right_sign * frame.track_right_m / r,
+        joint_flipper_angle(frame.flipper_front_rad, m.flipper_front_sign, m.flipper_front_offset),
+        joint_flipper_angle(frame.flipper_rear_rad, m.flipper_rear_sign, m.flipper_rear_offset),
+    )
+    imu = T.imu(stamp_ns, frame.accel_mps2, frame.gyro_radps, frame_id=imu_frame_id)
+    return imu, T.joint_state(stamp_ns, joint_names(m), positions)
 
 
 # ---------------------------------------------------------------- sensors
