@@ -37,6 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--recording-id", metavar="ID",
                    help="rerun recording id (give the agent the same one to log into one recording)")
     p.add_argument("--duration", metavar="S", help="stop after this much simulated time in seconds")
+    p.add_argument("--ros2", action="store_true",
+                   help="speak the robot's ROS 2 topics (rmw_zenoh; the profile's [ros2] table) instead of the "
+                        "hardware contract's keys: a mock of a ROS 2 robot for `stairpilot driver ros2`")
     add_zenoh_arguments(p)
 
 
@@ -63,8 +66,15 @@ def run(args: argparse.Namespace) -> int:
         if duration <= 0:
             raise UserError(f"--duration must be more than 0 s, got {args.duration!r}")
     target = parse_rerun(args.rerun)
+    hardware: dict = {}
+    if args.ros2:
+        from robot_agent.drivers.ros2.mapping import require_mapping
+        from robot_agent.drivers.sim.ros2_node import Ros2Hardware
+
+        require_mapping(robot)  # one line, exit 2, for a profile without [ros2]
+        hardware["hardware"] = Ros2Hardware
     config, port = zenoh_target(args)
     with stop_on_signals() as stop:
         return main(config, robot, stairs, args.robot_id or robot.name, seed, noise=noise, placement=placement,
                     heading_error_rad=math.radians(heading_deg), zenoh_port=port, rerun=target,
-                    recording_id=args.recording_id, duration_s=duration, stop=stop)
+                    recording_id=args.recording_id, duration_s=duration, stop=stop, **hardware)

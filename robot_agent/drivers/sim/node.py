@@ -23,7 +23,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import zenoh
 
@@ -64,6 +64,39 @@ def _say(line: str) -> None:
     LOG.info(line)
 
 
+class Hardware(Protocol):
+    """The robot side of the node's wire: how frames go out and commands come in. The
+    loop stays the same whatever it is (the contract's msgpack keys, or ROS 2 topics)."""
+
+    def publish(self, frame: SensorFrame) -> None: ...  # WireError: the frame was not sent
+    def offer(self, gate: CommandGate, item: object, tick: int) -> str | None: ...  # the gate's verdict
+    def close(self) -> None: ...
+
+
+class ContractHardware:
+    """The hardware contract (docs/hardware-contract.md): SensorFrame out on ``hw/sensors``,
+    ActuatorCommand in on ``hw/actuators``, both msgpack (shared.wire)."""
+
+    def __init__(self, session: zenoh.Session, robot_id: str, robot: RobotProfile, queue: HandoverQueue) -> None:
+        self._pub = session.declare_publisher(keys.sensors(robot_id), congestion_control=zenoh.CongestionControl.DROP,
+                                              priority=zenoh.Priority.REAL_TIME, express=False)
+        # the callback only queues the bytes: decoding and judging happen in the loop
+        self._sub = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(s.payload.to_bytes()))
+
+    @staticmethod
+    def where(robot: RobotProfile, robot_id: str) -> str:
+        return keys.sensors(robot_id)
+
+    def publish(self, frame: SensorFrame) -> None:
+        self._pub.put(encode(frame))
+
+    def offer(self, gate: CommandGate, item: object, tick: int) -> str | None:
+        return gate.offer(item, tick)  # type: ignore[arg-type]
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
 def main(
     config: zenoh.Config | None,
     robot: RobotProfile,
@@ -79,13 +112,15 @@ def main(
     recording_id: str | None = None,
     duration_s: float | None = None,
     stop: threading.Event | None = None,
+    hardware: type = ContractHardware,
 ) -> int:
     """Run the driver node until ``stop`` is set or ``duration_s`` of simulation time (s) passed.
 
     ``config``: the zenoh configuration (e.g. a ``--zenoh-config`` file); None joins
     this machine's loopback peers through the rendezvous ``zenoh_port``
     (:func:`shared.zenoh_config.open_local_session`). ``heading_error_rad``: ϕ at
-    t = 0 (rad). Bad arguments raise UserError. Returns the exit status (0).
+    t = 0 (rad). ``hardware``: the wire to the agent's side, a class like
+    :class:`ContractHardware` (the default). Bad arguments raise UserError. Returns the exit status (0).
     """
     try:
         robot_id = keys.check_robot_id(robot_id)
@@ -107,10 +142,10 @@ def main(
             sink = f"{rerun.kind} {rerun.where}".strip()
             where = f"; rerun recording {recording_id} ({sink})" if rec is not None else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} on stairs {stairs.name} ({placement}), "
-                     f"seed {seed}, noise {noise}; sensors on {keys.sensors(robot_id)} at "
+                     f"seed {seed}, noise {noise}; sensors on {hardware.where(robot, robot_id)} at "
                      f"{robot.imu.rate:g} Hz{where}")
             report = run_node(session, sim, robot_id, first, stop, logger=logger, duration_s=duration_s,
-                              on_ready=lambda: _say(ready))
+                              on_ready=lambda: _say(ready), hardware=hardware)
     finally:
         if rec is not None:
             close_recording(rec, rerun)
@@ -129,6 +164,7 @@ def run_node(
     duration_s: float | None = None,
     on_ready: Callable[[], None] = lambda: None,
     clock: Callable[[], float] = time.monotonic,
+    hardware: type = ContractHardware,
 ) -> NodeReport:
     """The real-time loop on an open session, after ``sim.reset`` returned ``first``."""
     robot, dt = sim.robot, sim.dt
@@ -142,8 +178,6 @@ def run_node(
     # on 6 mod 8 (at 200 Hz), so no tick carries more than one group (≈ 0.3 ms each)
 
     token = session.liveliness().declare_token(keys.sim_alive(robot_id))  # held until the session closes
-    pub_sensors = session.declare_publisher(keys.sensors(robot_id), congestion_control=zenoh.CongestionControl.DROP,
-                                            priority=zenoh.Priority.REAL_TIME, express=False)
     pub_truth = session.declare_publisher(keys.truth(robot_id), congestion_control=zenoh.CongestionControl.DROP,
                                           priority=zenoh.Priority.DATA_LOW)
     pub_status = session.declare_publisher(keys.sim_status(robot_id),
@@ -152,8 +186,7 @@ def run_node(
     pub_failures = session.declare_publisher(keys.sim_failures(robot_id),
                                              congestion_control=zenoh.CongestionControl.BLOCK,
                                              reliability=zenoh.Reliability.RELIABLE)
-    # the callback only queues the bytes: decoding and judging happen in the loop
-    commands = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(s.payload.to_bytes()))
+    hw: Hardware = hardware(session, robot_id, robot, queue)
     if logger is not None:
         logger.log_static()
 
@@ -166,7 +199,7 @@ def run_node(
     def publish(frame: SensorFrame) -> None:
         nonlocal frames, unencodable
         try:
-            pub_sensors.put(encode(frame))
+            hw.publish(frame)
             frames += 1
         except WireError as exc:  # a NaN reading (a fault injection, a blown-up model): not sent
             unencodable += 1
@@ -199,7 +232,7 @@ def run_node(
         late.add(max(0.0, sched.start_tick(t0).late_s))
         k += 1
         for payload in queue.drain():
-            reason = gate.offer(payload, k)
+            reason = hw.offer(gate, payload, k)
             if reason is not None and (held := refusals.admit(sim.t)) is not None:
                 more = f" ({held} more refused since the last line)" if held else ""
                 _say(f"refused actuator command: {reason}{more}")
@@ -239,7 +272,7 @@ def run_node(
 
     final = status(clock() - start)
     pub_status.put(encode_status(final))
-    commands.undeclare()
+    hw.close()
     token.undeclare()
     counts = {"frames_published": frames, "commands_valid": gate.valid, "commands_refused": gate.refused,
               "commands_dropped": queue.dropped, "failures": reported_failures,
