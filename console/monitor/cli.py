@@ -3,8 +3,11 @@
 Prints one status line per robot per second and every event as it arrives on
 stdout; notes (ready, robots, the closing summary) go to stderr. Optionally
 records every event (``--events FILE.jsonl``) and every telemetry message and
-event (``--record FILE.rrd``). Runs until ``--duration`` has passed, Ctrl-C or
-SIGTERM; the recordings are flushed and closed on every one of these.
+event (``--record FILE.rrd``), or one robot's telemetry, events, sensor
+frames and actuator commands as a ROS 2 MCAP file (``--mcap FILE.mcap``,
+shared.mcap_tap: only then does it subscribe the robot's ``hw/`` keys). Runs
+until ``--duration`` has passed, Ctrl-C or SIGTERM; the recordings are flushed
+and closed on every one of these.
 
 Exit 0 when it ran, 2 for bad arguments (one line).
 """
@@ -23,6 +26,7 @@ from console.monitor.monitor import run_monitor
 from console.monitor.record import JsonlEventLog, RerunLog
 from shared.proc import stop_on_signals
 from shared.logs import node_logger
+from shared.mcap_tap import McapTap, check_mcap_path
 from shared.zenoh_config import add_zenoh_arguments, session_from_args
 
 LOG = node_logger("monitor")  # "stairpilot.monitor: ready (...)" once subscribed: tests and scripts wait for it
@@ -32,6 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot-id", metavar="ID", help="monitor only this robot (default: every robot found)")
     p.add_argument("--record", metavar="FILE.rrd", help="record telemetry and events to a rerun file")
     p.add_argument("--events", metavar="FILE.jsonl", help="record every event, one JSON line each")
+    p.add_argument("--mcap", metavar="FILE.mcap",
+                   help="record the robot's telemetry, events, sensor frames and actuator commands as ROS 2 MCAP "
+                        "(needs --robot-id; subscribes its 200 Hz hw/ keys)")
     p.add_argument("--duration", metavar="S", help="stop after S seconds (default: until Ctrl-C or SIGTERM)")
     add_zenoh_arguments(p)
 
@@ -61,6 +68,13 @@ def _checked_args(args: argparse.Namespace) -> tuple[str | None, float | None]:
     if args.record is not None and args.events is not None \
             and Path(args.record).resolve() == Path(args.events).resolve():
         raise UserError("--record and --events name the same file; give two files")
+    if args.mcap is not None:
+        if robot_id is None:
+            raise UserError("--mcap records one robot's sensor frames and commands; name it with --robot-id")
+        others = [Path(f).resolve() for f in (args.record, args.events) if f is not None]
+        if Path(args.mcap).resolve() in others:
+            raise UserError("--mcap names the same file as --record or --events; give another file")
+        check_mcap_path("--mcap", args.mcap)
     return robot_id, duration
 
 
@@ -73,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         if args.record is not None:
             sinks.append(stack.enter_context(closing(RerunLog(args.record))))
         session = stack.enter_context(session_from_args(args))
+        tap = stack.enter_context(McapTap(session, robot_id, args.mcap)) if args.mcap is not None else None
         stop = stack.enter_context(stop_on_signals())  # the loop ends within POLL_S, the recordings close
         what = f"robot {robot_id}" if robot_id else "every robot"
         result = run_monitor(
@@ -81,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
         )
     for line in result.state.summary_lines():
         LOG.info(line)
+    if tap is not None:
+        LOG.info(tap.summary())
     if result.tap_overflows:
         LOG.warning("%d message(s) dropped: the loop fell behind", result.tap_overflows)
     for sink in sinks:

@@ -83,6 +83,10 @@ def format_result(cfg: MissionConfig, r: MissionResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    live_only = [flag for flag, given in (("--ros2", getattr(args, "ros2", False)),
+                                          ("--mcap", getattr(args, "mcap", None) is not None)) if given]
+    if live_only and not getattr(args, "live", False):
+        raise UserError(f"{' and '.join(live_only)} only with --live (a lockstep mission has no zenoh traffic)")
     if getattr(args, "live", False):
         from robot_agent.mission import live as mission_live
 

@@ -7,7 +7,11 @@ by ``mission_cli.format_result`` or as JSON with the keys of ``RESULT_KEYS``),
 but sent through :class:`shared.client.StairpilotClient` to a real-time
 ``stairpilot sim`` and ``stairpilot agent``. Without ``--robot-id`` the command
 starts both as child processes (stopped on exit, Ctrl-C included); with it, it
-drives the robot already running under that id.
+drives the robot already running under that id. With ``--ros2`` the simulator
+child speaks the robot's ROS 2 topics (``sim --ros2``) and a third child,
+``stairpilot driver ros2``, bridges them to the agent, as on a ROS 2 robot.
+``--mcap FILE`` records the robot's telemetry, events, sensor frames and
+actuator commands as ROS 2 MCAP while the mission runs (shared.mcap_tap).
 
 Figures come from the simulator's truth topic when it is there (peak
 acceleration, free fall, roll, heading, final pitch, clearance) and are NaN
@@ -49,6 +53,8 @@ from shared import keys
 from shared.client import HeartbeatPacer, StairpilotClient
 from shared.discovery import wait_for_queryable
 from shared.errors import UserError
+from shared.logs import node_logger
+from shared.mcap_tap import McapTap, check_mcap_path
 from shared.messages import Direction, EventKind, GroundTruthFailure, Phase, SupervisorState, WireError
 from shared.proc import ChildProcess, stairpilot_argv
 from shared.wire import decode
@@ -58,6 +64,7 @@ POLL_S = 0.01  # the operator loop's period (heartbeats are paced by HeartbeatPa
 READY_TIMEOUT_S = 90.0  # child start-up: imports alone take seconds on a loaded machine
 LINK_TIMEOUT_S = 10.0  # then until commands are served and telemetry shows fresh sensors
 FRESH_LINK_S = 0.05  # telemetry link age that says the agent hears the driver
+LOG = node_logger("mission")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -70,6 +77,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rerun", default="off", metavar="MODE",
                    help=f"live: rerun logging of the children: {RERUN_CHOICES} (save=F.rrd: agent F.rrd, "
                         "simulator F.sim.rrd)")
+    g.add_argument("--ros2", action="store_true",
+                   help="live: the simulator speaks ROS 2 (sim --ros2) and `stairpilot driver ros2` bridges it "
+                        "to the agent (a third child)")
+    g.add_argument("--mcap", metavar="FILE.mcap",
+                   help="live: record telemetry, events, sensor frames and actuator commands as ROS 2 MCAP")
     add_zenoh_arguments(p)
 
 
@@ -228,7 +240,8 @@ def _rerun_args(text: str, recording_id: str) -> tuple[list[str], list[str]]:
 
 def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfig, robot_id: str,
                    zenoh_flags: list[str], log_dir: Path) -> ChildProcess:
-    """Start the simulator and the agent (stopped when ``stack`` closes); the simulator is returned."""
+    """Start the simulator and the agent, and with ``args.ros2`` the ROS 2 driver between them
+    (all stopped when ``stack`` closes); the simulator is returned."""
     if args.stairs:
         stairs_arg = args.stairs
     else:
@@ -237,16 +250,23 @@ def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfi
         stairs_arg = str(stairs_file)
     heading = cfg.heading_error_rad if cfg.heading_error_rad is not None else initial_heading_error(cfg.seed, cfg.noise)
     agent_rerun, sim_rerun = _rerun_args(args.rerun, f"mission-{robot_id}")
+    ros2 = getattr(args, "ros2", False)
     sim = ChildProcess(stairpilot_argv(
         "sim", "--robot", args.robot, "--stairs", stairs_arg, "--seed", str(cfg.seed), "--noise", cfg.noise,
         "--placement", cfg.direction.value, "--heading-error", repr(math.degrees(heading)), "--robot-id", robot_id,
-        *sim_rerun, *zenoh_flags), name="sim", log_dir=log_dir)
+        *sim_rerun, *zenoh_flags, *(["--ros2"] if ros2 else [])), name="sim", log_dir=log_dir)
+    children = [sim]
+    if ros2:
+        children.append(ChildProcess(stairpilot_argv(
+            "driver", "ros2", "--robot", args.robot, "--robot-id", robot_id, *zenoh_flags), name="driver",
+            log_dir=log_dir))
     agent = ChildProcess(stairpilot_argv(
         "agent", "--robot", args.robot, "--robot-id", robot_id, *agent_rerun, *zenoh_flags,
         *([] if cfg.shock_mitigation else ["--no-shock-mitigation"])), name="agent", log_dir=log_dir)
-    for child in (sim, agent):
+    children.append(agent)
+    for child in children:
         stack.enter_context(child)
-    for child in (sim, agent):
+    for child in children:
         child.wait_for_line(r"ready", READY_TIMEOUT_S)
     return sim
 
@@ -272,6 +292,11 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
             keys.check_robot_id(args.robot_id)
         except keys.BadRobotId as exc:
             raise UserError(f"--robot-id: {exc}") from None
+    if getattr(args, "ros2", False) and args.robot_id is not None:
+        raise UserError("--ros2 says which children to start; with --robot-id none are started (drop one)")
+    mcap = getattr(args, "mcap", None)
+    if mcap is not None:
+        check_mcap_path("--mcap", mcap)
     robot_id = args.robot_id or f"mission-{os.getpid()}"
     config, port = zenoh_target(args)
     if config is not None:
@@ -280,6 +305,9 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
         zenoh_flags, opener = ["--zenoh-port", str(port)], lambda: open_local_session(port)
     with ExitStack() as stack:
         session = stack.enter_context(opener())
+        if mcap is not None:  # closed after the children stopped: their last commands are in it
+            tap = stack.enter_context(McapTap(session, robot_id, mcap))
+            stack.callback(lambda: LOG.info(tap.summary()))
         truth = TruthWatch()
         stack.callback(session.declare_subscriber(keys.truth(robot_id), truth.on_sample).undeclare)
         failures = FailureWatch()
