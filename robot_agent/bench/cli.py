@@ -270,6 +270,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--aborts", type=int, default=200, help="latency: aborts to time (default 200)")
     parser.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
                         help="latency: the agent's actuator congestion control (default drop)")
+    parser.add_argument("--ros2", action="store_true",
+                        help="latency: through `stairpilot driver ros2` to a stand-in ROS 2 robot, timed at both "
+                             "ends (the agent's command and the robot's zero Twist)")
     parser.add_argument("--seeds", default="0-19", help="missions: seeds, e.g. 0-19 or 0,3,5-7 (default 0-19)")
     parser.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
                         help="missions: sensor noise preset (default: default)")

@@ -15,6 +15,13 @@ trip is reported beside it.
 Next to it, zenoh's own one-way latency in the same run: ping-pong with an
 echo child process (``python -m robot_agent.bench.latency echo``), one way =
 round trip / 2, same payload size as a sensor frame.
+
+With ``--ros2`` the robot is a ROS 2 one: a ``stairpilot driver ros2`` child
+between the agent and a stand-in ROS 2 robot in this process
+(:mod:`robot_agent.bench.ros2_standin`). Each abort is then timed at both ends
+in the same trial: the agent's stop command arriving on ``hw/actuators`` (the
+direct path, as without ``--ros2``) and the zero Twist arriving on the robot's
+``cmd_vel`` (through the driver).
 """
 
 from __future__ import annotations
@@ -173,6 +180,7 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
     robot, stairs = load_robot(args.robot), load_stairs(args.stairs)
     port, robot_id = free_port(), f"bench-{os.getpid()}"
     qos = getattr(args, "actuator_qos", "drop")
+    ros2 = getattr(args, "ros2", False)
     zenoh_flags = ["--zenoh-port", str(port)]
     with ExitStack() as stack:
         session = stack.enter_context(open_session(make_config(listen_port=port)))
@@ -182,7 +190,21 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
             "agent", "--robot", args.robot, "--robot-id", robot_id, "--actuator-qos", qos, *zenoh_flags), name="agent"))
         echo.wait_for_line("echo ready", READY_TIMEOUT_S)
         agent.wait_for_line("ready", READY_TIMEOUT_S)
-        driver = StandInDriver(session, robot, robot_id).start()
+        if ros2:  # the agent -> driver ros2 -> a ROS 2 robot; both ends watched here
+            from robot_agent.bench.ros2_standin import ActuatorWatch, StandInRosRobot
+            from robot_agent.drivers.ros2.mapping import require_mapping
+
+            require_mapping(robot)
+            bridge = stack.enter_context(ChildProcess(stairpilot_argv(
+                "driver", "ros2", "--robot", args.robot, "--robot-id", robot_id, *zenoh_flags), name="driver"))
+            bridge.wait_for_line("ready", READY_TIMEOUT_S)
+            ros_robot = StandInRosRobot(session, robot).start()
+            stack.callback(ros_robot.close)
+            driver: Any = ActuatorWatch(session, robot_id)
+            ends = [driver, ros_robot]
+        else:
+            driver = StandInDriver(session, robot, robot_id).start()
+            ends = [driver]
         stack.callback(driver.close)
         client = stack.enter_context(StairpilotClient(session, robot_id, "bench"))
         wait_for_link(session, client, robot_id)
@@ -198,6 +220,7 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
             if not setup.accepted:
                 raise UserError(f"bench latency: {setup.describe()}")
         stops: list[float] = []
+        ros_stops: list[float] = []
         acks: list[float] = []
         failed: list[str] = []
         for i in range(aborts):
@@ -205,22 +228,34 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
             steps = ([client.reset] if i else []) + [lambda: client.arm(Direction.ASCEND), client.start]
             results = [step() for step in steps]
             bad = [r.describe() for r in results if not r.accepted]
-            if bad or not _wait(lambda: driver.moving, TRIAL_TIMEOUT_S, beat):
+            if bad or not _wait(lambda: all(e.moving for e in ends), TRIAL_TIMEOUT_S, beat):
                 failed.append("; ".join(bad) or "the tracks were never commanded to move")
                 client.abort()
                 continue
             t0 = time.perf_counter()
-            driver.watch_stop(t0)
+            for end in ends:
+                end.watch_stop(t0)
             result = client.abort()
-            if not result.accepted or not _wait(lambda: driver.stopped_at is not None, TRIAL_TIMEOUT_S, beat):
+            if not result.accepted or not _wait(lambda: all(e.stopped_at is not None for e in ends),
+                                                TRIAL_TIMEOUT_S, beat):
                 failed.append(result.describe() if not result.accepted else "no stop command arrived")
                 continue
             stops.append(driver.stopped_at - t0)  # type: ignore[operator]
+            if ros2:
+                ros_stops.append(ends[1].stopped_at - t0)
             acks.append(result.elapsed_s)
         one_way = ping_pong(session, f"bench/{robot_id}")
     if not stops:
         raise UserError(f"bench latency: no abort was timed ({failed[:3]})")
     stop_q = _quantiles(stops)
+    ros2_figures: dict[str, Any] = {}
+    if ros2:
+        twist_q = _quantiles(ros_stops)
+        ros2_figures = {
+            "abort_to_twist": twist_q,  # the zero Twist at the ROS 2 robot, through `driver ros2`
+            "ros2_p99_over_direct": round(twist_q["p99_ms"] / stop_q["p99_ms"], 2),
+            "ros2_p50_extra_ms": round(twist_q["p50_ms"] - stop_q["p50_ms"], 3),
+        }
     return {
         "target": "latency",
         "robot": robot.name,
@@ -229,8 +264,10 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         "failed": len(failed),
         "failures": failed[:5],
         "actuator_qos": qos,
+        "ros2": ros2,
         "control_rate_hz": robot.supervisor.control_rate,
         "abort_to_actuator": stop_q,
+        **ros2_figures,
         "abort_ack_round_trip": _quantiles(acks),
         "zenoh_one_way": _quantiles(one_way) if one_way else None,
         "target_p99_ms": LATENCY_TARGET_P99_S * 1e3,
