@@ -99,11 +99,22 @@ def test_undecodable_messages_are_counted_and_make_no_frame():
     assert "sensor_msgs/msg/JointState" in b.last_error and "\n" not in b.last_error
 
 
-def test_without_a_joint_state_the_readings_are_nan_never_guessed():
+def test_frames_wait_for_the_first_joint_state_then_a_missing_one_is_nan_never_guessed():
     b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
-    frame = b.on_imu(imu_bytes(T0), None)
-    assert math.isnan(frame.track_left_m) and math.isnan(frame.flipper_front_rad)
-    assert b.counts.frames_nonfinite == 1 and b.counts.attachment_errors == 1  # no attachment: used anyway
+    # at the start the IMU often comes first: nothing is sent (a NaN would latch a hold at once)
+    assert b.on_imu(imu_bytes(T0), None) is None and b.on_imu(imu_bytes(T0 + 5 * MS), None) is None
+    assert b.counts.frames_held_back == 2 and not b.started
+    assert b.why_no_frame() == "no JointState has arrived on /joint_states"
+    b.on_joint_state(js_bytes(T0 + 10 * MS, names=["left_sprocket_joint", "front_flipper_joint"]), None)
+    assert b.on_imu(imu_bytes(T0 + 10 * MS), None) is None
+    assert "has no joint right_sprocket_joint, rear_flipper_joint" in b.why_no_frame()
+    b.on_joint_state(js_bytes(T0 + 15 * MS), None)
+    first = b.on_imu(imu_bytes(T0 + 15 * MS), None)
+    assert first is not None and first.seq == 0 and b.started  # seq counts the frames sent
+    # then the joint states stop: 25 ms later (limit 20 ms) the readings are NaN, and sent
+    frame = b.on_imu(imu_bytes(T0 + 40 * MS), None)
+    assert frame.seq == 1 and math.isnan(frame.track_left_m) and math.isnan(frame.flipper_front_rad)
+    assert b.counts.frames_nonfinite == 1 and b.counts.attachment_errors == 7  # 5 IMU + 2 joint states without one: used anyway
     with pytest.raises(WireError):
         encode(frame)
     sent = frame_payload(frame)  # the contract: NaN sent with a plain msgpack encoder
@@ -123,6 +134,7 @@ def test_gaps_in_the_attachment_sequence_count_as_lost_samples_per_publisher():
     assert watch.lost == 2
     b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
     for i, seq in enumerate((1, 2, 4)):
+        b.on_joint_state(js_bytes(T0 + i * 5 * MS), attachment(seq))
         b.on_imu(imu_bytes(T0 + i * 5 * MS), attachment(seq))
     assert b.counts.imu_lost == 1 and b.counts.imu_received == 3
 
@@ -243,6 +255,13 @@ class FakeRobot:
         ):
             session.declare_subscriber(key, self._recorder(which))
 
+    def wait_for_the_driver(self, session) -> None:
+        """Until the driver's two subscriptions are known here (else the first samples go nowhere)."""
+        from shared.discovery import wait_for_subscriber
+
+        for pub in (self.js, self.imu):
+            assert wait_for_subscriber(session, pub.key, 5.0)
+
     def _recorder(self, which):
         def on_sample(s):
             self.samples[which].append((s.payload.to_bytes(), s.attachment.to_bytes(), time.monotonic()))
@@ -302,12 +321,13 @@ def test_the_node_announces_itself_and_bridges_both_ways(driver_in_process):
     robot = FakeRobot(agent_side)
     frames: list[SensorFrame] = []
     agent_side.declare_subscriber(keys.sensors("drv-test"), lambda s: frames.append(decode(s.payload, SensorFrame)))
-    time.sleep(0.3)  # the driver's subscriptions reach this session
+    robot.wait_for_the_driver(agent_side)
     for i in range(20):
         robot.send(T0 + i * 5 * MS)
         time.sleep(0.005)
-    assert wait_for(lambda: len(frames) == 20), len(frames)
-    assert [f.seq for f in frames] == list(range(20))
+    # the very first Imu may overtake the first JointState (two keys: no order between them): held back
+    assert wait_for(lambda: len(frames) >= 19) and len(frames) <= 20, len(frames)
+    assert [f.seq for f in frames] == list(range(len(frames)))
     assert frames[-1].stamp_s == pytest.approx((T0 + 19 * 5 * MS) / 1e9)
     assert (frames[-1].flipper_front_rad, frames[-1].flipper_rear_rad) == (0.4, -0.1)
 
@@ -344,9 +364,10 @@ def test_the_node_announces_itself_and_bridges_both_ways(driver_in_process):
 def test_the_report_counts_what_arrived_and_what_did_not_decode(driver_in_process):
     _robot_side, agent_side, _ready, stop = driver_in_process
     robot = FakeRobot(agent_side)
-    time.sleep(0.3)
-    for i in range(10):
+    robot.wait_for_the_driver(agent_side)
+    for i in range(10):  # at the robot's rate (zenoh does not order samples of two keys for us)
         robot.send(T0 + i * 5 * MS)
+        time.sleep(0.005)
     robot.imu.put(b"\x00\x01\x00\x00 not an Imu")
     robot.imu.put(imu_bytes(T0 + 9 * 5 * MS))  # its stamp does not advance: dropped, counted
     time.sleep(0.5)
@@ -354,6 +375,8 @@ def test_the_report_counts_what_arrived_and_what_did_not_decode(driver_in_proces
     robot.node.close()
     c = report.counts
     assert (c["imu_received"], c["imu_decode_errors"], c["imu_stamps_not_advancing"]) == (12, 1, 1)
-    assert (c["frames_published"], c["joint_states_received"], c["imu_lost"], c["attachment_errors"]) == (10, 10, 0, 0)
+    # the very first Imu may overtake the first JointState (two keys: no order between them): held back
+    assert c["frames_published"] + c["frames_held_back"] == 10 and c["frames_held_back"] <= 1
+    assert (c["joint_states_received"], c["imu_lost"], c["attachment_errors"]) == (10, 0, 0)
     line = report.line()
-    assert "imu decode errors 1" in line and "frames published 10" in line and "\n" not in line
+    assert "imu decode errors 1" in line and f"frames published {c['frames_published']}" in line and "\n" not in line

@@ -81,6 +81,7 @@ class StandInRosRobot(_StopWatch):
         self._js = self.node.publisher(m.joint_states_topic, T.JOINT_STATE, **sensor)
         self._imu = self.node.publisher(m.imu_topic, T.IMU, **sensor)
         self._cmd_vel_type, self._flipper_type = M.cmd_vel_typename(m), M.flipper_command_typename(m)
+        M.warm_up(m)  # rosbags' codecs now: built at the first samples they would delay them ~10 ms
         self.node.subscription(m.cmd_vel_topic, self._cmd_vel_type, self._on_cmd_vel)
         self.node.subscription(m.flipper_command_topic, self._flipper_type, self._on_flipper)
         self._flippers = (STAND_IN_FLIPPER_RAD, STAND_IN_FLIPPER_RAD)

@@ -57,6 +57,7 @@ __all__ = [
     "joint_names",
     "robot_messages",
     "joint_positions",
+    "warm_up",
     "sensor_frame",
     "SensorMerger",
 ]
@@ -305,3 +306,19 @@ class SensorMerger:
         frame = sensor_frame(self.seq, imu, js, m, origin)
         self.seq += 1
         return frame
+
+
+def warm_up(m: Ros2Mapping) -> None:
+    """Build rosbags' codecs of the four message types now: each is generated on first use
+    (≈ 10 ms per type here, more on a loaded machine), which would delay the first samples
+    of a real-time stream past the agent's 15 ms stale limit."""
+    from shared.ros2.cdr import deserialize, serialize
+
+    zero = SensorFrame(seq=0, stamp_s=0.0, accel_mps2=(0.0, 0.0, 0.0), gyro_radps=(0.0, 0.0, 0.0),
+                       track_left_m=0.0, track_right_m=0.0, flipper_front_rad=0.0, flipper_rear_rad=0.0)
+    imu, js = robot_messages(zero, m, 0)
+    out = command_messages(ActuatorCommand(seq=0, stamp_s=0.0, track_left_mps=0.0, track_right_mps=0.0,
+                                           flipper_front_rad=0.0, flipper_rear_rad=0.0), m)
+    for msg, typename in ((imu, T.IMU), (js, T.JOINT_STATE), (out.cmd_vel, out.cmd_vel_type),
+                          (out.flipper, out.flipper_type)):
+        deserialize(serialize(msg, typename), typename)

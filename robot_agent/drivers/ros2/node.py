@@ -19,7 +19,13 @@ gate; no zenoh, no clock): tests feed it bytes.
   :class:`mapping.SensorMerger`: one frame per IMU sample with the newest
   joint state at or before its stamp; missing readings are NaN (sent with a
   plain msgpack encoder, as the contract says, so the agent holds
-  ``sensor_nonfinite`` rather than trusting a made-up value). Undecodable
+  ``sensor_nonfinite`` rather than trusting a made-up value) — except at the
+  start: frames are held back until the first one with every joint reading
+  (the first IMU samples often come before the first joint state, and a NaN
+  then would latch a hold before anybody asked for anything; nothing sent
+  is what the agent expects of a driver that is not ready). The frames'
+  ``seq`` counts what was sent, from 0. A driver that still sends nothing
+  after a second of IMU samples says which joint is missing. Undecodable
   messages are counted and logged (one line a second at most); gaps in the
   attachment's sequence numbers are counted as samples lost before the driver.
 * **Commands**: every payload goes through the command gate
@@ -84,8 +90,9 @@ class BridgeCounts:
     joint_states_received: int = 0
     joint_state_decode_errors: int = 0
     attachment_errors: int = 0  # samples without rmw_zenoh's attachment (used all the same)
-    frames: int = 0  # sensor frames made
+    frames: int = 0  # sensor frames made (to be sent)
     frames_nonfinite: int = 0  # of those, with a NaN reading (a joint state missing or too old)
+    frames_held_back: int = 0  # IMU samples before the first frame with every joint reading: not sent
 
 
 class SequenceWatch:
@@ -113,6 +120,8 @@ class Bridge:
         self.counts = BridgeCounts()
         self.last_error = ""
         self.last_frame: SensorFrame | None = None
+        self.started = False  # a frame with every joint reading was made: from now on every sample is sent
+        self._last_joint_names: list[str] | None = None
         self._imu_seq = SequenceWatch()
         self._cmd_vel_type = M.cmd_vel_typename(mapping)
 
@@ -145,6 +154,12 @@ class Bridge:
         frame = self.merger.on_imu(imu)
         if frame is None:
             return None
+        if not self.started:
+            if not _joints_finite(frame):
+                c.frames_held_back += 1
+                return None
+            self.started = True
+        frame = msgspec.structs.replace(frame, seq=c.frames)  # the frames sent, counted from 0
         c.frames += 1
         if not _finite(frame):
             c.frames_nonfinite += 1
@@ -161,7 +176,20 @@ class Bridge:
             c.joint_state_decode_errors += 1
             self.last_error = str(exc)
             return
+        self._last_joint_names = list(js.name)
         self.merger.on_joint_state(js)
+
+    def why_no_frame(self) -> str:
+        """Why no frame was sent yet (for a line in the log)."""
+        m = self.mapping
+        if self._last_joint_names is None:
+            return f"no JointState has arrived on {m.joint_states_topic}"
+        missing = [j for j in M.joint_names(m) if j not in self._last_joint_names]
+        if missing:
+            return (f"the JointState on {m.joint_states_topic} has no joint {', '.join(missing)} "
+                    f"(it has {', '.join(self._last_joint_names) or 'none'}); see the profile's [ros2] joint names")
+        return (f"no JointState on {m.joint_states_topic} is at most {m.joint_state_max_age * 1e3:g} ms older "
+                f"than the IMU samples (are both stamped on the same clock?)")
 
     # ------------------------------------------------------------ commands
 
@@ -191,6 +219,10 @@ class Bridge:
         if math.isfinite(cmd.flipper_front_rad) and math.isfinite(cmd.flipper_rear_rad):
             msgs.append(("flipper", serialize(out.flipper, out.flipper_type)))
         return msgs
+
+
+def _joints_finite(f: SensorFrame) -> bool:
+    return all(math.isfinite(v) for v in (f.track_left_m, f.track_right_m, f.flipper_front_rad, f.flipper_rear_rad))
 
 
 def _finite(f: SensorFrame) -> bool:
@@ -264,6 +296,7 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
     domain = m.domain_id if domain_id is None else domain_id
     ns = m.namespace if namespace is None else namespace
     bridge = Bridge(robot, m, _ticks(COMMAND_TIMEOUT_S))
+    M.warm_up(m)  # rosbags' codecs now, not at the first samples
     sensors: HandoverQueue = HandoverQueue(SENSOR_QUEUE_LENGTH)
     commands: HandoverQueue = HandoverQueue()
     wake = threading.Event()
@@ -300,6 +333,7 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
     wakeups = late = 0
     period = 1.0 / robot.imu.rate
     was_stopped = True
+    said_no_frame = False
 
     def publish(cmd: ActuatorCommand) -> None:
         for which, cdr in bridge.messages_for(cmd, clock_ns()):
@@ -356,6 +390,10 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
                     sent["frames_published"] += 1
                 elif bridge.counts.imu_decode_errors > errs:
                     say_error(f"undecodable Imu on {m.imu_topic}: {bridge.last_error}", now)
+            if not (bridge.started or said_no_frame) and bridge.counts.imu_received >= robot.imu.rate:
+                said_no_frame = True  # a second of IMU samples and no frame: say why, once
+                LOG.warning("no sensor frame sent yet after %d IMU samples: %s", bridge.counts.imu_received,
+                            bridge.why_no_frame())
             if burst.due(tick, stopped):
                 publish(bridge.command_for(tick))
                 sent["stops"] += 1
@@ -373,7 +411,7 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
         "joint_state_decode_errors": c.joint_state_decode_errors,
         "joint_states_out_of_order": bridge.merger.dropped_joint_states, "attachment_errors": c.attachment_errors,
         "sensor_messages_overflowed": sensors.dropped, "frames_published": sent["frames_published"],
-        "frames_nonfinite": c.frames_nonfinite, "commands_valid": bridge.gate.valid,
+        "frames_nonfinite": c.frames_nonfinite, "frames_held_back": c.frames_held_back, "commands_valid": bridge.gate.valid,
         "commands_refused": bridge.gate.refused, "commands_overflowed": commands.dropped,
         "cmd_vel_published": sent["cmd_vel"], "flipper_commands_published": sent["flipper"],
         "stops_published": sent["stops"], "hand_over_p50_s": waited.quantile(0.5),

@@ -60,6 +60,7 @@ class Ros2Hardware:
         m = self._m = M.require_mapping(robot)
         self._epoch_ns = time.time_ns() if epoch_ns is None else epoch_ns
         self._cmd_vel_type, self._flipper_type = M.cmd_vel_typename(m), M.flipper_command_typename(m)
+        M.warm_up(m)  # rosbags' codecs now, not in the first ticks
         self.node = RmwNode(session, m.domain_id, NODE_NAME, m.namespace)
         sensor = {"qos": SENSOR_QOS, "priority": zenoh.Priority.REAL_TIME, "express": False}  # as the sim's frames
         self.joint_states = self.node.publisher(m.joint_states_topic, T.JOINT_STATE, **sensor)
