@@ -81,7 +81,7 @@ def test_an_imu_sample_and_the_joint_state_of_its_instant_become_one_frame():
     b.on_joint_state(js_bytes(T0), attachment(1))
     frame = b.on_imu(imu_bytes(T0), attachment(1))
     assert frame is not None and frame.seq == 0
-    assert frame.stamp_s == pytest.approx(T0 / 1e9)
+    assert abs(frame.stamp_s - T0 / 1e9) < 1e-6
     assert frame.accel_mps2 == (0.1, -0.2, 9.81) and frame.gyro_radps == (0.01, 0.02, -0.03)
     assert (frame.track_left_m, frame.track_right_m) == (0.0, 0.0)  # belt travel counts from the first frame
     assert (frame.flipper_front_rad, frame.flipper_rear_rad) == (0.5, -0.25)
@@ -328,7 +328,7 @@ def test_the_node_announces_itself_and_bridges_both_ways(driver_in_process):
     # the very first Imu may overtake the first JointState (two keys: no order between them): held back
     assert wait_for(lambda: len(frames) >= 19) and len(frames) <= 20, len(frames)
     assert [f.seq for f in frames] == list(range(len(frames)))
-    assert frames[-1].stamp_s == pytest.approx((T0 + 19 * 5 * MS) / 1e9)
+    assert abs(frames[-1].stamp_s - (T0 + 19 * 5 * MS) / 1e9) < 1e-6
     assert (frames[-1].flipper_front_rad, frames[-1].flipper_rear_rad) == (0.4, -0.1)
 
     # a command: at once a Twist and a flipper array, each with rmw_zenoh's attachment
@@ -380,3 +380,31 @@ def test_the_report_counts_what_arrived_and_what_did_not_decode(driver_in_proces
     assert (c["joint_states_received"], c["imu_lost"], c["attachment_errors"]) == (10, 0, 0)
     line = report.line()
     assert "imu decode errors 1" in line and f"frames published {c['frames_published']}" in line and "\n" not in line
+
+
+def test_an_imu_sample_ahead_of_its_joint_state_waits_for_it_briefly(driver_in_process):
+    """zenoh runs the two keys' callbacks on more than one thread, so a joint state can come after
+    the IMU sample of its instant; a sample with no young-enough joint state waits MERGE_WAIT_S."""
+    from robot_agent.drivers.ros2.node import MERGE_WAIT_S
+
+    _robot_side, agent_side, _ready, stop = driver_in_process
+    robot = FakeRobot(agent_side)
+    robot.wait_for_the_driver(agent_side)
+    frames: list[SensorFrame] = []
+    agent_side.declare_subscriber(keys.sensors("drv-test"),
+                                  lambda s: frames.append(msgspec.msgpack.decode(s.payload.to_bytes(), type=SensorFrame)))
+    for i in range(5):
+        robot.send(T0 + i * 5 * MS)
+        time.sleep(0.005)
+    assert wait_for(lambda: len(frames) >= 4)
+    t1 = T0 + 100 * MS  # 80 ms after the last joint state: too old for this sample (limit 20 ms)
+    robot.imu.put(imu_bytes(t1))
+    time.sleep(MERGE_WAIT_S / 4)
+    robot.js.put(js_bytes(t1, (0.0, 0.0, 0.7, -0.1)))
+    assert wait_for(lambda: frames and abs(frames[-1].stamp_s - t1 / 1e9) < 1e-6)
+    assert frames[-1].flipper_front_rad == 0.7  # paired with the joint state that came after it
+    robot.imu.put(imu_bytes(t1 + 100 * MS))  # and no joint state at all: NaN, after the wait
+    assert wait_for(lambda: math.isnan(frames[-1].flipper_front_rad))
+    report = stop()
+    robot.node.close()
+    assert report.counts["frames_waited_for_joints"] == 2 and report.counts["frames_nonfinite"] == 1

@@ -46,8 +46,10 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 import msgspec
 import zenoh
 
@@ -72,6 +74,10 @@ TICK_S = 0.001  # the gate's clock: whole milliseconds since start
 POLL_S = 0.005  # the worker wakes at least this often (the watchdog's resolution)
 STOP_REPEAT_S = 0.1  # while stopped, the stop is re-sent this often ...
 STOP_BURST_S = 1.0  # ... for this long after the stop began, then the driver is quiet
+# An IMU sample whose joint state has not arrived waits this long for it before it goes out with
+# NaN readings: zenoh hands two keys' samples to more than one thread, so after a burst (a stalled
+# robot catching up) the joint states may trail the IMU samples by a few of them.
+MERGE_WAIT_S = 0.004
 SENSOR_QUEUE_LENGTH = 256  # IMU + joint states waiting for the worker: 0.64 s at 2 × 200 Hz
 IMU, JOINT_STATE = "imu", "joint_state"
 _LENIENT = msgspec.msgpack.Encoder()  # a frame with a NaN reading: shared.wire refuses to encode it
@@ -122,6 +128,8 @@ class Bridge:
         self.last_frame: SensorFrame | None = None
         self.started = False  # a frame with every joint reading was made: from now on every sample is sent
         self._last_joint_names: list[str] | None = None
+        self.newest_joint_state_ns: int | None = None
+        self._max_age_ns = round(mapping.joint_state_max_age * 1e9)
         self._imu_seq = SequenceWatch()
         self._cmd_vel_type = M.cmd_vel_typename(mapping)
 
@@ -141,16 +149,32 @@ class Bridge:
 
     def on_imu(self, payload: bytes, attachment: bytes | None) -> SensorFrame | None:
         """The frame for one Imu sample; None if it does not decode or its stamp does not advance."""
+        imu = self.decode_imu(payload, attachment)
+        return None if imu is None else self.merge_imu(imu)
+
+    def decode_imu(self, payload: bytes, attachment: bytes | None) -> Any | None:
+        """The Imu message, or None (counted) if it does not decode."""
         c = self.counts
         c.imu_received += 1
         self._attachment(attachment, self._imu_seq)
         c.imu_lost = self._imu_seq.lost
         try:
-            imu = deserialize(payload, T.IMU)
+            return deserialize(payload, T.IMU)
         except CdrError as exc:
             c.imu_decode_errors += 1
             self.last_error = str(exc)
             return None
+
+    def joints_late(self, imu: Any) -> bool:
+        """True if no joint state young enough for this IMU sample has arrived yet: the frame
+        would carry NaN now, though the joint state may only be running late (zenoh delivers
+        two keys' samples on more than one thread, so the order between them is not kept)."""
+        newest = self.newest_joint_state_ns
+        return newest is None or newest < T.stamp_to_ns(imu.header.stamp) - self._max_age_ns
+
+    def merge_imu(self, imu: Any) -> SensorFrame | None:
+        """The frame for a decoded Imu sample, with the newest joint state at or before its stamp."""
+        c = self.counts
         frame = self.merger.on_imu(imu)
         if frame is None:
             return None
@@ -177,6 +201,9 @@ class Bridge:
             self.last_error = str(exc)
             return
         self._last_joint_names = list(js.name)
+        ns = T.stamp_to_ns(js.header.stamp)
+        if self.newest_joint_state_ns is None or ns > self.newest_joint_state_ns:
+            self.newest_joint_state_ns = ns
         self.merger.on_joint_state(js)
 
     def why_no_frame(self) -> str:
@@ -334,6 +361,9 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
     period = 1.0 / robot.imu.rate
     was_stopped = True
     said_no_frame = False
+    pending: deque[list] = deque()  # [Imu, arrival time, deferred]: decoded samples not merged yet
+    deferred_until: float | None = None  # when the oldest of them stops waiting for its joint state
+    waited_for_joints = 0
 
     def publish(cmd: ActuatorCommand) -> None:
         for which, cdr in bridge.messages_for(cmd, clock_ns()):
@@ -352,8 +382,9 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
     start = clock()
     try:
         while not stop.is_set():
-            wake.wait(POLL_S)
+            wake.wait(POLL_S if deferred_until is None else max(0.0, min(POLL_S, deferred_until - clock())))
             wake.clear()
+            deferred_until = None
             now = clock()
             tick = int((now - start) / TICK_S)
             cmd_items, sensor_items = commands.drain(), sensors.drain()
@@ -376,20 +407,31 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
             was_stopped = stopped
             if accepted and not stopped:  # the newest valid command, once
                 publish(bridge.command_for(tick))
+            # joint states first: within one wake-up their order against the IMU samples means nothing
             for kind, payload, att, _t in sensor_items:
                 if kind == JOINT_STATE:
                     errs = bridge.counts.joint_state_decode_errors
                     bridge.on_joint_state(payload, att)
                     if bridge.counts.joint_state_decode_errors > errs:
                         say_error(f"undecodable JointState on {m.joint_states_topic}: {bridge.last_error}", now)
-                    continue
-                errs = bridge.counts.imu_decode_errors
-                frame = bridge.on_imu(payload, att)
-                if frame is not None:
+            for kind, payload, att, t_arrived in sensor_items:
+                if kind == IMU:
+                    if (imu := bridge.decode_imu(payload, att)) is not None:
+                        pending.append([imu, t_arrived, False])
+                    else:
+                        say_error(f"undecodable Imu on {m.imu_topic}: {bridge.last_error}", now)
+            # in arrival order; one whose joint state has not come yet waits for it, at most MERGE_WAIT_S
+            while pending:
+                imu, t_arrived, deferred = pending[0]
+                if bridge.joints_late(imu) and now - t_arrived < MERGE_WAIT_S:
+                    pending[0][2] = True
+                    deferred_until = t_arrived + MERGE_WAIT_S
+                    break
+                pending.popleft()
+                waited_for_joints += deferred
+                if (frame := bridge.merge_imu(imu)) is not None:
                     pub_frames.put(frame_payload(frame))
                     sent["frames_published"] += 1
-                elif bridge.counts.imu_decode_errors > errs:
-                    say_error(f"undecodable Imu on {m.imu_topic}: {bridge.last_error}", now)
             if not (bridge.started or said_no_frame) and bridge.counts.imu_received >= robot.imu.rate:
                 said_no_frame = True  # a second of IMU samples and no frame: say why, once
                 LOG.warning("no sensor frame sent yet after %d IMU samples: %s", bridge.counts.imu_received,
@@ -411,7 +453,8 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
         "joint_state_decode_errors": c.joint_state_decode_errors,
         "joint_states_out_of_order": bridge.merger.dropped_joint_states, "attachment_errors": c.attachment_errors,
         "sensor_messages_overflowed": sensors.dropped, "frames_published": sent["frames_published"],
-        "frames_nonfinite": c.frames_nonfinite, "frames_held_back": c.frames_held_back, "commands_valid": bridge.gate.valid,
+        "frames_nonfinite": c.frames_nonfinite, "frames_held_back": c.frames_held_back,
+        "frames_waited_for_joints": waited_for_joints, "commands_valid": bridge.gate.valid,
         "commands_refused": bridge.gate.refused, "commands_overflowed": commands.dropped,
         "cmd_vel_published": sent["cmd_vel"], "flipper_commands_published": sent["flipper"],
         "stops_published": sent["stops"], "hand_over_p50_s": waited.quantile(0.5),
