@@ -408,3 +408,54 @@ def test_an_imu_sample_ahead_of_its_joint_state_waits_for_it_briefly(driver_in_p
     report = stop()
     robot.node.close()
     assert report.counts["frames_waited_for_joints"] == 2 and report.counts["frames_nonfinite"] == 1
+
+
+# docs/ros2.md's robot.json5, with this test's port for rmw_zenohd's 7447
+ROBOT_JSON5 = """{
+  mode: "peer",
+  connect: { endpoints: ["tcp/127.0.0.1:%d"] },  // the robot's zenoh router (rmw_zenohd)
+  listen: { endpoints: ["tcp/127.0.0.1:0"] },
+  scouting: { multicast: { enabled: false }, gossip: { enabled: true } },
+}
+"""
+
+
+@pytest.mark.live
+def test_through_a_router_as_rmw_zenohd_with_the_documented_config(zenoh_port, tmp_path):
+    """ROS 2 nodes with rmw_zenoh are peers of the robot's router (rmw_zenohd, tcp/7447); the driver
+    and the agent join them with the config file of docs/ros2.md. Here a Python session in router
+    mode stands in for rmw_zenohd."""
+    from shared.zenoh_config import load_config_file, make_config, open_session
+
+    path = tmp_path / "robot.json5"
+    path.write_text(ROBOT_JSON5 % zenoh_port, encoding="utf-8")
+    router = open_session(make_config(listen_port=zenoh_port, mode="router"))
+    sessions = [open_session(load_config_file(path)) for _ in range(3)]  # driver, robot, agent
+    driver_s, robot_s, agent_s = sessions
+    stop = threading.Event()
+    ready: list[str] = []
+    thread = threading.Thread(target=run_driver, args=(driver_s, KENAF, MAP, "via-router", stop),
+                              kwargs={"on_ready": ready.append}, daemon=True)
+    try:
+        thread.start()
+        assert wait_for(lambda: ready, 10.0)
+        robot = FakeRobot(robot_s)
+        robot.wait_for_the_driver(robot_s)
+        frames: list[SensorFrame] = []
+        agent_s.declare_subscriber(keys.sensors("via-router"), lambda s: frames.append(decode(s.payload, SensorFrame)))
+        time.sleep(0.3)
+        for i in range(10):
+            robot.send(T0 + i * 5 * MS)
+            time.sleep(0.005)
+        assert wait_for(lambda: len(frames) >= 9), len(frames)
+        time.sleep(STOP_BURST_S)  # the start-up stops are over
+        n = len(robot.samples["cmd_vel"])
+        agent_s.declare_publisher(keys.actuators("via-router")).put(encode(command(0.1)))
+        assert wait_for(lambda: len(robot.samples["cmd_vel"]) > n)
+        assert decoded(robot.samples["cmd_vel"][n][0], "geometry_msgs/msg/Twist").linear.x == pytest.approx(0.1)
+        robot.node.close()
+    finally:
+        stop.set()
+        thread.join(5.0)
+        for s in (*sessions, router):
+            s.close()
