@@ -459,3 +459,14 @@ def test_through_a_router_as_rmw_zenohd_with_the_documented_config(zenoh_port, t
         thread.join(5.0)
         for s in (*sessions, router):
             s.close()
+
+
+def test_the_driver_runs_on_a_robot_without_the_simulator():
+    """It runs on a real robot: its modules load neither the mock robot nor pymunk, textual or the console."""
+    import sys
+
+    code = ("import sys, shared.cli, robot_agent.drivers.ros2.cli, robot_agent.drivers.ros2.node; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pymunk', 'textual', 'console') "
+            "or m.startswith('robot_agent.drivers.sim')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
