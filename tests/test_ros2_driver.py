@@ -470,3 +470,26 @@ def test_the_driver_runs_on_a_robot_without_the_simulator():
             "or m.startswith('robot_agent.drivers.sim')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+@pytest.mark.live
+def test_the_driver_sends_a_last_stop_when_it_exits(driver_in_process):
+    _robot_side, agent_side, _ready, stop = driver_in_process
+    robot = FakeRobot(agent_side)
+    robot.wait_for_the_driver(agent_side)
+    for i in range(5):
+        robot.send(T0 + i * 5 * MS, (0.0, 0.0, 0.4, -0.1))
+        time.sleep(0.005)
+    pub = agent_side.declare_publisher(keys.actuators("drv-test"))
+    time.sleep(STOP_BURST_S + 0.1)
+    pub.put(encode(command(0.1)))
+    assert wait_for(lambda: robot.samples["cmd_vel"] and decoded(robot.samples["cmd_vel"][-1][0],
+                                                                 "geometry_msgs/msg/Twist").linear.x > 0)
+    n = len(robot.samples["cmd_vel"])
+    report = stop()
+    assert wait_for(lambda: len(robot.samples["cmd_vel"]) > n, 2.0)
+    assert decoded(robot.samples["cmd_vel"][-1][0], "geometry_msgs/msg/Twist").linear.x == 0.0
+    assert list(decoded(robot.samples["flipper"][-1][0], "std_msgs/msg/Float64MultiArray").data) == [0.4, -0.1]
+    assert report.counts["stops_published"] >= 1
+    pub.undeclare()
+    robot.node.close()

@@ -38,7 +38,8 @@ gate; no zenoh, no clock): tests feed it bytes.
   ``STOP_REPEAT_S`` for ``STOP_BURST_S`` (a lost sample is made good; after
   that the robot's controllers hold the last targets and the driver stays
   quiet, so it does not fight another node driving the robot). A flipper
-  target it has no measurement for (no joint state yet) is not sent.
+  target it has no measurement for (no joint state yet) is not sent. When
+  the driver itself exits (SIGTERM), it sends one last stop the same way.
 """
 
 from __future__ import annotations
@@ -237,6 +238,13 @@ class Bridge:
             return ActuatorCommand(seq=0, stamp_s=0.0, track_left_mps=0.0, track_right_mps=0.0,
                                    flipper_front_rad=math.nan, flipper_rear_rad=math.nan)
         return self.gate.command_for(tick, 0.0, measured)
+
+    def stop_command(self) -> ActuatorCommand:
+        """Tracks 0, flippers at the angles measured last (NaN, i.e. not sent, if none): the driver's
+        last word when it exits."""
+        front, rear = self.measured_flippers()
+        return ActuatorCommand(seq=0, stamp_s=0.0, track_left_mps=0.0, track_right_mps=0.0,
+                               flipper_front_rad=front, flipper_rear_rad=rear)
 
     def messages_for(self, cmd: ActuatorCommand, stamp_ns: int) -> list[tuple[str, bytes]]:
         """``[("cmd_vel", cdr), ("flipper", cdr)]`` for one command; no flipper message when a
@@ -443,6 +451,11 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
                 handling.add(clock() - now)
     finally:
         sub_commands.undeclare()
+        try:  # leaving: the robot stops, whatever came last (its own command timeout would, later)
+            publish(bridge.stop_command())
+            sent["stops"] += 1
+        except zenoh.ZError:
+            pass  # the session is gone already
         node.close()
         pub_frames.undeclare()
     wall = clock() - start
