@@ -216,6 +216,8 @@ def read_mcap(path: Path):
 
 def test_b_the_monitors_mcap_of_the_mission_holds_what_the_monitor_saw(ros2_mission):
     run = ros2_mission
+    if run.result.outcome != "completed" and _holds(run.events) & SCHEDULING_HOLDS:
+        stalled(f"the mission this recording is of did not complete: {run.result.reason}")
     err = run.monitor_stderr
     saw = re.search(rf"{RID}: (\d+) telemetry, (\d+) events", err)
     rec = re.search(r"(\d+) message\(s\) recorded to .*\(telemetry (\d+), events (\d+), sensor frames (\d+), "
