@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from agent_live_helpers import SCHEDULING_HOLDS, Recorder, latest, wait_until
+from agent_live_helpers import Recorder, latest, wait_until
+from live_stall import SCHEDULING_HOLDS, LiveStall
 
 from robot_agent.mission.live import FailureWatch, TruthWatch, drive
 from robot_agent.mission.lockstep import OPERATOR_ID, RESULT_KEYS, MissionConfig
@@ -35,11 +36,6 @@ from shared.discovery import wait_for_queryable, wait_for_subscriber
 from shared.proc import ChildProcess, free_port, realtime_prefix, stairpilot_argv
 from shared.profiles import load_robot, load_stairs
 from shared.zenoh_config import make_config, open_session
-
-try:  # being added to the helpers by another engineer; until then a stall is an AssertionError saying so
-    from agent_live_helpers import LiveStall  # type: ignore[attr-defined]
-except ImportError:  # pragma: no cover - depends on the helpers' version
-    LiveStall = None
 
 pytestmark = [pytest.mark.live, pytest.mark.slow]
 
@@ -69,9 +65,7 @@ def processes_mentioning(text: str) -> list[int]:
 
 
 def stalled(text: str) -> None:
-    if LiveStall is not None:
-        raise LiveStall(text)
-    raise AssertionError(f"machine stall, not a fault of the code under test: {text}")
+    raise LiveStall(text)
 
 
 def counts_of(line: str) -> dict[str, int]:
