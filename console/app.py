@@ -35,6 +35,7 @@ from console.ui_messages import LinkUpdated, RobotsChanged
 from console.validate import StairsForm, local_preview
 from console.viewer import ViewerLauncher
 from console.widgets.event_log import EventLog
+from console.widgets.link_bar import LinkBar
 from console.widgets.result_line import ResultLine
 from console.widgets.stairs_form import StairsFields
 from shared.client import HeartbeatPacer, StairpilotClient
@@ -59,8 +60,9 @@ class ConsoleApp(CommandActions, App[None]):
                  initial_form: dict[str, str] | None = None, stale_after_s: float = STALE_AFTER_S,
                  refresh_hz: float = REFRESH_HZ, command_timeout_s: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, wall_clock: Callable[[], float] = time.time,
-                 viewer: ViewerLauncher | None = None) -> None:
+                 viewer: ViewerLauncher | None = None, status_note: str = "") -> None:
         super().__init__()
+        self.status_note = status_note  # where to find this robot: zenoh port, rerun viewer URL (the link bar)
         self.robot = robot or load_robot("kenaf")
         self.operator = operator
         self.observer = observer
@@ -90,6 +92,7 @@ class ConsoleApp(CommandActions, App[None]):
 
     @on(MainScreen.Ready)
     def _main_ready(self) -> None:
+        self.get_screen_main().query_one(LinkBar).note = self.status_note
         self.link.open()
         if self.pinned_robot is not None:
             self.link.select(self.pinned_robot)

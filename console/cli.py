@@ -12,7 +12,7 @@ from shared import keys
 from shared.errors import UserError
 from shared.messages import ID_PATTERN, ID_RULE
 from shared.profiles import load_robot, load_stairs
-from shared.zenoh_config import add_zenoh_arguments, session_from_args
+from shared.zenoh_config import LOOPBACK, add_zenoh_arguments, session_from_args, zenoh_target
 
 
 def default_operator(observer: bool = False) -> str:
@@ -60,7 +60,10 @@ def run(args: argparse.Namespace) -> int:
     form = initial_form(args.stairs)
     from console.app import make_app  # Textual only once the arguments are good
 
+    _config, port = zenoh_target(args)
+    status = f"zenoh config {args.zenoh_config}" if args.zenoh_config else f"zenoh {LOOPBACK}:{port}"
     with session_from_args(args) as session:
-        app = make_app(session, args.robot_id, operator, args.observer, robot=robot, initial_form=form)
+        app = make_app(session, args.robot_id, operator, args.observer, robot=robot, initial_form=form,
+                       status_note=status)
         app.run()
     return 0

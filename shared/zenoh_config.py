@@ -162,6 +162,25 @@ def open_local_session(port: int | None = None) -> zenoh.Session:
     return open_session(make_config(connect_ports=[port]))
 
 
+def open_hub_session(port: int | None = None) -> zenoh.Session:
+    """Listen on the rendezvous ``port`` and so be the hub of this machine's peers, or refuse.
+
+    For a process that must be *the* rendezvous (``stairpilot demo``): joining someone
+    else's hub would mix its robots with theirs. A port that is taken is a one-line
+    UserError naming the port and what to do.
+    """
+    port = resolve_port() if port is None else check_port(port, source="rendezvous port")
+    try:
+        return zenoh.open(make_config(listen_port=port))
+    except zenoh.ZError as exc:
+        if "in use" in str(exc):
+            raise UserError(
+                f"zenoh rendezvous port {port} on {LOOPBACK} is taken (another demo, or a stairpilot "
+                f"process started before this one, holds it); stop it or choose another port with "
+                f"--zenoh-port PORT") from None
+        raise UserError(f"could not open the zenoh session: {zenoh_error_text(exc)}") from None
+
+
 # ---------------------------------------------------------------- CLI edge
 
 

@@ -18,7 +18,8 @@ from console.demo.launcher import SETTLE_S, SETTLE_TIMEOUT_S, NotSettled, settle
 from console.demo.cli import DemoStopped, Narrator, SignalGate
 from shared.messages import Event, EventKind, HoldReason, Phase, SupervisorState
 from live_stall import rerun_on_stall, scheduling_holds_in_text, stall_explains
-from shared.proc import stairpilot_argv
+from shared.proc import free_port, stairpilot_argv
+from shared.zenoh_config import make_config, open_session
 
 # The whole demo runs real-time processes on a shared 2-core VM: CPU steal stalls them for
 # 20-800 ms now and then and the agent rightly holds the robot, which ends that mission. Its
@@ -174,6 +175,7 @@ def test_a_robot_that_keeps_holding_or_never_reports_is_not_settled():
     (["--seed", "-3"], "--seed must be a whole number ≥ 0, got '-3'"),
     (["--stairs", "nope"], "no stair profile named 'nope'"),
     (["--robot", "nope"], "no robot profile named 'nope'"),
+    (["--zenoh-port", "99999"], "--zenoh-port: zenoh port '99999' is not allowed; use an integer 1-65535"),
 ])
 def test_bad_arguments_exit_2_with_one_line(argv, says):
     out = subprocess.run(stairpilot_argv("demo", "--headless", *argv), capture_output=True, text=True,
@@ -183,6 +185,33 @@ def test_bad_arguments_exit_2_with_one_line(argv, says):
     assert len(lines) == 1, out.stderr
     assert says in lines[0]
     assert "started" not in out.stderr
+
+
+def test_a_taken_rendezvous_port_is_refused_in_one_line_before_anything_starts(tmp_path):
+    port = free_port()
+    other_hub = open_session(make_config(listen_port=port))  # another demo holds the port
+    try:
+        out = subprocess.run(stairpilot_argv("demo", "--headless", "--zenoh-port", str(port)),
+                             capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    finally:
+        other_hub.close()
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert f"zenoh rendezvous port {port} on 127.0.0.1 is taken" in lines[0]
+    assert "--zenoh-port" in lines[0] and not STARTED.search(out.stderr)  # no child was started
+
+
+def test_the_demo_holds_the_default_rendezvous_port_unless_told_otherwise():
+    from console.demo import cli as demo_cli
+    from shared.zenoh_config import DEFAULT_PORT, resolve_port
+    import argparse
+
+    p = argparse.ArgumentParser()
+    demo_cli.add_arguments(p)
+    assert resolve_port(p.parse_args([]).zenoh_port, env={}) == DEFAULT_PORT == 7448
+    assert resolve_port(p.parse_args([]).zenoh_port, env={"STAIRPILOT_ZENOH_PORT": "7600"}) == 7600
+    assert resolve_port(p.parse_args(["--zenoh-port", "7601"]).zenoh_port, env={"STAIRPILOT_ZENOH_PORT": "7600"}) == 7601
 
 
 # ---------------------------------------------------------------- the whole demo
@@ -215,7 +244,9 @@ def wait_gone(pids, timeout_s: float = 10.0) -> list[int]:
 @pytest.mark.slow
 @pytest.mark.live
 def test_headless_demo_climbs_up_and_down_and_leaves_no_process(tmp_path):
-    out = subprocess.run(stairpilot_argv("demo", "--headless", "--stairs", "paper-30-200"),
+    # a port of the test's own: never the default one a user's demo may hold
+    out = subprocess.run(stairpilot_argv("demo", "--headless", "--stairs", "paper-30-200",
+                                         "--zenoh-port", str(free_port())),
                          capture_output=True, text=True, timeout=600, cwd=tmp_path)
     pids = started_pids(out.stderr)
     assert pids and wait_gone(pids.values(), 2.0) == [], out.stderr  # the demo waited for them before it exited
@@ -250,7 +281,8 @@ def check_both_missions(out: subprocess.CompletedProcess, pids: dict[str, int]) 
 def test_sigterm_stops_the_demo_and_every_process_it_started(tmp_path):
     err_path = tmp_path / "demo.stderr"
     with open(err_path, "w") as err, open(tmp_path / "demo.stdout", "w") as out:
-        demo = subprocess.Popen(stairpilot_argv("demo", "--headless"), stdout=out, stderr=err, cwd=tmp_path)
+        demo = subprocess.Popen(stairpilot_argv("demo", "--headless", "--zenoh-port", str(free_port())),
+                                stdout=out, stderr=err, cwd=tmp_path)
     try:
         deadline = time.monotonic() + 120
         # wait until the climb is under way: both children started, the robot has left "armed"

@@ -224,3 +224,13 @@ def test_stairpilot_discover_finds_robots_through_the_env_port(zenoh_port):
         del tokens
     finally:
         hub.close()
+
+
+def test_stairpilot_discover_says_when_it_finds_no_robot(zenoh_port):
+    out = subprocess.run([sys.executable, "-m", "shared.cli", "discover", "--zenoh-port", str(zenoh_port),
+                          "--timeout", "0.3"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert lines[0].startswith("stairpilot discover: no robot found: no agent answered within 0.3 s")
+    assert f"on zenoh rendezvous port {zenoh_port} (127.0.0.1 peers)" in lines[0]

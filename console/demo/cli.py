@@ -1,9 +1,13 @@
 """``stairpilot demo``: the simulated robot and its agent in the background, the console on them.
 
-Starts ``stairpilot sim`` and ``stairpilot agent`` as children on a free
-loopback rendezvous port of their own (zenoh peers, no router: two demos never
-meet), waits until the agent is discoverable and answers commands, then opens
-the console on that port. ``--headless`` instead runs a scripted ascent, then
+Starts ``stairpilot sim`` and ``stairpilot agent`` as children on this
+machine's zenoh rendezvous port (zenoh peers on loopback, no router: the
+default port, 7448, unless ``--zenoh-port`` or ``$STAIRPILOT_ZENOH_PORT`` says
+otherwise), so that ``stairpilot monitor``, ``discover`` and a second console
+started with no flags find its robot. The demo must be the hub of that port:
+when it is taken (another demo) it refuses in one line, exit 2, before
+starting anything. It waits until the agent is discoverable and answers
+commands, then opens the console on that port. ``--headless`` instead runs a scripted ascent, then
 (on a simulator and agent restarted with the robot on the upper floor, rear to
 the stairs) a scripted descent, printing the phase changes and a summary of
 each. Every child is stopped by PID when the demo ends, however it ends:
@@ -32,8 +36,8 @@ from shared.cli_args import seed as parse_seed
 from shared.errors import UserError
 from shared.logs import node_logger
 from shared.messages import Direction, Event, EventKind
-from shared.proc import ChildFailed, free_port
-from shared.zenoh_config import open_local_session
+from shared.proc import ChildFailed
+from shared.zenoh_config import DEFAULT_PORT, LOOPBACK, PORT_ENV, open_hub_session, resolve_port
 
 DEFAULT_STAIRS = "paper-30-200"
 MISSION_TIMEOUT_S = 240.0  # wall seconds per climb; the paper's stairs take ~40 s
@@ -46,6 +50,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", default="0", metavar="N", help="simulator seed (default 0)")
     p.add_argument("--headless", action="store_true",
                    help="no console: run a scripted ascent, then a descent, and print their summaries")
+    p.add_argument("--zenoh-port", metavar="PORT",
+                   help=f"loopback rendezvous port the demo holds, where monitors and consoles find it "
+                        f"(default ${PORT_ENV} or {DEFAULT_PORT}); refused when taken")
 
 
 def say(line: str) -> None:
@@ -129,11 +136,18 @@ def run(args: argparse.Namespace) -> int:
     stairs = profiles.load_stairs(args.stairs)
     seed = parse_seed(args.seed)
     robot_id = _robot_id(robot)
+    port = resolve_port(args.zenoh_port)
     from robot_agent.mission.lockstep import initial_heading_error  # once the arguments are good: numpy, pymunk
 
     # the start heading drawn from the seed as `stairpilot mission` draws it, so both run the same mission
     heading_deg = math.degrees(initial_heading_error(seed, "default"))
-    port = free_port()
+    # the hub of the rendezvous port, or a one-line refusal (exit 2) before anything is started
+    with open_hub_session(port) as session:
+        return _run(args, session, port, robot, stairs, seed, robot_id, heading_deg)
+
+
+def _run(args: argparse.Namespace, session, port: int, robot: profiles.RobotProfile,
+         stairs: profiles.StairProfile, seed: int, robot_id: str, heading_deg: float) -> int:
     gate = SignalGate()
     nodes = DemoNodes(robot=args.robot, stairs=args.stairs, seed=seed, robot_id=robot_id, port=port, say=say,
                       guard=gate.deferred, heading_error_deg=heading_deg)
@@ -141,10 +155,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         say(f"zenoh rendezvous port {port} (loopback peers, no router); robot id {robot_id!r}; seed {seed} "
             f"(start heading error {heading_deg:+.1f}°); logs in {nodes.log_dir}")
-        with open_local_session(port) as session:
-            if args.headless:
-                return _headless(session, nodes, robot, stairs, seed)
-            return _console(session, nodes, gate, robot, args.stairs)
+        if args.headless:
+            return _headless(session, nodes, robot, stairs, seed)
+        return _console(session, nodes, gate, robot, args.stairs, status=f"zenoh {LOOPBACK}:{port}")
     except DemoStopped as stop:
         say(f"stopped by {stop}")
         return 128 + stop.signum
@@ -165,13 +178,14 @@ def _start(nodes: DemoNodes, session, placement: str, agent_name: str = "agent")
     say(f"agent {nodes.robot_id!r} is discoverable and answers commands")
 
 
-def _console(session, nodes: DemoNodes, gate: SignalGate, robot: profiles.RobotProfile, stairs_name: str) -> int:
+def _console(session, nodes: DemoNodes, gate: SignalGate, robot: profiles.RobotProfile, stairs_name: str,
+             status: str = "") -> int:
     from console.app import make_app  # Textual loads only for the console
     from console.cli import default_operator, initial_form
 
     _start(nodes, session, "ascend")
     app = make_app(session, nodes.robot_id, default_operator(), False, robot=robot,
-                   initial_form=initial_form(stairs_name))
+                   initial_form=initial_form(stairs_name), status_note=status)
     gate.app = app
     try:
         app.run()

@@ -1,8 +1,9 @@
 """The processes behind ``stairpilot demo``: the simulated robot and the agent, started and
 always stopped; and :func:`settle`, which waits until the robot is at rest before a mission.
 
-Both children join the demo's own zenoh rendezvous port (a free one, so two
-demos never meet), run in their own process groups with their output in log
+Both children join the demo's zenoh rendezvous port (which the demo holds as
+the hub: the default one unless told otherwise, so monitors and consoles find
+them), run in their own process groups with their output in log
 files, and are stopped by PID: SIGTERM to the group, SIGKILL after a bound
 (shared.proc.ChildProcess). Every start is reported through ``say`` with its PID.
 """

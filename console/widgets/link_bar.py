@@ -17,7 +17,11 @@ LINK_STYLES = {
 
 
 class LinkBar(Panel):
-    """Always visible: robot id (and how many are alive), link state and age, control, role."""
+    """Always visible: robot id (and how many are alive), link state and age, control, role; and,
+    when the app was given one, a second line with ``note`` (where to find this robot: the zenoh
+    port, the rerun viewer's URL)."""
+
+    note = ""
 
     def show(self, v: ConsoleView, robots: list[str]) -> None:
         t = Text()
@@ -47,5 +51,7 @@ class LinkBar(Panel):
             t.append(f" OBSERVER {v.operator_id} ", "bold black on yellow")
         else:
             t.append(f"operator {v.operator_id}")
+        if self.note:
+            t.append("\n ").append(self.note, "dim")
         self.set_class(v.link is Link.STALE, "-stale")
         self.put(t)
