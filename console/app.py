@@ -60,9 +60,11 @@ class ConsoleApp(CommandActions, App[None]):
                  initial_form: dict[str, str] | None = None, stale_after_s: float = STALE_AFTER_S,
                  refresh_hz: float = REFRESH_HZ, command_timeout_s: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, wall_clock: Callable[[], float] = time.time,
-                 viewer: ViewerLauncher | None = None, status_note: str = "") -> None:
+                 viewer: ViewerLauncher | None = None, status_note: str = "",
+                 start_lines: list[str] | None = None) -> None:
         super().__init__()
         self.status_note = status_note  # where to find this robot: zenoh port, rerun viewer URL (the link bar)
+        self.start_lines = list(start_lines or [])  # the robot's state when this console joined (console.cli)
         self.robot = robot or load_robot("kenaf")
         self.operator = operator
         self.observer = observer
@@ -100,6 +102,8 @@ class ConsoleApp(CommandActions, App[None]):
         self.set_interval(1.0 / self.refresh_hz, self._tick)
         role = "observer (never takes control)" if self.observer else "operator"
         self._log(f"console started as {role} '{self.operator}'; abort: F9 or ctrl+x", "bold")
+        for line in self.start_lines:
+            self._log(line, "bold")
 
     def on_unmount(self) -> None:
         self.link.close()

@@ -1,4 +1,11 @@
-"""``stairpilot console``: open the operator console (Textual TUI) on this machine's zenoh peers."""
+"""``stairpilot console``: open the operator console (Textual TUI) on this machine's zenoh peers.
+
+Before the screen opens it asks the robot for its state (``stairpilot/<id>/state``,
+when the robot is named or is the only one alive): a console that joins a robot
+another console controls opens as an observer, its stairs form is filled with
+the stairs the robot uses, and the event log starts with where the robot stands
+(a hold and its reason among it) — what it would have seen had it been there.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +14,11 @@ import getpass
 import math
 import re
 import socket
+from dataclasses import dataclass, field
 
 from shared import keys
 from shared.errors import UserError
-from shared.messages import ID_PATTERN, ID_RULE
+from shared.messages import ID_PATTERN, ID_RULE, RobotState, StairsInUse
 from shared.profiles import load_robot, load_stairs
 from shared.zenoh_config import LOOPBACK, add_zenoh_arguments, session_from_args, zenoh_target
 
@@ -47,6 +55,51 @@ def initial_form(stairs_name: str | None) -> dict[str, str] | None:
     return {"incline": f"{math.degrees(s.incline):.4g}", "pitch": f"{s.pitch * 1000.0:.4g}", "steps": str(s.steps)}
 
 
+def form_of(stairs: StairsInUse) -> dict[str, str]:
+    """The stairs form's fields (degrees, millimetres, count) for stairs in SI."""
+    return {"incline": f"{math.degrees(stairs.incline_rad):.4g}", "pitch": f"{stairs.pitch_m * 1000.0:.4g}",
+            "steps": str(stairs.steps)}
+
+
+@dataclass(frozen=True)
+class Join:
+    """How this console opens on a robot, from the robot's state when it joins."""
+
+    observer: bool
+    form: dict[str, str] | None
+    lines: list[str] = field(default_factory=list)  # the first lines of the event log
+
+
+def join_plan(robot_id: str | None, state: RobotState | None, observer: bool, form: dict[str, str] | None,
+              stairs_flag: str | None) -> Join:
+    """Pure. A robot that another console controls makes this one an observer (it could only be
+    refused control); its stairs fill the form unless the operator named stairs (an observer's form
+    always shows the robot's: it cannot send others)."""
+    if state is None:
+        return Join(observer, form)
+    from console.monitor.monitor import describe_state, format_stairs
+
+    lines = [f"{robot_id} when this console joined: {describe_state(state)}"]
+    if state.controller and not observer:
+        observer = True
+        lines.append(f"{robot_id} is controlled by '{state.controller}' from another console: this console "
+                     "opened as an observer (it never takes control; abort F9 and pause still work)")
+    if state.stairs is not None and (observer or stairs_flag is None):
+        form = form_of(state.stairs)
+        lines.append(f"stairs form filled with the stairs {robot_id} uses: {format_stairs(state.stairs)}")
+    return Join(observer, form, lines)
+
+
+def _joined_robot(session, robot_id: str | None) -> tuple[str | None, RobotState | None]:
+    """The robot this console will open (named, or the only one alive) and its state now."""
+    from shared.discovery import discover, fetch_state
+
+    if robot_id is None:
+        alive = discover(session, 0.5)
+        robot_id = alive[0] if len(alive) == 1 else None
+    return robot_id, (fetch_state(session, robot_id) if robot_id is not None else None)
+
+
 def run(args: argparse.Namespace) -> int:
     if args.robot_id is not None:
         try:
@@ -63,7 +116,11 @@ def run(args: argparse.Namespace) -> int:
     _config, port = zenoh_target(args)
     status = f"zenoh config {args.zenoh_config}" if args.zenoh_config else f"zenoh {LOOPBACK}:{port}"
     with session_from_args(args) as session:
-        app = make_app(session, args.robot_id, operator, args.observer, robot=robot, initial_form=form,
-                       status_note=status)
+        robot_id, state = _joined_robot(session, args.robot_id)
+        join = join_plan(robot_id, state, args.observer, form, args.stairs)
+        if join.observer and not args.observer and args.operator is None:
+            operator = default_operator(observer=True)
+        app = make_app(session, args.robot_id, operator, join.observer, robot=robot, initial_form=join.form,
+                       status_note=status, start_lines=join.lines)
         app.run()
     return 0

@@ -1,4 +1,5 @@
-"""Which robots are alive: the agents' liveliness tokens on ``keys.ALL_ALIVE``.
+"""Which robots are alive (the agents' liveliness tokens on ``keys.ALL_ALIVE``) and what state
+they are in (each agent's ``state`` queryable, :func:`fetch_states`).
 
 A token vanishes within milliseconds when its process dies (the socket
 closes), but only after the session lease when a process freezes or the
@@ -17,19 +18,78 @@ from dataclasses import dataclass
 import zenoh
 
 from shared import keys
+from shared.messages import RobotState, WireError
+from shared.wire import decode
+
+
+MESH_SETTLE_S = 0.1  # the set of connected peers unchanged this long: the gossip mesh has formed
+MESH_POLL_S = 0.01
+
+
+def wait_for_mesh(session: zenoh.Session, timeout_s: float, settle_s: float = MESH_SETTLE_S) -> None:
+    """Wait until this session's connected peers stopped changing for ``settle_s`` (s), at most ``timeout_s``.
+
+    A peer that just joined through the rendezvous port is connected to the hub
+    only; gossip brings the links to the other peers some milliseconds later
+    (5-50 ms measured on loopback), and peers do not forward for one another: a
+    query sent before then never reaches them (an agent that is not the hub,
+    e.g. the demo's, looked absent to ``stairpilot discover``).
+    """
+    deadline = time.monotonic() + timeout_s
+    peers = set(session.info.peers_zid())
+    stable_since = time.monotonic()
+    while (now := time.monotonic()) < deadline and now - stable_since < settle_s:
+        time.sleep(MESH_POLL_S)
+        current = set(session.info.peers_zid())
+        if current != peers:
+            peers, stable_since = current, time.monotonic()
 
 
 def discover(session: zenoh.Session, timeout_s: float = 0.5) -> list[str]:
     """The ids of the robots whose agent token is alive now, sorted.
 
-    One liveliness query; returns as soon as every peer has answered, at the
-    latest after ``timeout_s`` (s).
+    A liveliness subscriber hears tokens as links come up while the mesh forms
+    (:func:`wait_for_mesh`, bounded by ``timeout_s``); then one liveliness query
+    asks everyone connected, returning as soon as all have answered, at the
+    latest after the rest of ``timeout_s`` (s).
     """
-    found: set[str] = set()
-    for reply in session.liveliness().get(keys.ALL_ALIVE, timeout=timeout_s):
-        if reply.ok is not None and (rid := keys.robot_id_of(str(reply.ok.key_expr))) is not None:
-            found.add(rid)
+    deadline = time.monotonic() + timeout_s
+    with RobotWatcher(session) as watcher:
+        wait_for_mesh(session, timeout_s)
+        found: set[str] = set(watcher.robots())
+        remaining = max(deadline - time.monotonic(), MESH_POLL_S)
+        for reply in session.liveliness().get(keys.ALL_ALIVE, timeout=remaining):
+            if reply.ok is not None and (rid := keys.robot_id_of(str(reply.ok.key_expr))) is not None:
+                found.add(rid)
     return sorted(found)
+
+
+STATE_TIMEOUT_S = 0.5  # for a state query: a live agent answers within milliseconds
+
+
+def fetch_states(session: zenoh.Session, robot_id: str | None = None,
+                 timeout_s: float = STATE_TIMEOUT_S) -> dict[str, RobotState]:
+    """Robot id -> its state now (:class:`RobotState`, the agent's ``state`` queryable), for one robot
+    or (``robot_id`` None) every robot whose agent answers. One query; it returns as soon as every
+    agent answered, at once when none serves the key, at the latest after ``timeout_s`` (s). A reply
+    that does not decode, or names another robot than its key, is left out."""
+    key = keys.ALL_STATES if robot_id is None else keys.state(robot_id)
+    out: dict[str, RobotState] = {}
+    for reply in session.get(key, timeout=timeout_s):
+        if reply.ok is None:
+            continue
+        try:
+            state = decode(reply.ok.payload, RobotState)
+        except WireError:
+            continue
+        if state.robot_id == keys.robot_id_of(str(reply.ok.key_expr)):
+            out[state.robot_id] = state
+    return out
+
+
+def fetch_state(session: zenoh.Session, robot_id: str, timeout_s: float = STATE_TIMEOUT_S) -> RobotState | None:
+    """``robot_id``'s state now, or None when no agent of that id answers (see :func:`fetch_states`)."""
+    return fetch_states(session, robot_id, timeout_s).get(robot_id)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ SIM_STATUS = "sim/status"
 SIM_FAILURES = "sim/failures"  # ground-truth failures the simulator judged (GroundTruthFailure)
 TELEMETRY = "telemetry"
 EVENTS = "events"
+STATE = "state"  # queryable: the robot's state now (RobotState), for late joiners
 COMMAND = "cmd"  # queryables: stairpilot/<id>/cmd/<command name>
 HEARTBEAT = "operator/heartbeat"
 MANUAL = "operator/manual"
@@ -93,6 +94,11 @@ def telemetry(robot_id: str) -> str:
 
 def events(robot_id: str) -> str:
     return key(robot_id, EVENTS)
+
+
+def state(robot_id: str) -> str:
+    """``stairpilot/<id>/state``: the agent's queryable snapshot of the robot's state."""
+    return key(robot_id, STATE)
 
 
 def command(robot_id: str, name: str) -> str:
@@ -173,6 +179,7 @@ def operator_of(key_expr: str) -> str | None:
 ALL_ALIVE = f"{ROOT}/*/{ALIVE}"
 ALL_TELEMETRY = f"{ROOT}/*/{TELEMETRY}"  # every robot's (monitor)
 ALL_EVENTS = f"{ROOT}/*/{EVENTS}"
+ALL_STATES = f"{ROOT}/*/{STATE}"
 ALL_SIM_FAILURES = f"{ROOT}/*/{SIM_FAILURES}"
 
 

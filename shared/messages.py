@@ -44,6 +44,8 @@ __all__ = [
     "FAILURE_MODES",
     "FailureMode",
     "GroundTruthFailure",
+    "StairsInUse",
+    "RobotState",
     "SetStairs",
     "Arm",
     "Start",
@@ -264,6 +266,38 @@ class Event(_Wire, kw_only=True):
     code: str = ""  # a HoldReason or RefusalCode value, where one applies (EVENT_CODES)
 
 
+class StairsInUse(_Wire, kw_only=True):
+    """The stairs the agent accepted (the last set_stairs it took), SI."""
+
+    incline_rad: float  # θs
+    pitch_m: float  # p
+    steps: Int64  # n
+
+
+class RobotState(_Wire, kw_only=True):
+    """Agent -> whoever asks (the ``state`` queryable): the robot's state now, for those who join late.
+
+    What a console or monitor that was there all along knows from telemetry and
+    the events: the phase and, in words, why the robot is in it (a hold's or a
+    pause's reason), the stairs in use and who holds control. Taken from the
+    agent's newest tick.
+    """
+
+    schema: int = SCHEMA_VERSION
+    robot_id: str
+    stamp_s: float  # robot time (the agent's clock) of the tick this state is from
+    event_seq: Seq  # seq of the newest event the agent had published by then; 0 before any
+    phase: Phase
+    direction: Direction | None
+    armed: bool
+    supervisor: SupervisorState
+    hold_reason: HoldReason
+    hold_text: str  # the supervisor's reason in words while it holds, else ""
+    phase_text: str  # the text of the event that began this phase, e.g. "normal_climbing_up → paused: paused by op-a"
+    stairs: StairsInUse | None  # None until the agent accepted stairs
+    controller: str  # operator id holding control, "" for none
+
+
 # ---------------------------------------------------------------- simulator ground truth -> tests, monitors
 
 # The paper's four failure modes (§3.3), as the simulator's ground-truth judges name them.
@@ -446,6 +480,7 @@ MESSAGE_TYPES: tuple[Any, ...] = (
     Telemetry,
     Event,
     GroundTruthFailure,
+    RobotState,
     *COMMANDS.values(),
     Command,
     Ack,

@@ -36,6 +36,7 @@ from shared.messages import (
     SCHEMA_VERSION,
     Ack,
     Command,
+    RobotState,
     Telemetry,
     WireError,
 )
@@ -46,7 +47,7 @@ T = TypeVar("T")
 
 _ID_FIELDS = ("robot_id", "operator_id", "request_id")
 # (message type, field) whose id may also be "": nobody holds control; an unreadable command.
-_EMPTY_ID_ALLOWED = frozenset({(Telemetry, "controller"), (Ack, "request_id")})
+_EMPTY_ID_ALLOWED = frozenset({(Telemetry, "controller"), (RobotState, "controller"), (Ack, "request_id")})
 _MSGPACK_ENCODER = msgspec.msgpack.Encoder()
 _JSON_ENCODER = msgspec.json.Encoder()
 _MSGPACK_DECODERS = {t: msgspec.msgpack.Decoder(t) for t in MESSAGE_TYPES}

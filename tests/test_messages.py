@@ -33,6 +33,12 @@ SAMPLES: dict[type, msgspec.Struct] = {
         robot_id="kenaf-1", seq=4, stamp_s=2.0, kind=m.EventKind.HOLD, phase=m.Phase.SAFE_HOLD,
         text="operator abort", code="abort",
     ),
+    m.RobotState: m.RobotState(
+        robot_id="kenaf-1", stamp_s=2.0, event_seq=4, phase=m.Phase.SAFE_HOLD, direction=m.Direction.ASCEND,
+        armed=True, supervisor=m.SupervisorState.HOLD, hold_reason=m.HoldReason.ABORT,
+        hold_text="abort from alice", phase_text="pitch_up_ascend → safe_hold: abort",
+        stairs=m.StairsInUse(incline_rad=0.52, pitch_m=0.2, steps=4), controller="",
+    ),
     m.SetStairs: m.SetStairs(
         request_id="r-1", operator_id="alice", incline_rad=0.52, pitch_m=0.2, steps=4
     ),
@@ -124,6 +130,7 @@ def test_heading_error_may_be_none_off_the_slope():
 
 def test_empty_ids_allowed_only_where_they_mean_none():
     assert decode(with_field(m.Telemetry, controller=""), m.Telemetry).controller == ""
+    assert decode(with_field(m.RobotState, controller="", stairs=None), m.RobotState).stairs is None
     assert decode(with_field(m.Ack, request_id="", code="malformed"), m.Ack).request_id == ""
 
 

@@ -24,7 +24,7 @@ from shared.wire import WireError, decode, decode_command, decode_json, encode, 
 ID_RE = re.compile(r"[A-Za-z0-9_.@-]{1,64}")
 INT64_MAX = 2**63 - 1
 ID_FIELDS = {"robot_id", "operator_id", "request_id", "controller"}
-EMPTY_ID_OK = {("Telemetry", "controller"), ("Ack", "request_id")}
+EMPTY_ID_OK = {("Telemetry", "controller"), ("RobotState", "controller"), ("Ack", "request_id")}
 
 ids = st.from_regex(r"[A-Za-z0-9_.@-]{1,64}", fullmatch=True)
 finite = st.floats(allow_nan=False, allow_infinity=False)

@@ -216,7 +216,7 @@ def test_stairpilot_discover_finds_robots_through_the_env_port(zenoh_port):
     try:
         tokens = [hub.liveliness().declare_token(f"stairpilot/{rid}/alive") for rid in ("b-2", "a-1")]
         out = subprocess.run(
-            [sys.executable, "-m", "shared.cli", "discover"],
+            [sys.executable, "-m", "shared.cli", "discover", "--ids"],
             capture_output=True, text=True, timeout=60, env={**os.environ, PORT_ENV: str(zenoh_port)},
         )
         assert out.returncode == 0, out.stderr

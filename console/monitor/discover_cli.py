@@ -1,7 +1,10 @@
-"""``stairpilot discover``: which robots' agents are alive on zenoh (one id a line).
+"""``stairpilot discover``: which robots' agents are alive on zenoh, and the state each is in.
 
-When none is found it says so on stderr, naming where it looked, and exits 1:
-an empty answer must not look like a broken command.
+One robot a line: its id, then its state as its agent answers on
+``stairpilot/<id>/state`` (phase and why, supervisor, stairs in use,
+controller); ``--ids`` prints the ids alone (for scripts). When none is found
+it says so on stderr, naming where it looked, and exits 1: an empty answer
+must not look like a broken command.
 """
 
 from __future__ import annotations
@@ -11,7 +14,10 @@ import math
 import sys
 import time
 
+from console.monitor.monitor import describe_state
+from shared import keys
 from shared.client import RobotWatcher, discover
+from shared.discovery import fetch_states
 from shared.errors import UserError
 from shared.zenoh_config import LOOPBACK, add_zenoh_arguments, session_from_args, zenoh_target
 
@@ -24,6 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--timeout", type=float, default=1.0, metavar="S",
         help="seconds to wait for every peer to answer (default 1)",
     )
+    p.add_argument("--ids", action="store_true", help="print the robot ids only, one a line")
     p.add_argument(
         "--watch", action="store_true",
         help="keep running and print '+ id' / '- id' as agents appear and go (Ctrl-C ends)",
@@ -52,8 +59,14 @@ def run(args: argparse.Namespace) -> int:
     with session_from_args(args) as session:
         if not args.watch:
             found = discover(session, args.timeout)
+            states = fetch_states(session, None, args.timeout) if found and not args.ids else {}
             for robot_id in found:
-                print(robot_id)
+                if args.ids:
+                    print(robot_id)
+                elif robot_id in states:
+                    print(f"{robot_id}  {describe_state(states[robot_id])}")
+                else:
+                    print(f"{robot_id}  (state unknown: nothing answered on {keys.state(robot_id)})")
             if not found:
                 print(none_found_line(args, args.timeout), file=sys.stderr)
                 return NONE_FOUND

@@ -10,8 +10,11 @@ still shows the newest state.
   ``(key, payload bytes, arrival time)``; the loop decodes.
 * :class:`MonitorState`: pure bookkeeping per robot (newest telemetry and when
   it arrived, event seq gaps, counts), fed decoded messages and times.
-* :func:`format_status`, :func:`format_event`: the lines a person reads
-  (degrees and metres; SI inside).
+* :class:`StateTap`: asks an agent for its state (``stairpilot/<id>/state``)
+  without waiting; the replies are queued for the loop. A monitor started
+  after a hold or a ``set_stairs`` learns them from it at once.
+* :func:`format_status`, :func:`format_event`, :func:`format_state`: the lines
+  a person reads (degrees and metres; SI inside).
 * :func:`run_monitor`: the loop, polled every ``POLL_S``; sinks
   (console.monitor.record) get every message in arrival order.
 """
@@ -30,13 +33,26 @@ import zenoh
 
 from shared import keys
 from shared.discovery import RobotWatcher
-from shared.messages import STALE_AFTER_S, Event, GroundTruthFailure, HoldReason, Phase, SupervisorState, Telemetry, WireError
+from shared.messages import (
+    STALE_AFTER_S,
+    Event,
+    EventKind,
+    GroundTruthFailure,
+    HoldReason,
+    Phase,
+    RobotState,
+    StairsInUse,
+    SupervisorState,
+    Telemetry,
+    WireError,
+)
 from shared.wire import decode
 
 STATUS_PERIOD_S = 1.0  # one status line per robot per second
 POLL_S = 0.05  # the loop drains the taps this often: events are printed within 50 ms
 NO_ROBOT_LINE = "no robot yet: no agent token, telemetry or event seen"
 TAP_CAPACITY = 200_000  # messages a tap holds undrained (~1 h of 50 Hz telemetry); then the oldest go
+STATE_TIMEOUT_S = 0.5  # a state query's bound; a live agent answers within milliseconds
 
 
 class RawSample(NamedTuple):
@@ -91,6 +107,38 @@ class FifoTap:
         self.close()
 
 
+class StateTap:
+    """Asks agents for their state without blocking the loop: ``ask(key)`` sends one query whose
+    replies (zenoh thread) are only queued; ``drain()`` hands them over, oldest first."""
+
+    def __init__(self, session: zenoh.Session, clock: Callable[[], float] = time.monotonic,
+                 timeout_s: float = STATE_TIMEOUT_S) -> None:
+        self._session, self._clock, self._timeout_s = session, clock, timeout_s
+        self._lock = threading.Lock()
+        self._queue: deque[RawSample] = deque(maxlen=1000)
+        self.asked = 0
+
+    def ask(self, key_expr: str) -> None:
+        self.asked += 1
+        try:
+            self._session.get(key_expr, self._on_reply, timeout=self._timeout_s)
+        except zenoh.ZError:
+            pass  # the session is closing
+
+    def _on_reply(self, reply: zenoh.Reply) -> None:  # zenoh thread: copy and enqueue only
+        if reply.ok is None:
+            return  # an error reply (no tick yet) or the timeout: nothing to show
+        raw = RawSample(str(reply.ok.key_expr), reply.ok.payload.to_bytes(), self._clock())
+        with self._lock:
+            self._queue.append(raw)
+
+    def drain(self) -> list[RawSample]:
+        with self._lock:
+            out = list(self._queue)
+            self._queue.clear()
+        return out
+
+
 def decode_for_key(raw: RawSample, type_: type) -> Any:
     """The message in ``raw``; WireError if it does not decode or names another robot than its key."""
     msg = decode(raw.payload, type_)
@@ -118,6 +166,9 @@ class RobotView:
     restarts: int = 0  # the event seq went down: the agent restarted
     first_event_seq: int | None = None
     last_event_seq: int | None = None
+    hold_reason: HoldReason = HoldReason.NONE  # the hold whose words are known (from the state or its event)
+    hold_text: str = ""
+    state: RobotState | None = None  # the agent's answer to the state query, when it joined
 
 
 @dataclass
@@ -160,6 +211,19 @@ class MonitorState:
             note = f"{ev.robot_id}: event seq went back from {last} to {ev.seq}: the agent restarted"
         v.last_event_seq = ev.seq
         return note
+
+    def on_state(self, state: RobotState) -> None:
+        """The agent's state as it answered when this monitor joined (or the agent appeared)."""
+        v = self.view(state.robot_id)
+        v.state = state
+        if state.hold_reason is not HoldReason.NONE:
+            v.hold_reason, v.hold_text = state.hold_reason, state.hold_text
+
+    def on_hold_event(self, ev: Event) -> None:
+        """A hold event names its reason in words: the status line shows them while it lasts."""
+        if ev.kind is EventKind.HOLD and ev.code:
+            v = self.view(ev.robot_id)
+            v.hold_reason, v.hold_text = HoldReason(ev.code), ev.text
 
     def on_failure(self, failure: GroundTruthFailure) -> None:
         self.view(failure.robot_id).failures += 1
@@ -206,6 +270,8 @@ def format_status(view: RobotView, now_s: float, stale_after_s: float = STALE_AF
     link = f"STALE {age:.1f} s" if age > stale_after_s else f"link {age:.2f} s"
     sup = "ok" if tel.supervisor is SupervisorState.OK and tel.hold_reason is HoldReason.NONE \
         else f"HOLD {tel.hold_reason.value}"
+    if tel.hold_reason is not HoldReason.NONE and tel.hold_reason is view.hold_reason and view.hold_text:
+        sup += f" ({view.hold_text})"
     heading = "" if tel.heading_error_rad is None else f" heading {_deg(tel.heading_error_rad)}"
     direction = "" if tel.direction is None else f" ({tel.direction.value})"
     return (f"{view.robot_id}  {link}{gone} | t {tel.stamp_s:.1f} s | {tel.phase.value}{direction}"
@@ -220,6 +286,30 @@ def format_event(ev: Event) -> str:
     """One event line: robot, robot time (s), kind, phase, text and code."""
     code = f" [{ev.code}]" if ev.code else ""
     return f"{ev.robot_id}  t {ev.stamp_s:.3f} s  {ev.kind.value.upper():<8} {ev.phase.value:<22} {ev.text}{code}"
+
+
+def format_stairs(stairs: StairsInUse | None) -> str:
+    if stairs is None:
+        return "none set"
+    return f"θs {math.degrees(stairs.incline_rad):.1f}° p {stairs.pitch_m * 1000.0:.0f} mm n {stairs.steps}"
+
+
+def describe_state(state: RobotState) -> str:
+    """A robot's state as its agent answered it, in one line without the id: phase and why,
+    supervisor (a hold's reason in words), stairs in use, controller."""
+    direction = "" if state.direction is None else f" ({state.direction.value})"
+    why = f": {state.phase_text}" if state.phase_text and state.phase in (Phase.PAUSED, Phase.SAFE_HOLD) else ""
+    if state.supervisor is SupervisorState.OK and state.hold_reason is HoldReason.NONE:
+        sup = "ok"
+    else:
+        sup = f"HOLD {state.hold_reason.value}" + (f" ({state.hold_text})" if state.hold_text else "")
+    return (f"{state.phase.value}{direction}{why} | sup {sup} | stairs {format_stairs(state.stairs)}"
+            f" | ctl {state.controller or '-'}")
+
+
+def format_state(state: RobotState) -> str:
+    """The line the monitor prints when it learns a robot's state: robot time and the state."""
+    return f"{state.robot_id}  t {state.stamp_s:.3f} s  STATE    {describe_state(state)} (events up to seq {state.event_seq})"
 
 
 def format_failure(f: GroundTruthFailure) -> str:
@@ -269,6 +359,7 @@ def run_monitor(
     """
     state = MonitorState(robot_filter=robot_id)
     tel_key, ev_key, fail_key = topic_keys(robot_id)
+    states = StateTap(session, clock)
     with FifoTap(session, tel_key, clock) as tel_tap, FifoTap(session, ev_key, clock) as ev_tap, \
             FifoTap(session, fail_key, clock) as fail_tap, RobotWatcher(session) as watcher:
         if on_ready is not None:
@@ -278,7 +369,7 @@ def run_monitor(
         while True:
             now = clock()
             finished = stop.is_set() or (duration_s is not None and now - t0 >= duration_s)
-            lines = _drain_once(state, watcher, tel_tap, ev_tap, sinks, fail_tap)
+            lines = _drain_once(state, watcher, tel_tap, ev_tap, sinks, fail_tap, states)
             if now >= next_status:
                 lines += state.status_lines(now)
                 next_status = max(next_status + STATUS_PERIOD_S, now)  # a late loop does not burst
@@ -295,13 +386,23 @@ def run_monitor(
 
 
 def _drain_once(state: MonitorState, watcher: RobotWatcher, tel_tap: FifoTap, ev_tap: FifoTap,
-                sinks: Iterable[Sink], fail_tap: FifoTap | None = None) -> list[str]:
+                sinks: Iterable[Sink], fail_tap: FifoTap | None = None,
+                states: StateTap | None = None) -> list[str]:
     lines: list[str] = []
     for change in watcher.changes():
         if state.wants(change.robot_id):
             state.on_presence(change.robot_id, change.alive)
             lines.append(f"{'+' if change.alive else '-'} {change.robot_id}: agent "
                          f"{'alive' if change.alive else 'gone'}")
+            if change.alive and states is not None:
+                # already there when the monitor started (the token's history), or just (re)started:
+                # where does it stand now? (a hold, the stairs: events before now were never seen here)
+                states.ask(keys.state(change.robot_id))
+    for raw in states.drain() if states is not None else ():
+        snap = _decoded(state, raw, RobotState, "robot state", lines)
+        if snap is not None and state.wants(snap.robot_id):
+            state.on_state(snap)
+            lines.append(format_state(snap))
     for raw in tel_tap.drain():
         try:
             tel = decode_for_key(raw, Telemetry)
@@ -316,6 +417,7 @@ def _drain_once(state: MonitorState, watcher: RobotWatcher, tel_tap: FifoTap, ev
             continue
         if note := state.on_event(ev):
             lines.append(f"! {note}")
+        state.on_hold_event(ev)
         lines.append(format_event(ev))
         for sink in sinks:
             sink.event(ev)

@@ -41,6 +41,7 @@ from robot_agent.node.inbox import (
     split_frames,
 )
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
+from robot_agent.node.state import StateServer
 from robot_agent.estimation.estimator import frame_is_finite
 from shared.rerun_target import RerunTarget
 from robot_agent.core.supervisor import LOOP_OVERRUN_TICKS
@@ -113,6 +114,7 @@ class AgentNode:
         self._last_seq = 0
         self._info_reported = 0
         self._log_late = RateLimiter(LOG_INTERVAL_S)
+        self.state_server: StateServer | None = None  # stairpilot/<id>/state, for late joiners (node/state.py)
 
     # ------------------------------------------------------------ zenoh edge
 
@@ -133,9 +135,16 @@ class AgentNode:
             s.declare_subscriber(keys.manual(rid), lambda smp: self._manual.put(smp.payload.to_bytes())),
             s.declare_queryable(keys.all_commands(rid), self._on_query, complete=True),
         ]
+        self.state_server = self._open_state_server()
         # declared last: a client that sees the token finds every key served
         self._token = s.liveliness().declare_token(keys.alive(rid))
         return self
+
+    def _open_state_server(self) -> StateServer:
+        """The ``state`` queryable: the newest tick's state for whoever joins late (its own thread)."""
+        server = StateServer(self.session, self.robot_id)
+        server.offer(self.core.t_s, self.core.state)  # answers before the first tick too
+        return server.open()
 
     def _on_frame(self, sample: zenoh.Sample) -> None:  # zenoh thread: stamp the arrival, enqueue
         self._sensors.put((self.clock(), sample.payload.to_bytes()))
@@ -162,6 +171,8 @@ class AgentNode:
                 entity.undeclare()
             except zenoh.ZError:
                 pass
+        if self.state_server is not None:
+            self.state_server.close()
 
     def _send_stop(self) -> None:
         """One last command: tracks 0, flippers at the last targets (the driver would stop
@@ -246,6 +257,8 @@ class AgentNode:
         self._maybe_info(now)
         for ev in core.events:
             self._put_event(ev)
+        if self.state_server is not None:  # references only: the server thread builds and answers
+            self.state_server.offer(core.t_s, core.state, core.events)
         robot_time = core.estimate.t_s
         if telemetry:
             tel = core.telemetry()
