@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from shared.rerun_target import DEFAULT_VIEWER_PORT, DEFAULT_VIEWER_URL
+from shared.rerun_target import DEFAULT_VIEWER_PORT, DEFAULT_VIEWER_URL, DEFAULT_WEB_PORT
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,10 @@ def viewer_plan(env: Mapping[str, str], rerun_exe: str | None, robot_id: str | N
     """What the rerun key should do here."""
     if not has_display(env):
         return ViewerPlan("instructions", (
-            "no display here (DISPLAY/WAYLAND_DISPLAY unset): on a machine with one run `rerun` "
+            "no display here (DISPLAY/WAYLAND_DISPLAY unset): for rerun's web viewer start the robot with "
+            f"--rerun serve (`stairpilot demo --rerun serve` shows its URL on the status line; ports "
+            f"{DEFAULT_WEB_PORT} and {DEFAULT_VIEWER_PORT} on 127.0.0.1, `ssh -L` both to view from elsewhere); "
+            "or on a machine with a display run `rerun` "
             f"(it listens on port {DEFAULT_VIEWER_PORT}), forward that port to this one "
             f"(`ssh -R {DEFAULT_VIEWER_PORT}:127.0.0.1:{DEFAULT_VIEWER_PORT} this-host`), then {_how_to_stream(robot_id)}; "
             "or record with `stairpilot monitor --record run.rrd` and open it with `rerun run.rrd`"))

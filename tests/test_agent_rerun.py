@@ -6,26 +6,27 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
 from robot_agent.node.rerun_log import (
-    PHASE_INDEX,
     START_GAP_M,
     AgentLogger,
     PoseTracker,
     blueprint,
+    estimate_placement,
     open_logger,
-    robot_strips,
     series_values,
 )
+from shared.rerun_log import robot_world_strips
 from shared.rerun_target import RerunTarget
 from shared import messages as m
 from shared.messages import Direction, Phase
 from shared.profiles import load_robot, load_stairs
-from shared.robot_geometry import Pose, part_outlines
+from shared.robot_geometry import Pose, body_to_world, part_outlines, pulley_centres
 from shared.stair_geometry import ground_height, top_edge, upper_floor_height
 
 ROBOT = load_robot("kenaf")
@@ -50,29 +51,30 @@ def test_series_are_in_display_units():
     v = series_values(telemetry(pitch_rad=math.radians(30.0), roll_rad=-0.1, flipper_front_rad=0.5,
                                 flipper_front_ref_rad=0.6, track_left_mps=0.05, track_right_mps=0.04,
                                 phase=Phase.NORMAL_CLIMBING_UP))
-    assert v["agent/pitch_deg"] == pytest.approx(30.0)
-    assert v["agent/roll_deg"] == pytest.approx(-5.7296, abs=1e-3)
-    assert v["agent/flipper_front_deg"] == pytest.approx(28.648, abs=1e-3)
-    assert v["agent/flipper_front_ref_deg"] == pytest.approx(34.377, abs=1e-3)
-    assert v["agent/track_left_mm_s"] == pytest.approx(50.0) and v["agent/track_right_mm_s"] == pytest.approx(40.0)
-    assert v[PHASE_INDEX] == 3.0  # idle, armed, pitch_up_ascend, normal_climbing_up: the fourth phase
-    assert "agent/heading_error_deg" not in v  # not observable off the slope: no point rather than a fake 0
-    assert series_values(telemetry(heading_error_rad=0.02))["agent/heading_error_deg"] == pytest.approx(1.1459,
-                                                                                                      abs=1e-3)
+    assert v["estimate/pitch_deg"] == pytest.approx(30.0)
+    assert v["estimate/roll_deg"] == pytest.approx(-5.7296, abs=1e-3)
+    assert v["flippers/front_deg"] == pytest.approx(28.648, abs=1e-3)
+    assert v["flippers/front_ref_deg"] == pytest.approx(34.377, abs=1e-3)
+    assert v["tracks/left_mm_s"] == pytest.approx(50.0) and v["tracks/right_mm_s"] == pytest.approx(40.0)
+    assert "estimate/heading_error_deg" not in v  # not observable off the slope: no point rather than a fake 0
+    assert series_values(telemetry(heading_error_rad=0.02))["estimate/heading_error_deg"] == pytest.approx(
+        1.1459, abs=1e-3)
 
 
-def test_the_blueprint_shows_attitude_flippers_tracks_and_the_world():
-    bp = blueprint()
+def test_the_blueprint_shows_the_side_view_estimate_against_truth_flippers_and_the_phases():
+    bp = blueprint("r", STAIRS)
     assert isinstance(bp, rrb.Blueprint)
-    world, plots = bp.root_container.contents
-    assert isinstance(world, rrb.Spatial3DView) and str(world.origin) == "/world"
-    views = {v.name: v for v in plots.contents}
-    contents = {name: list(v.contents) for name, v in views.items()}
-    assert {"/agent/pitch_deg", "/truth/pitch_deg", "/agent/roll_deg"} <= set(contents["attitude"])
-    assert set(contents["flippers vs references"]) == {"/agent/flipper_front_deg", "/agent/flipper_front_ref_deg",
-                                                       "/agent/flipper_rear_deg", "/agent/flipper_rear_ref_deg"}
-    assert set(contents["tracks"]) == {"/agent/track_left_mm_s", "/agent/track_right_mm_s"}
-    assert isinstance(views["phases and events"], rrb.TextLogView)
+    left, right = bp.root_container.contents
+    side, logs = left.contents
+    assert isinstance(side, rrb.Spatial3DView) and str(side.origin) == "/robots/r"
+    assert {"+ $origin/stairs", "+ $origin/truth/body/**", "+ $origin/estimate/body/**"} <= set(side.contents)
+    texts = {v.name: v for v in logs.contents}
+    assert isinstance(texts["phases"], rrb.TextLogView) and list(texts["phases"].contents) == ["+ $origin/log/phases"]
+    views = {v.name: list(v.contents) for v in right.contents}
+    assert {"+ $origin/estimate/pitch_deg", "+ $origin/truth/pitch_deg",
+            "+ $origin/estimate/roll_deg", "+ $origin/truth/roll_deg"} <= set(views["attitude: estimate against truth"])
+    assert views["flipper angles and references"] == ["+ $origin/flippers/**"]
+    assert views["tracks"] == ["+ $origin/tracks/**"]
 
 
 # ---------------------------------------------------------------- where the estimate is drawn
@@ -117,12 +119,24 @@ def test_odometry_moves_the_drawing_along_the_estimated_pitch():
     assert lowest_clearance(up, tilted) == pytest.approx(0.0, abs=1e-9)  # on the nosings, not through them
 
 
-def test_the_outline_is_drawn_at_both_track_centrelines():
-    strips = robot_strips(ROBOT, Pose(0.0, 0.1, 0.0), 0.0, 0.0)
+def test_the_outline_is_drawn_at_both_track_centrelines_where_the_transforms_put_it():
+    pose = Pose(0.4, 0.1, math.radians(20))
+    parts = robot_world_strips(ROBOT, estimate_placement(pose), 0.3, -0.2)
+    strips = [s for part in parts.values() for s in part]
     assert len(strips) == 6  # three parts x two sides
     ys = sorted({round(float(s[0, 1]), 6) for s in strips})
     assert ys == [round(-ROBOT.geometry.tread / 2, 6), round(ROBOT.geometry.tread / 2, 6)]
-    assert all((s[0] == s[-1]).all() for s in strips)  # closed
+    assert all(np.allclose(s[0], s[-1]) for s in strips)  # closed
+    # composed as the viewer composes the transforms, every vertex is on a rim of its part's pulleys
+    g, c = ROBOT.geometry, pulley_centres(ROBOT, 0.3, -0.2)
+    pulleys = {"main_track": [(c.front_axle, g.r_m), (c.rear_axle, g.r_m)],
+               "front_flipper": [(c.front_axle, g.r_m), (c.front_tip, g.r_f)],
+               "rear_flipper": [(c.rear_axle, g.r_m), (c.rear_tip, g.r_r)]}
+    for part, rims in pulleys.items():
+        xz = parts[part][0][:, [0, 2]]
+        centres = [np.array(body_to_world(pose, centre)) for centre, _r in rims]
+        off_rim = [min(abs(np.hypot(*(p - ctr)) - r) for ctr, (_c, r) in zip(centres, rims)) for p in xz]
+        assert max(off_rim) < 1e-9, part
 
 
 # ---------------------------------------------------------------- never blocking the loop
@@ -130,7 +144,7 @@ def test_the_outline_is_drawn_at_both_track_centrelines():
 
 def test_a_full_queue_drops_and_counts_without_waiting():
     rec = rr.RecordingStream("stairpilot-test", recording_id="q")
-    logger = AgentLogger(rec, ROBOT, queue_length=3, clock=iter(range(10**6)).__next__)  # not started: nothing drains
+    logger = AgentLogger(rec, ROBOT, "r", queue_length=3, clock=iter(range(10**6)).__next__)  # not started: nothing drains
     t0 = time.perf_counter()
     results = [logger.offer_telemetry(i * 0.02, telemetry(seq=i), None) for i in range(10)]
     assert time.perf_counter() - t0 < 0.05
@@ -140,11 +154,11 @@ def test_a_full_queue_drops_and_counts_without_waiting():
 def test_telemetry_is_thinned_to_the_rate_not_counted_as_dropped():
     rec = rr.RecordingStream("stairpilot-test", recording_id="r")
     ticks = iter([0.0] + [k * 0.005 for k in range(2001)])  # s: construction, then a 200 Hz caller for 10 s
-    logger = AgentLogger(rec, ROBOT, max_rate_hz=50.0, clock=ticks.__next__, queue_length=10**5)
+    logger = AgentLogger(rec, ROBOT, "r", max_rate_hz=50.0, clock=ticks.__next__, queue_length=10**5)
     passed = sum(logger.offer_telemetry(0.0, telemetry(), None) for _ in range(2001))
     assert 500 <= passed <= 502 and logger.dropped == 0  # 50 Hz (+ the initial burst of 2), none "dropped"
     jitter = iter([0.0] + [k * 0.02 + (0.004 if k % 2 else -0.004) for k in range(1, 500)])
-    logger = AgentLogger(rec, ROBOT, max_rate_hz=50.0, clock=jitter.__next__, queue_length=10**5)
+    logger = AgentLogger(rec, ROBOT, "r", max_rate_hz=50.0, clock=jitter.__next__, queue_length=10**5)
     assert all(logger.offer_telemetry(0.0, telemetry(), None) for _ in range(499))  # a jittery 50 Hz: all pass
 
 
@@ -197,17 +211,23 @@ def test_agent_rerun_save_records_pitch_and_phase_changes(child_processes, zenoh
     assert live.agent.stop() == 0  # SIGTERM: the recording is flushed and closed
     print(live.agent.stderr_text().splitlines()[-1])
     data = read_rrd(rrd)
-    rows = [(t, v[0]) for b in data["/agent/pitch_deg"] if "robot_time" in b.schema.names
+    root = "/robots/rr"
+    rows = [(t, v[0]) for b in data[f"{root}/estimate/pitch_deg"] if "robot_time" in b.schema.names
             for t, v in zip(b.column("robot_time").cast(pa.int64()).to_pylist(),
                             b.column("Scalars:scalars").to_pylist())]
     assert len(rows) > 100  # ~50 Hz for ~3 s
     assert all(abs(v) < 5.0 for _t, v in rows)  # the stand-in robot is level
     times = [t for t, _v in rows]
-    assert times == sorted(times) and times[-1] > times[0]  # on the sensor-stamp timeline (ns), in order
-    phases = texts(data["/agent/phase_log"])
+    assert times == sorted(times) and times[-1] > times[0]  # on robot time (the agent's clock, ns), in order
+    assert all("wall_clock" in b.schema.names for b in data[f"{root}/estimate/pitch_deg"] if b.num_rows
+               and "robot_time" in b.schema.names)
+    tel_stamps = [tel.stamp_s for tel in live.telemetry.values()]  # robot_time is telemetry's own stamp_s
+    assert min(tel_stamps) - 1.0 < times[0] * 1e-9 < max(tel_stamps) + 1.0
+    phases = texts(data[f"{root}/log/phases"])
     assert any("idle → armed" in t for t in phases)
     assert any("armed → pitch_up_ascend" in t for t in phases)
     assert any("→ safe_hold: abort" in t for t in phases)
-    events = texts(data["/agent/events"])
+    events = texts(data[f"{root}/log/events"])
     assert any("hold [abort]" in t for t in events)
-    assert "/world/stairs" in data and "/world/estimate/robot" in data
+    assert f"{root}/stairs_set" in data and f"{root}/estimate/body" in data
+    assert f"{root}/estimate/body/front_flipper" in data

@@ -176,6 +176,7 @@ def test_a_robot_that_keeps_holding_or_never_reports_is_not_settled():
     (["--stairs", "nope"], "no stair profile named 'nope'"),
     (["--robot", "nope"], "no robot profile named 'nope'"),
     (["--zenoh-port", "99999"], "--zenoh-port: zenoh port '99999' is not allowed; use an integer 1-65535"),
+    (["--rerun", "serve=1"], "--rerun 'serve=1' is not allowed"),
 ])
 def test_bad_arguments_exit_2_with_one_line(argv, says):
     out = subprocess.run(stairpilot_argv("demo", "--headless", *argv), capture_output=True, text=True,
@@ -212,6 +213,33 @@ def test_the_demo_holds_the_default_rendezvous_port_unless_told_otherwise():
     assert resolve_port(p.parse_args([]).zenoh_port, env={}) == DEFAULT_PORT == 7448
     assert resolve_port(p.parse_args([]).zenoh_port, env={"STAIRPILOT_ZENOH_PORT": "7600"}) == 7600
     assert resolve_port(p.parse_args(["--zenoh-port", "7601"]).zenoh_port, env={"STAIRPILOT_ZENOH_PORT": "7600"}) == 7601
+
+
+def test_the_console_status_line_names_the_zenoh_port_and_the_rerun_web_viewer():
+    from console.demo.cli import status_line
+
+    assert status_line(7448) == "zenoh 127.0.0.1:7448"
+    url = "http://127.0.0.1:9090/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9876%2Fproxy"
+    line = status_line(7448, url, "rerun+http://127.0.0.1:9876/proxy")
+    assert line == f"zenoh 127.0.0.1:7448  │  rerun web viewer {url}" and len(line) < 118  # one line at 120 columns
+    assert status_line(7448, "", "rerun+http://127.0.0.1:9876/proxy").endswith("│  rerun rerun+http://127.0.0.1:9876/proxy")
+
+
+def test_each_child_streams_to_the_demos_server_in_one_recording():
+    from console.demo.cli import child_rerun_args
+    from shared.rerun_target import parse_rerun
+
+    url = "rerun+http://127.0.0.1:9876/proxy"
+    assert child_rerun_args(parse_rerun("off"), "", "rid", "agent") == []
+    assert child_rerun_args(parse_rerun("serve"), url, "rid", "agent") == \
+        ["--rerun", f"connect={url}", "--recording-id", "rid"]
+    assert child_rerun_args(parse_rerun("serve,save=out/run.rrd"), url, "rid", "sim-ascend") == \
+        ["--rerun", f"connect={url},save=out/run.sim-ascend.rrd", "--recording-id", "rid"]
+    assert child_rerun_args(parse_rerun("save=run.rrd"), "", "rid", "agent-descend") == \
+        ["--rerun", "save=run.agent-descend.rrd", "--recording-id", "rid"]
+    assert child_rerun_args(parse_rerun("connect=9000"), "", "rid", "agent")[1] == \
+        "connect=rerun+http://127.0.0.1:9000/proxy"
+    assert child_rerun_args(parse_rerun("spawn"), "", "rid", "agent")[1] == f"connect={url}"  # the demo's viewer
 
 
 # ---------------------------------------------------------------- the whole demo

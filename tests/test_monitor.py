@@ -31,7 +31,7 @@ from shared.messages import (
     Telemetry,
 )
 from console.monitor.monitor import NO_ROBOT_LINE, STALE_AFTER_S, MonitorState, RobotView, format_event, format_status
-from console.monitor.record import telemetry_scalars
+from shared.rerun_log import telemetry_scalars
 from shared.proc import ChildProcess, stairpilot_argv
 from shared.wire import decode, decode_json, encode
 
@@ -131,11 +131,12 @@ def test_state_filters_robots_and_keeps_the_newest_telemetry():
 
 def test_rerun_scalars_are_in_the_units_their_paths_name():
     s = telemetry_scalars(telemetry(0))
-    assert s["attitude/pitch_deg"] == pytest.approx(30.0)
+    assert s["estimate/pitch_deg"] == pytest.approx(30.0)
     assert s["flippers/rear_ref_deg"] == pytest.approx(-21.0)
+    assert s["tracks/left_mm_s"] == pytest.approx(100.0)
     assert s["progress/distance_m"] == pytest.approx(1.234)
-    assert s["supervisor/hold"] == 0.0
-    assert "attitude/heading_error_deg" not in telemetry_scalars(telemetry(0, heading_error_rad=None))
+    assert s["supervisor/hold"] == 0.0 and s["link/sensor_age_ms"] == pytest.approx(5.0)
+    assert "estimate/heading_error_deg" not in telemetry_scalars(telemetry(0, heading_error_rad=None))
 
 
 # ---------------------------------------------------------------- bad arguments
@@ -209,11 +210,17 @@ def test_every_published_event_and_telemetry_is_recorded_and_flushed_on_sigterm(
         mon.stop()
     lines = events_file.read_bytes().splitlines()
     assert [decode_json(line, Event).seq for line in lines] == list(range(n_events))
-    pitch_rows = sum(ch.to_record_batch().num_rows for ch in RrdReader(str(rrd)).stream()
-                     if str(ch.entity_path) == f"/robots/{ROBOT}/attitude/pitch_deg")
-    assert pitch_rows == n_tel
+    pitch = [ch.to_record_batch() for ch in RrdReader(str(rrd)).stream()
+             if str(ch.entity_path) == f"/robots/{ROBOT}/estimate/pitch_deg" and not ch.is_static]
+    assert sum(b.num_rows for b in pitch) == n_tel
+    # the agent's stamp_s on robot_time (the base agent and simulator log on), arrival on wall_clock
+    assert all({"robot_time", "wall_clock"} <= set(b.schema.names) for b in pitch)
+    robot_times = sorted(t for b in pitch for t in b.column("robot_time").cast("int64").to_pylist())
+    assert robot_times[-1] == pytest.approx(0.02 * (n_tel - 1) * 1e9, abs=1e3)  # ns
+    walls = [t for b in pitch for t in b.column("wall_clock").cast("int64").to_pylist()]
+    assert abs(min(walls) * 1e-9 - time.time()) < 120  # arrival, on the wall clock (s since the epoch)
     event_rows = sum(ch.to_record_batch().num_rows for ch in RrdReader(str(rrd)).stream()
-                     if str(ch.entity_path) == f"/robots/{ROBOT}/events")
+                     if str(ch.entity_path) == f"/robots/{ROBOT}/log/phases")  # the test's events are phase events
     assert event_rows == n_events
     err = mon.stderr_text()
     assert f"{ROBOT}: {n_tel} telemetry, {n_events} events (seq 0..{n_events - 1}), 0 missed, 1 malformed" in err

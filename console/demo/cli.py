@@ -26,8 +26,10 @@ import math
 import signal
 import sys
 import time
+import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 from shared import keys, profiles
 from shared.client import StairpilotClient
@@ -37,6 +39,7 @@ from shared.errors import UserError
 from shared.logs import node_logger
 from shared.messages import Direction, Event, EventKind
 from shared.proc import ChildFailed
+from shared.rerun_target import DEFAULT_VIEWER_URL, RERUN_CHOICES, RerunTarget, parse_rerun
 from shared.zenoh_config import DEFAULT_PORT, LOOPBACK, PORT_ENV, open_hub_session, resolve_port
 
 DEFAULT_STAIRS = "paper-30-200"
@@ -50,6 +53,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", default="0", metavar="N", help="simulator seed (default 0)")
     p.add_argument("--headless", action="store_true",
                    help="no console: run a scripted ascent, then a descent, and print their summaries")
+    p.add_argument("--rerun", default="off", metavar="MODE",
+                   help=f"rerun: {RERUN_CHOICES}. serve: the demo hosts rerun's gRPC server and web viewer on "
+                        "127.0.0.1 (the URL is on the console's status line) and the simulator and the agent "
+                        "stream to it; save=F: each child writes F's stem + .<child>.rrd (default off)")
     p.add_argument("--zenoh-port", metavar="PORT",
                    help=f"loopback rendezvous port the demo holds, where monitors and consoles find it "
                         f"(default ${PORT_ENV} or {DEFAULT_PORT}); refused when taken")
@@ -67,6 +74,36 @@ def show(line: str) -> None:
         print(line, flush=True)
     except (OSError, ValueError):
         pass  # the terminal is gone (SIGHUP): cleanup must go on regardless
+
+
+def child_rerun_args(target: RerunTarget, served_url: str, recording_id: str, name: str) -> list[str]:
+    """The ``--rerun`` flags of the demo's child ``name`` (pure): one recording id for all; streams go to
+    the demo's own server (serve), a viewer (connect, spawn: the demo's spawned one) or, with save, a
+    file per child (``run.rrd`` -> ``run.agent.rrd``, ``run.sim-ascend.rrd``: a restarted child does
+    not overwrite another's)."""
+    if target.kind == "off":
+        return []
+
+    def per_child(path: str) -> str:
+        p = Path(path)
+        return str(p.with_name(f"{p.stem}.{name}{p.suffix or '.rrd'}"))
+
+    if target.kind == "save":
+        mode = f"save={per_child(target.where)}"
+    else:
+        url = served_url if target.kind == "serve" else DEFAULT_VIEWER_URL if target.kind == "spawn" else target.where
+        mode = f"connect={url}" + (f",save={per_child(target.save)}" if target.save else "")
+    return ["--rerun", mode, "--recording-id", recording_id]
+
+
+def status_line(port: int, web_url: str = "", grpc_url: str = "") -> str:
+    """The console's status line: where this robot is found (zenoh) and seen (rerun)."""
+    line = f"zenoh {LOOPBACK}:{port}"
+    if web_url:
+        line += f"  │  rerun web viewer {web_url}"
+    elif grpc_url:
+        line += f"  │  rerun {grpc_url}"
+    return line
 
 
 def _robot_id(robot: profiles.RobotProfile) -> str:
@@ -137,27 +174,55 @@ def run(args: argparse.Namespace) -> int:
     seed = parse_seed(args.seed)
     robot_id = _robot_id(robot)
     port = resolve_port(args.zenoh_port)
+    rerun = parse_rerun(args.rerun)
     from robot_agent.mission.lockstep import initial_heading_error  # once the arguments are good: numpy, pymunk
 
     # the start heading drawn from the seed as `stairpilot mission` draws it, so both run the same mission
     heading_deg = math.degrees(initial_heading_error(seed, "default"))
     # the hub of the rendezvous port, or a one-line refusal (exit 2) before anything is started
     with open_hub_session(port) as session:
-        return _run(args, session, port, robot, stairs, seed, robot_id, heading_deg)
+        viewer = _open_viewer(rerun, robot_id, stairs)  # a serve port that is taken: one line, exit 2
+        try:
+            return _run(args, session, port, robot, stairs, seed, robot_id, heading_deg, rerun, viewer)
+        finally:
+            if viewer is not None:
+                viewer.close()  # after the children: the web viewer stops last
+
+
+def _open_viewer(rerun: RerunTarget, robot_id: str, stairs: profiles.StairProfile):
+    """The demo's own rerun stream: with ``serve`` it hosts the server (and web viewer) the children
+    stream to; with ``spawn`` it starts the one viewer they connect to. None otherwise."""
+    if rerun.kind not in ("serve", "spawn"):
+        return None
+    from shared.rerun_log import blueprint, log_view_coordinates, open_recording
+
+    recording = open_recording(rerun._replace(save=""), f"demo-{robot_id}-{uuid.uuid4().hex[:12]}",
+                               blueprint=blueprint(robot_id, stairs), warn=say)
+    if recording is not None:
+        log_view_coordinates(recording.rec, robot_id)
+        say(f"rerun: {recording.describe()}")
+    return recording
 
 
 def _run(args: argparse.Namespace, session, port: int, robot: profiles.RobotProfile,
-         stairs: profiles.StairProfile, seed: int, robot_id: str, heading_deg: float) -> int:
+         stairs: profiles.StairProfile, seed: int, robot_id: str, heading_deg: float, rerun: RerunTarget,
+         viewer) -> int:
     gate = SignalGate()
+    if (rerun.kind in ("serve", "spawn")) and viewer is None:
+        rerun = RerunTarget("off")  # no viewer to stream to (said already)
+    recording_id = viewer.rec.get_recording_id() if viewer is not None else f"demo-{robot_id}-{uuid.uuid4().hex[:12]}"
+    served = viewer.grpc_url if viewer is not None else ""
     nodes = DemoNodes(robot=args.robot, stairs=args.stairs, seed=seed, robot_id=robot_id, port=port, say=say,
-                      guard=gate.deferred, heading_error_deg=heading_deg)
+                      guard=gate.deferred, heading_error_deg=heading_deg,
+                      rerun_args=lambda name: child_rerun_args(rerun, served, recording_id, name))
     gate.install()
     try:
         say(f"zenoh rendezvous port {port} (loopback peers, no router); robot id {robot_id!r}; seed {seed} "
             f"(start heading error {heading_deg:+.1f}°); logs in {nodes.log_dir}")
         if args.headless:
             return _headless(session, nodes, robot, stairs, seed)
-        return _console(session, nodes, gate, robot, args.stairs, status=f"zenoh {LOOPBACK}:{port}")
+        status = status_line(port, viewer.web_url if viewer else "", served)
+        return _console(session, nodes, gate, robot, args.stairs, status=status)
     except DemoStopped as stop:
         say(f"stopped by {stop}")
         return 128 + stop.signum

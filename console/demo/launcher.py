@@ -37,12 +37,14 @@ class DemoNodes:
     def __init__(self, *, robot: str, stairs: str, seed: int, robot_id: str, port: int,
                  say: Callable[[str], None], log_dir: str | Path | None = None,
                  guard: Callable[[], AbstractContextManager[object]] = nullcontext,
-                 heading_error_deg: float = 0.0) -> None:
+                 heading_error_deg: float = 0.0, rerun_args: Callable[[str], list[str]] = lambda _name: []) -> None:
         """``guard()`` wraps each process start (the demo defers signals in it, so no child is left
         started but untracked); the waits for readiness are outside it. ``heading_error_deg``: the
-        simulated robot's heading error ϕ at the start (degrees, + = yawed left)."""
+        simulated robot's heading error ϕ at the start (degrees, + = yawed left). ``rerun_args(name)``:
+        the ``--rerun`` flags of the child called ``name`` (none by default)."""
         self.robot, self.stairs, self.seed, self.robot_id, self.port = robot, stairs, seed, robot_id, port
         self.heading_error_deg = heading_error_deg
+        self.rerun_args = rerun_args
         self._say = say
         self._guard = guard
         self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="stairpilot-demo-"))
@@ -63,17 +65,19 @@ class DemoNodes:
     def start_sim(self, placement: str) -> ChildProcess:
         """Start the simulated robot placed to ``placement`` ("ascend" or "descend") and wait for it."""
         # real-time priority where allowed (shared.proc.realtime_prefix says why)
-        self.sim = self._start(f"sim-{placement}", [*realtime_prefix(), *stairpilot_argv(
+        name = f"sim-{placement}"
+        self.sim = self._start(name, [*realtime_prefix(), *stairpilot_argv(
             "sim", "--robot", self.robot, "--stairs", self.stairs, "--seed", str(self.seed),
             "--robot-id", self.robot_id, "--placement", placement, "--heading-error", repr(self.heading_error_deg),
-            "--zenoh-port", str(self.port))])
+            "--zenoh-port", str(self.port), *self.rerun_args(name))])
         self.sim.wait_for_line(r"ready", READY_TIMEOUT_S)
         return self.sim
 
     def start_agent(self, session: zenoh.Session, name: str = "agent") -> ChildProcess:
         """Start the agent and wait until it is discoverable and answers commands."""
         self.agent = self._start(name, [*realtime_prefix(), *stairpilot_argv(
-            "agent", "--robot", self.robot, "--robot-id", self.robot_id, "--zenoh-port", str(self.port))])
+            "agent", "--robot", self.robot, "--robot-id", self.robot_id, "--zenoh-port", str(self.port),
+            *self.rerun_args(name))])
         self.agent.wait_until(lambda: wait_for_token(session, keys.alive(self.robot_id), 0.2), READY_TIMEOUT_S,
                               what="discoverable")
         self.agent.wait_until(lambda: wait_for_queryable(session, keys.command(self.robot_id, "abort"), 0.2),

@@ -3,7 +3,8 @@
 Prints one status line per robot per second and every event as it arrives on
 stdout; notes (ready, robots, the closing summary) go to stderr. Optionally
 records every event (``--events FILE.jsonl``) and every telemetry message and
-event (``--record FILE.rrd``). Runs until ``--duration`` has passed, Ctrl-C or
+event to rerun (``--record FILE.rrd``, or ``--rerun serve`` for rerun's web viewer on
+127.0.0.1, ``--rerun connect``...). Runs until ``--duration`` has passed, Ctrl-C or
 SIGTERM; the recordings are flushed and closed on every one of these.
 
 Exit 0 when it ran, 2 for bad arguments (one line).
@@ -22,6 +23,7 @@ from shared.errors import UserError
 from console.monitor.monitor import run_monitor
 from console.monitor.record import JsonlEventLog, RerunLog
 from shared.proc import stop_on_signals
+from shared.rerun_target import RERUN_CHOICES, RerunTarget, parse_rerun
 from shared.logs import node_logger
 from shared.zenoh_config import add_zenoh_arguments, session_from_args
 
@@ -31,6 +33,8 @@ LOG = node_logger("monitor")  # "stairpilot.monitor: ready (...)" once subscribe
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot-id", metavar="ID", help="monitor only this robot (default: every robot found)")
     p.add_argument("--record", metavar="FILE.rrd", help="record telemetry and events to a rerun file")
+    p.add_argument("--rerun", metavar="MODE",
+                   help=f"stream telemetry and events to rerun: {RERUN_CHOICES}; --record FILE is save=FILE")
     p.add_argument("--events", metavar="FILE.jsonl", help="record every event, one JSON line each")
     p.add_argument("--duration", metavar="S", help="stop after S seconds (default: until Ctrl-C or SIGTERM)")
     add_zenoh_arguments(p)
@@ -46,6 +50,21 @@ def _duration(raw: str | None) -> float | None:
     if not (math.isfinite(value) and value > 0):
         raise UserError(f"--duration {raw!r} is not allowed; use a positive number of seconds")
     return value
+
+
+def rerun_target(record: str | None, rerun: str | None) -> RerunTarget | None:
+    """The rerun sink of ``--record FILE`` and ``--rerun MODE`` (one file at most), or None."""
+    target = parse_rerun(rerun) if rerun is not None else None
+    if target is not None and target.kind == "off":
+        target = None
+    if record is None:
+        return target
+    if target is None:
+        return RerunTarget("save", record)
+    if target.kind not in ("serve", "connect") or target.save:
+        raise UserError(f"--record and --rerun {rerun} both name a file or a sink for it; give one "
+                        f"(e.g. --rerun {target.kind},save={record})")
+    return target._replace(save=record)
 
 
 def _checked_args(args: argparse.Namespace) -> tuple[str | None, float | None]:
@@ -66,12 +85,15 @@ def _checked_args(args: argparse.Namespace) -> tuple[str | None, float | None]:
 
 def run(args: argparse.Namespace) -> int:
     robot_id, duration = _checked_args(args)
+    target = rerun_target(args.record, args.rerun)
     with ExitStack() as stack:
         sinks = []
         if args.events is not None:
             sinks.append(stack.enter_context(closing(JsonlEventLog(args.events))))
-        if args.record is not None:
-            sinks.append(stack.enter_context(closing(RerunLog(args.record))))
+        if target is not None:
+            rerun_sink = stack.enter_context(closing(RerunLog(target, warn=LOG.warning)))
+            sinks.append(rerun_sink)
+            LOG.info("rerun: %s", rerun_sink.recording.describe())
         session = stack.enter_context(session_from_args(args))
         stop = stack.enter_context(stop_on_signals())  # the loop ends within POLL_S, the recordings close
         what = f"robot {robot_id}" if robot_id else "every robot"
@@ -87,6 +109,6 @@ def run(args: argparse.Namespace) -> int:
         if isinstance(sink, JsonlEventLog):
             LOG.info("%d event(s) written to %s", sink.written, sink.path)
         elif isinstance(sink, RerunLog):
-            LOG.info("%d message(s) recorded to %s", sink.logged, sink.path)
+            LOG.info("%d message(s) sent to rerun (%s)", sink.logged, sink.recording.describe())
     return 0
 

@@ -323,8 +323,8 @@ def format_failure(f: GroundTruthFailure) -> str:
 class Sink(Protocol):
     """Where every message goes, in arrival order (console.monitor.record)."""
 
-    def telemetry(self, tel: Telemetry) -> None: ...
-    def event(self, ev: Event) -> None: ...
+    def telemetry(self, tel: Telemetry, received_s: float | None = None) -> None: ...
+    def event(self, ev: Event, received_s: float | None = None) -> None: ...
     def flush(self) -> None: ...
     def close(self) -> None: ...
 
@@ -411,7 +411,7 @@ def _drain_once(state: MonitorState, watcher: RobotWatcher, tel_tap: FifoTap, ev
             continue
         state.on_telemetry(tel, raw.received_s)
         for sink in sinks:
-            sink.telemetry(tel)
+            sink.telemetry(tel, raw.received_s)
     for raw in ev_tap.drain():
         if (ev := _decoded(state, raw, Event, "event", lines)) is None:
             continue
@@ -420,7 +420,7 @@ def _drain_once(state: MonitorState, watcher: RobotWatcher, tel_tap: FifoTap, ev
         state.on_hold_event(ev)
         lines.append(format_event(ev))
         for sink in sinks:
-            sink.event(ev)
+            sink.event(ev, raw.received_s)
     for raw in fail_tap.drain() if fail_tap is not None else ():
         failure = _decoded(state, raw, GroundTruthFailure, "ground-truth failure", lines)
         if failure is not None and state.wants(failure.robot_id):

@@ -44,7 +44,7 @@ from robot_agent.mission.lockstep import (
     initial_heading_error,
 )
 from robot_agent.mission.judge import FailureSeen, MissionJudge
-from shared.rerun_target import RERUN_CHOICES, parse_rerun
+from shared.rerun_target import RERUN_CHOICES, grpc_url, parse_rerun, serve_ports
 from shared import keys
 from shared.client import HeartbeatPacer, StairpilotClient
 from shared.discovery import wait_for_queryable
@@ -222,7 +222,10 @@ def _rerun_args(text: str, recording_id: str) -> tuple[list[str], list[str]]:
         sim_path = path.with_name(path.stem + ".sim" + (path.suffix or ".rrd"))
         return (["--rerun", f"save={path}", "--recording-id", recording_id],
                 ["--rerun", f"save={sim_path}", "--recording-id", recording_id])
-    sim_target = "connect" if target.kind == "spawn" else f"connect={target.where}"  # one viewer for both
+    if target.kind == "serve":  # the agent serves; the simulator streams to its server
+        sim_target = f"connect={grpc_url(serve_ports(target.where)[0])}"
+    else:
+        sim_target = "connect" if target.kind == "spawn" else f"connect={target.where}"  # one viewer for both
     return (["--rerun", text, "--recording-id", recording_id], ["--rerun", sim_target, "--recording-id", recording_id])
 
 
@@ -244,6 +247,10 @@ def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfi
     agent = ChildProcess(stairpilot_argv(
         "agent", "--robot", args.robot, "--robot-id", robot_id, *agent_rerun, *zenoh_flags,
         *([] if cfg.shock_mitigation else ["--no-shock-mitigation"])), name="agent", log_dir=log_dir)
+    if parse_rerun(args.rerun).kind == "serve":  # the simulator streams to the agent's server: agent first
+        stack.enter_context(agent).wait_for_line(r"ready", READY_TIMEOUT_S)
+        stack.enter_context(sim).wait_for_line(r"ready", READY_TIMEOUT_S)
+        return sim
     for child in (sim, agent):
         stack.enter_context(child)
     for child in (sim, agent):

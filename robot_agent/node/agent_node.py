@@ -16,8 +16,8 @@ of its tick, so the extra step never adds motion).
 Time: the core's ``t`` is ``time.monotonic()`` of this process (on Linux the
 system-wide monotonic clock, the same one the client library stamps heartbeats
 with), so telemetry ``stamp_s`` compares with a local client's clock. The rerun
-timeline ``robot_time`` is the sensor stamps instead (the simulator logs truth
-on it). See docs/agent.md for the QoS choices and the figures.
+timeline ``robot_time`` is this clock too (shared.rerun_log: the simulator and
+the monitor log on the same base). See docs/agent.md for the QoS choices and the figures.
 """
 
 from __future__ import annotations
@@ -259,7 +259,7 @@ class AgentNode:
             self._put_event(ev)
         if self.state_server is not None:  # references only: the server thread builds and answers
             self.state_server.offer(core.t_s, core.state, core.events)
-        robot_time = core.estimate.t_s
+        robot_time = core.t_s  # rerun's robot_time: the agent's clock, as telemetry's stamp_s
         if telemetry:
             tel = core.telemetry()
             self._pub_telemetry.put(encode(tel))
@@ -414,13 +414,13 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
     if rerun.kind != "off":  # rerun takes a second to import: only when asked for
         from robot_agent.node.rerun_log import open_logger
 
-        logger = open_logger(rerun, recording_id, robot, warn=LOG.warning)
+        logger = open_logger(rerun, recording_id, robot, robot_id, warn=LOG.warning)
     try:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
             node = AgentNode(session, robot, robot_id, shock_mitigation=shock_mitigation,
                              actuator_congestion=actuator_congestion, logger=logger).open()
-            where = f"; rerun recording {recording_id} ({rerun.kind} {rerun.where})".rstrip() if logger else ""
+            where = f"; rerun recording {recording_id} {logger.recording.describe()}" if logger else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} at {robot.supervisor.control_rate:g} Hz; "
                      f"sensors on {keys.sensors(robot_id)}, commands on {keys.all_commands(robot_id)}{where}")
             try:

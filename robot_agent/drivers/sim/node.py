@@ -99,13 +99,12 @@ def main(
     if rerun.kind != "off":  # rerun takes a second to import: only when asked for
         from robot_agent.drivers.sim.rerun_log import TruthLogger, close_recording, open_sim_recording
 
-        rec = open_sim_recording(rerun, recording_id, warn=LOG.warning)
+        rec = open_sim_recording(rerun, recording_id, robot_id, stairs, warn=LOG.warning)
     try:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
-            logger = TruthLogger(rec, robot, stairs) if rec is not None else None
-            sink = f"{rerun.kind} {rerun.where}".strip()
-            where = f"; rerun recording {recording_id} ({sink})" if rec is not None else ""
+            logger = TruthLogger(rec.rec, robot, stairs, robot_id) if rec is not None else None
+            where = f"; rerun recording {recording_id} {rec.describe()}" if rec is not None else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} on stairs {stairs.name} ({placement}), "
                      f"seed {seed}, noise {noise}; sensors on {keys.sensors(robot_id)} at "
                      f"{robot.imu.rate:g} Hz{where}")
@@ -113,7 +112,7 @@ def main(
                               on_ready=lambda: _say(ready))
     finally:
         if rec is not None:
-            close_recording(rec, rerun)
+            close_recording(rec)
     LOG.info(report.line())
     return 0
 

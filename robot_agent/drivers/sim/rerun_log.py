@@ -1,86 +1,82 @@
-"""Rerun logging of the simulated world: the stairs, the true robot, truth time series.
+"""Rerun logging of the simulated world: the stairs, the true robot, the truth time series.
 
-Entity paths (the agent logs its estimates beside them, under ``agent/...`` and
-``world/estimate/...``, so one viewer compares both):
+Paths and timelines are the shared scheme of :mod:`shared.rerun_log` (the agent
+logs its estimate beside these, so one viewer compares both):
 
-* ``world`` — view coordinates, right-handed, z up (static); the world frame of
+* ``robots/<id>`` — view coordinates, right-handed, z up (static); the world frame of
   docs/conventions.md with y = left: x uphill, z up;
-* ``world/stairs`` — the stair profile at both side walls, y = ±width/2, and a
+* ``robots/<id>/stairs`` — the stair profile at both side walls, y = ±width/2, and a
   line across at every corner (static);
-* ``world/truth/robot`` — the three rigid parts' outlines (main track, front and
-  rear flipper pair) at both track centrelines, y = lateral ± tread/2;
-* ``world/truth/contacts`` — where the belts touch the stairs, y = lateral;
-* ``world/truth/cog`` — the whole robot's centre of gravity;
-* ``truth/pitch_deg``, ``truth/roll_deg``, ``truth/heading_deg``,
-  ``truth/accel_g`` (20 ms mean), ``truth/free_fall_mm`` (largest so far) —
-  Scalars; ``truth/failures`` — a TextLog line per failure event.
+* ``robots/<id>/truth/body`` — the true pose as a Transform3D (x, lateral, z; the
+  sagittal pitch about y); below it ``main_track`` (its outline, static, in the body
+  frame) and ``front_flipper`` / ``rear_flipper`` (each a Transform3D at its axle
+  turned by its joint angle, the outline static in its own frame); the outlines are
+  drawn at both track centrelines;
+* ``robots/<id>/truth/contacts`` — where the belts touch the stairs, y = lateral;
+  ``robots/<id>/truth/cog`` — the whole robot's centre of gravity;
+* ``robots/<id>/truth/{pitch_deg, roll_deg, heading_error_deg, accel_g (20 ms mean),
+  free_fall_mm (largest so far)}`` — Scalars; ``robots/<id>/log/failures`` — a
+  TextLog line per failure event.
 
-Timeline ``robot_time``: simulation seconds (the sensor frames' ``stamp_s``).
-The sink (spawn / connect / save) is chosen by :func:`shared.rerun_log.open_recording`; it
-never blocks the caller for long: no display or no viewer is one line on
-stderr and rerun is left off.
+Every row is on three timelines: ``sim_time`` (the truth's own seconds),
+``robot_time`` (this process's monotonic clock when it logs: the node's tick, on
+the agent's clock) and ``wall_clock``. The recording stream is made by the
+caller (:func:`shared.rerun_log.open_recording`).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Mapping
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 
 from robot_agent.drivers.sim.failures import Failure
 from robot_agent.drivers.sim.truth import Truth
 from shared.profiles import RobotProfile, StairProfile
+from shared.rerun_log import (
+    COG,
+    CONTACTS,
+    LOG_FAILURES,
+    STAIRS,
+    TRUTH_BODY,
+    TRUTH_SERIES,
+    Recording,
+    WallClock,
+    blueprint,
+    body_placement,
+    close_recording,
+    log_robot_pose,
+    log_robot_static,
+    log_series_styles,
+    log_view_coordinates,
+    open_recording,
+    robot_path,
+    robot_world_strips,
+    set_times,
+    stairs_strips,
+)
 from shared.rerun_target import RerunTarget
-from shared.rerun_log import APPLICATION_ID, TIMELINE, close_recording, open_recording, stairs_strips
-from shared.robot_geometry import Circle, Pose, hull_of_circles
 
-WORLD = "world"
-STAIRS = "world/stairs"
-ROBOT = "world/truth/robot"
-CONTACTS = "world/truth/contacts"
-COG = "world/truth/cog"
-SERIES = {  # entity -> (name in the legend, value of a Truth in display units)
-    "truth/pitch_deg": ("pitch (truth) °", lambda t: math.degrees(t.pitch_rad)),
-    "truth/roll_deg": ("roll (truth) °", lambda t: math.degrees(t.roll_rad)),
-    "truth/heading_deg": ("heading error (truth) °", lambda t: math.degrees(t.heading_rad)),
-    "truth/accel_g": ("acceleration, 20 ms mean (truth) g", lambda t: t.accel_filtered_g),
-    "truth/free_fall_mm": ("largest free fall (truth) mm", lambda t: t.free_fall_m * 1000.0),
-}
-FAILURES = "truth/failures"
+__all__ = ["TruthLogger", "close_recording", "open_sim_recording", "truth_scalars", "sagittal_pitch",
+           "truth_placement", "robot_strips", "contact_points"]
 
-OUTLINE_POINTS_PER_CIRCLE = 12  # rim samples per pulley: a drawing, not a contact model
 STAIR_COLOUR = (150, 150, 150)
 ROBOT_COLOUR = (230, 160, 30)
 CONTACT_COLOUR = (220, 40, 40)
+OUTLINE_RADIUS_M = 0.005
+
+
+def open_sim_recording(target: RerunTarget, recording_id: str, robot_id: str, stairs: StairProfile | None = None,
+                       *, env: Mapping[str, str] | None = None,
+                       warn: Callable[[str], None] | None = None) -> Recording | None:
+    """:func:`shared.rerun_log.open_recording` with the shared blueprint of this robot."""
+    return open_recording(target, recording_id, blueprint=blueprint(robot_id, stairs), env=env, warn=warn)
 
 
 # ---------------------------------------------------------------- geometry (pure)
-
-
-def blueprint() -> rrb.Blueprint:
-    """The default layout: the world in 3D beside attitude and shock plots."""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(name="world", origin="/world"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(name="attitude", origin="/",
-                                   contents=["/truth/pitch_deg", "/truth/roll_deg", "/truth/heading_deg",
-                                             "/agent/**"]),
-                rrb.TimeSeriesView(name="shock", origin="/",
-                                   contents=["/truth/accel_g", "/truth/free_fall_mm"]),
-            ),
-            column_shares=[2, 1],
-        )
-    )
-
-
-def open_sim_recording(target: RerunTarget, recording_id: str, *, env: Mapping[str, str] | None = None,
-                       warn: Callable[[str], None] | None = None) -> rr.RecordingStream | None:
-    """:func:`shared.rerun_log.open_recording` with the simulator's blueprint."""
-    return open_recording(target, recording_id, blueprint=blueprint(), env=env, warn=warn)
 
 
 def sagittal_pitch(truth: Truth) -> float:
@@ -91,64 +87,19 @@ def sagittal_pitch(truth: Truth) -> float:
     return math.asin(max(-1.0, min(1.0, s)))
 
 
-class RobotOutline:
-    """The three rigid parts' side outlines, built once in each part's own frame, placed per step.
-
-    Each part is rigid: the main track in the body frame; each flipper pair in
-    a frame at its pivot (x toward its tip). Rotating those fixed polygons is
-    what :func:`shared.robot_geometry.part_outlines` computes from scratch for
-    every pose, at a tenth of the cost (no hulls per step).
-    """
-
-    def __init__(self, robot: RobotProfile, points_per_circle: int = OUTLINE_POINTS_PER_CIRCLE) -> None:
-        g = robot.geometry
-        self.robot = robot
-
-        def closed(circles: list[Circle]) -> np.ndarray:
-            hull = hull_of_circles(circles, points_per_circle)
-            return np.asarray(hull + hull[:1], dtype=float)
-
-        self._main = closed([Circle((g.l_m / 2, 0.0), g.r_m), Circle((-g.l_m / 2, 0.0), g.r_m)])
-        self._front = closed([Circle((0.0, 0.0), g.r_m), Circle((g.l_f, 0.0), g.r_f)])
-        self._rear = closed([Circle((0.0, 0.0), g.r_m), Circle((g.l_r, 0.0), g.r_r)])
-        self._n = max(len(self._main), len(self._front), len(self._rear))
-
-    @staticmethod
-    def _placed(poly: np.ndarray, angle: float, origin: tuple[float, float]) -> np.ndarray:
-        c, s = math.cos(angle), math.sin(angle)
-        return np.column_stack([origin[0] + c * poly[:, 0] - s * poly[:, 1],
-                                origin[1] + s * poly[:, 0] + c * poly[:, 1]])
-
-    def parts_world(self, truth: Truth) -> list[np.ndarray]:
-        """Closed outlines (N × 2, world x, z in m) of main track, front and rear flipper pair."""
-        g = self.robot.geometry
-        pose = Pose(truth.x_m, truth.z_m, sagittal_pitch(truth))
-        body = [
-            self._main,
-            # front: tip at F + l_f (cos θf, sin θf): the flipper frame turned by θf about F
-            self._placed(self._front, truth.flipper_front_rad, (g.l_m / 2, 0.0)),
-            # rear: tip at R + l_r (−cos θr, sin θr) = R + l_r (cos(π − θr), sin(π − θr))
-            self._placed(self._rear, math.pi - truth.flipper_rear_rad, (-g.l_m / 2, 0.0)),
-        ]
-        return [self._placed(p, pose.pitch, (pose.x, pose.z)) for p in body]
-
-    def strips(self, truth: Truth) -> np.ndarray:
-        """The outlines at the left and right track centrelines (6 × N × 3, world, m); shorter
-        polygons are padded by repeating their first point (still closed)."""
-        half = self.robot.geometry.tread / 2.0
-        out = np.empty((6, self._n, 3))
-        for i, xz in enumerate(self.parts_world(truth)):
-            if len(xz) < self._n:
-                xz = np.vstack([xz, np.repeat(xz[:1], self._n - len(xz), axis=0)])
-            for j, y in enumerate((truth.lateral_m - half, truth.lateral_m + half)):
-                out[2 * i + j, :, 0], out[2 * i + j, :, 1], out[2 * i + j, :, 2] = xz[:, 0], y, xz[:, 1]
-        return out
+def truth_placement(truth: Truth):
+    """The true body frame in the world (a :class:`shared.rerun_log.Placement`)."""
+    return body_placement(truth.x_m, truth.lateral_m, truth.z_m, sagittal_pitch(truth))
 
 
 def robot_strips(robot: RobotProfile, truth: Truth) -> np.ndarray:
-    """Closed outlines (6 × N × 3, m) of the main track and both flipper pairs, at the left
-    and right track centrelines, in the world frame (see :class:`RobotOutline`)."""
-    return RobotOutline(robot).strips(truth)
+    """The outlines the viewer draws from the logged transforms, in the world (6 × N × 3, m: main
+    track, front and rear flipper pair, each at the left then the right track centreline; shorter
+    outlines padded by repeating their first point, so still closed)."""
+    parts = robot_world_strips(robot, truth_placement(truth), truth.flipper_front_rad, truth.flipper_rear_rad)
+    strips = [s for part in parts.values() for s in part]
+    n = max(len(s) for s in strips)
+    return np.stack([np.vstack([s, np.repeat(s[:1], n - len(s), axis=0)]) for s in strips])
 
 
 def contact_points(truth: Truth) -> np.ndarray:
@@ -160,52 +111,75 @@ def contact_points(truth: Truth) -> np.ndarray:
     return pts
 
 
+def truth_scalars(truth: Truth) -> dict[str, float]:
+    """Scalar leaf (below robots/<id>/) -> value, in the units the leaf names."""
+    return {
+        "truth/pitch_deg": math.degrees(truth.pitch_rad),
+        "truth/roll_deg": math.degrees(truth.roll_rad),
+        "truth/heading_error_deg": math.degrees(truth.heading_rad),
+        "truth/accel_g": truth.accel_filtered_g,
+        "truth/free_fall_mm": truth.free_fall_m * 1000.0,
+    }
+
+
 # ---------------------------------------------------------------- the logger
 
 
 class TruthLogger:
-    """Logs the simulated world into one recording stream (made by the caller)."""
+    """Logs the simulated world of robot ``robot_id`` into one recording stream (made by the caller).
 
-    def __init__(self, rec: rr.RecordingStream, robot: RobotProfile, stairs: StairProfile) -> None:
-        self.rec, self.robot, self.stairs = rec, robot, stairs
-        self.outline = RobotOutline(robot)
+    ``clock``: robot time (this machine's monotonic clock, s) at each log call; the
+    node logs in its tick, so this is the tick's time on the agent's clock.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, robot: RobotProfile, stairs: StairProfile, robot_id: str = "sim",
+                 *, clock: Callable[[], float] = time.monotonic, wall: WallClock | None = None) -> None:
+        self.rec, self.robot, self.stairs, self.robot_id = rec, robot, stairs, robot_id
+        self._clock = clock
+        self._wall = wall or WallClock()
         self.calls = 0  # log calls made (for the node's statistics)
 
+    def _path(self, leaf: str) -> str:
+        return robot_path(self.robot_id, leaf)
+
+    def _at(self, sim_time_s: float) -> None:
+        now = self._clock()
+        set_times(self.rec, sim_time_s=sim_time_s, robot_time_s=now, wall_s=self._wall(now))
+
     def log_static(self) -> None:
-        """Once: view coordinates, the stairs, series names and colours."""
+        """Once: view coordinates, the stairs, the parts' outlines and the series' names and colours."""
         rec = self.rec
-        rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        rec.log(STAIRS, rr.LineStrips3D(stairs_strips(self.stairs), colors=STAIR_COLOUR, radii=0.004),
+        log_view_coordinates(rec, self.robot_id)
+        rec.log(self._path(STAIRS), rr.LineStrips3D(stairs_strips(self.stairs), colors=STAIR_COLOUR, radii=0.004),
                 static=True)
-        rec.log(ROBOT, rr.LineStrips3D.from_fields(colors=ROBOT_COLOUR, radii=0.005), static=True)
-        rec.log(CONTACTS, rr.Points3D.from_fields(colors=CONTACT_COLOUR, radii=0.012), static=True)
-        for entity, (name, _value) in SERIES.items():
-            rec.log(entity, rr.SeriesLines(names=name), static=True)
-        self.calls += 4 + len(SERIES)
+        rec.log(self._path(CONTACTS), rr.Points3D.from_fields(colors=CONTACT_COLOUR, radii=0.012), static=True)
+        self.calls += 3 + log_robot_static(rec, self._path(TRUTH_BODY), self.robot, ROBOT_COLOUR, OUTLINE_RADIUS_M)
+        self.calls += log_series_styles(rec, self.robot_id, TRUTH_SERIES)
 
     def log_series(self, truth: Truth) -> None:
         """The truth time series at ``truth.t_s`` (5 Scalars)."""
         rec = self.rec
-        rec.set_time(TIMELINE, duration=truth.t_s)
-        for entity, (_name, value) in SERIES.items():
-            rec.log(entity, rr.Scalars(value(truth)))
-        self.calls += len(SERIES)
+        self._at(truth.t_s)
+        for leaf, value in truth_scalars(truth).items():
+            rec.log(self._path(leaf), rr.Scalars(value))
+        self.calls += len(TRUTH_SERIES)
 
     def log_robot(self, truth: Truth) -> None:
-        """The true robot outline at ``truth.t_s``."""
-        self.rec.set_time(TIMELINE, duration=truth.t_s)
-        self.rec.log(ROBOT, rr.LineStrips3D(self.outline.strips(truth)))
-        self.calls += 1
+        """The true pose at ``truth.t_s``: the body's and both flipper joints' transforms."""
+        self._at(truth.t_s)
+        self.calls += log_robot_pose(self.rec, self._path(TRUTH_BODY), self.robot, truth_placement(truth),
+                                     truth.flipper_front_rad, truth.flipper_rear_rad)
 
     def log_contacts(self, truth: Truth) -> None:
         """Where the belts touch the stairs, and the centre of gravity, at ``truth.t_s``."""
         rec = self.rec
-        rec.set_time(TIMELINE, duration=truth.t_s)
-        rec.log(CONTACTS, rr.Points3D(contact_points(truth)))
-        rec.log(COG, rr.Points3D(np.array([[truth.cog_x_m, truth.lateral_m, truth.cog_z_m]]), radii=0.02))
+        self._at(truth.t_s)
+        rec.log(self._path(CONTACTS), rr.Points3D(contact_points(truth)))
+        rec.log(self._path(COG), rr.Points3D(np.array([[truth.cog_x_m, truth.lateral_m, truth.cog_z_m]]),
+                                             radii=0.02))
         self.calls += 2
 
     def log_failure(self, failure: Failure) -> None:
-        self.rec.set_time(TIMELINE, duration=failure.t_s)
-        self.rec.log(FAILURES, rr.TextLog(f"{failure.mode}: {failure.detail}", level="ERROR"))
+        self._at(failure.t_s)
+        self.rec.log(self._path(LOG_FAILURES), rr.TextLog(f"{failure.mode}: {failure.detail}", level="ERROR"))
         self.calls += 1
