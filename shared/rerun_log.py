@@ -304,11 +304,15 @@ def flipper_placements(robot: RobotProfile, front_rad: float, rear_rad: float) -
             REAR_FLIPPER: Placement((-g.l_m / 2, 0.0, 0.0), math.pi - rear_rad)}
 
 
-def log_robot_static(rec: rr.RecordingStream, body: str, robot: RobotProfile, colour: tuple[int, int, int],
-                     radius_m: float) -> int:
-    """Once: each part's outline in its own frame under ``body`` (an entity path). Returns the calls."""
+def log_robot_parts(rec: rr.RecordingStream, body: str, robot: RobotProfile, colour: tuple[int, int, int],
+                    radius_m: float, *, static: bool = True) -> int:
+    """Once: each part's outline in its own frame under ``body`` (an entity path). Returns the calls.
+
+    ``static=False`` logs them at the current time instead: a pose that begins later (the agent's,
+    once it has stairs) must not have its parts drawn at the origin before then, as static data,
+    which holds for all times, would be."""
     for part, strips in part_strips(robot).items():
-        rec.log(f"{body}/{part}", rr.LineStrips3D(strips, colors=colour, radii=radius_m), static=True)
+        rec.log(f"{body}/{part}", rr.LineStrips3D(strips, colors=colour, radii=radius_m), static=static)
     return len(PARTS)
 
 

@@ -45,7 +45,7 @@ from shared.rerun_log import (
     event_leaf,
     event_text,
     log_robot_pose,
-    log_robot_static,
+    log_robot_parts,
     log_series_styles,
     log_view_coordinates,
     open_recording,
@@ -237,8 +237,9 @@ class AgentLogger:
         pose = self._pose.update(tel, stairs)
         self._telemetry_logged += 1
         if self._telemetry_logged % POSE_EVERY == 0:
-            if not self._parts_logged:  # with the first pose: drawn before it, the parts would sit at the origin
-                self.calls += log_robot_static(rec, self._path(ESTIMATE_BODY), self.robot, ESTIMATE_COLOUR, 0.004)
+            if not self._parts_logged:  # at the first pose, not static: before it they would sit at the origin
+                self.calls += log_robot_parts(rec, self._path(ESTIMATE_BODY), self.robot, ESTIMATE_COLOUR, 0.004,
+                                              static=False)
                 self._parts_logged = True
             self.calls += log_robot_pose(rec, self._path(ESTIMATE_BODY), self.robot, estimate_placement(pose),
                                          tel.flipper_front_rad, tel.flipper_rear_rad)

@@ -49,7 +49,7 @@ from shared.rerun_log import (
     body_placement,
     close_recording,
     log_robot_pose,
-    log_robot_static,
+    log_robot_parts,
     log_series_styles,
     log_view_coordinates,
     open_recording,
@@ -153,7 +153,7 @@ class TruthLogger:
         rec.log(self._path(STAIRS), rr.LineStrips3D(stairs_strips(self.stairs), colors=STAIR_COLOUR, radii=0.004),
                 static=True)
         rec.log(self._path(CONTACTS), rr.Points3D.from_fields(colors=CONTACT_COLOUR, radii=0.012), static=True)
-        self.calls += 3 + log_robot_static(rec, self._path(TRUTH_BODY), self.robot, ROBOT_COLOUR, OUTLINE_RADIUS_M)
+        self.calls += 3 + log_robot_parts(rec, self._path(TRUTH_BODY), self.robot, ROBOT_COLOUR, OUTLINE_RADIUS_M)
         self.calls += log_series_styles(rec, self.robot_id, TRUTH_SERIES)
 
     def log_series(self, truth: Truth) -> None:
