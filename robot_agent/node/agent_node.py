@@ -16,8 +16,8 @@ of its tick, so the extra step never adds motion).
 Time: the core's ``t`` is ``time.monotonic()`` of this process (on Linux the
 system-wide monotonic clock, the same one the client library stamps heartbeats
 with), so telemetry ``stamp_s`` compares with a local client's clock. The rerun
-timeline ``robot_time`` is the sensor stamps instead (the simulator logs truth
-on it). See docs/agent.md for the QoS choices and the figures.
+timeline ``robot_time`` is this clock too (shared.rerun_log: the simulator and
+the monitor log on the same base). See docs/agent.md for the QoS choices and the figures.
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from robot_agent.node.inbox import (
     split_frames,
 )
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
+from robot_agent.node.state import StateServer
 from robot_agent.estimation.estimator import frame_is_finite
 from shared.rerun_target import RerunTarget
 from robot_agent.core.supervisor import LOOP_OVERRUN_TICKS
@@ -113,6 +114,7 @@ class AgentNode:
         self._last_seq = 0
         self._info_reported = 0
         self._log_late = RateLimiter(LOG_INTERVAL_S)
+        self.state_server: StateServer | None = None  # stairpilot/<id>/state, for late joiners (node/state.py)
 
     # ------------------------------------------------------------ zenoh edge
 
@@ -133,9 +135,16 @@ class AgentNode:
             s.declare_subscriber(keys.manual(rid), lambda smp: self._manual.put(smp.payload.to_bytes())),
             s.declare_queryable(keys.all_commands(rid), self._on_query, complete=True),
         ]
+        self.state_server = self._open_state_server()
         # declared last: a client that sees the token finds every key served
         self._token = s.liveliness().declare_token(keys.alive(rid))
         return self
+
+    def _open_state_server(self) -> StateServer:
+        """The ``state`` queryable: the newest tick's state for whoever joins late (its own thread)."""
+        server = StateServer(self.session, self.robot_id)
+        server.offer(self.core.t_s, self.core.state)  # answers before the first tick too
+        return server.open()
 
     def _on_frame(self, sample: zenoh.Sample) -> None:  # zenoh thread: stamp the arrival, enqueue
         self._sensors.put((self.clock(), sample.payload.to_bytes()))
@@ -162,6 +171,8 @@ class AgentNode:
                 entity.undeclare()
             except zenoh.ZError:
                 pass
+        if self.state_server is not None:
+            self.state_server.close()
 
     def _send_stop(self) -> None:
         """One last command: tracks 0, flippers at the last targets (the driver would stop
@@ -246,7 +257,9 @@ class AgentNode:
         self._maybe_info(now)
         for ev in core.events:
             self._put_event(ev)
-        robot_time = core.estimate.t_s
+        if self.state_server is not None:  # references only: the server thread builds and answers
+            self.state_server.offer(core.t_s, core.state, core.events)
+        robot_time = core.t_s  # rerun's robot_time: the agent's clock, as telemetry's stamp_s
         if telemetry:
             tel = core.telemetry()
             self._pub_telemetry.put(encode(tel))
@@ -401,13 +414,13 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
     if rerun.kind != "off":  # rerun takes a second to import: only when asked for
         from robot_agent.node.rerun_log import open_logger
 
-        logger = open_logger(rerun, recording_id, robot, warn=LOG.warning)
+        logger = open_logger(rerun, recording_id, robot, robot_id, warn=LOG.warning)
     try:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
             node = AgentNode(session, robot, robot_id, shock_mitigation=shock_mitigation,
                              actuator_congestion=actuator_congestion, logger=logger).open()
-            where = f"; rerun recording {recording_id} ({rerun.kind} {rerun.where})".rstrip() if logger else ""
+            where = f"; rerun recording {recording_id} {logger.recording.describe()}" if logger else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} at {robot.supervisor.control_rate:g} Hz; "
                      f"sensors on {keys.sensors(robot_id)}, commands on {keys.all_commands(robot_id)}{where}")
             try:
