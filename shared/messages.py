@@ -32,6 +32,8 @@ __all__ = [
     "Direction",
     "SupervisorState",
     "HoldReason",
+    "PauseReason",
+    "ArmMode",
     "EventKind",
     "RefusalCode",
     "EVENT_CODES",
@@ -61,7 +63,7 @@ __all__ = [
     "MESSAGE_TYPES",
 ]  # and encode, decode, ... from shared.wire, loaded on first use (__getattr__ at the end)
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: Telemetry.pause_reason/recovery/hint, Arm.mode, HoldReason imu_stuck (docs/messages.md)
 MAX_PAYLOAD_BYTES = 8192  # msgpack on zenoh; the largest real message (an Ack with a plan) is < 2 kB
 MAX_JSON_BYTES = 4 * MAX_PAYLOAD_BYTES  # one JSON line in a file: floats and escapes grow in text
 
@@ -132,11 +134,36 @@ class HoldReason(str, enum.Enum):
     NONE = "none"
     ABORT = "abort"
     SENSOR_NONFINITE = "sensor_nonfinite"
+    IMU_STUCK = "imu_stuck"  # bit-identical IMU readings for N frames while the tracks move
     SENSOR_STALE = "sensor_stale"
     ATTITUDE_LIMIT = "attitude_limit"
     HEARTBEAT_LOST = "heartbeat_lost"
     FLIPPER_TRACKING = "flipper_tracking"
     LOOP_OVERRUN = "loop_overrun"
+
+
+class PauseReason(str, enum.Enum):
+    """Why motion is paused without a hold (docs/safety.md, "Graded responses").
+
+    ``operator``: an operator's pause; only the holder's resume goes on.
+    ``sensor_gap`` and ``loop_overrun``: a short, harmless interruption the
+    supervisor judged; the climb goes on by itself once it is over, and it
+    becomes a latched hold (``sensor_stale``, ``loop_overrun``) past the grace time.
+    """
+
+    NONE = "none"
+    OPERATOR = "operator"
+    SENSOR_GAP = "sensor_gap"
+    LOOP_OVERRUN = "loop_overrun"
+
+
+class ArmMode(str, enum.Enum):
+    """What an ``Arm`` arms: a climb from a landing, or a recovery after a hold on the flight
+    (docs/autonomy.md, "Continue or retreat")."""
+
+    START = "start"  # a climb from the landing, level (the usual two steps)
+    CONTINUE = "continue"  # finish the climb that was held, from where the robot is
+    RETREAT = "retreat"  # go back to the landing the held climb started from
 
 
 class EventKind(str, enum.Enum):
@@ -146,6 +173,7 @@ class EventKind(str, enum.Enum):
     RESET = "reset"
     CONTROL = "control"
     INFO = "info"
+    PAUSE = "pause"  # an automatic pause began or ended (code: its PauseReason)
 
 
 class RefusalCode(str, enum.Enum):
@@ -165,10 +193,13 @@ class RefusalCode(str, enum.Enum):
     HOLD_ACTIVE = "hold_active"
     NO_DEADMAN = "no_deadman"
     UNKNOWN_COMMAND = "unknown_command"
+    NO_RECOVERY = "no_recovery"  # arm continue/retreat: no held climb to recover, or its place is unknown
 
 
-# Event.code: a HoldReason or RefusalCode value where one applies, else "".
-EVENT_CODES = frozenset({""} | {h.value for h in HoldReason} | {r.value for r in RefusalCode})
+# Event.code: a HoldReason, PauseReason or RefusalCode value where one applies, else "".
+EVENT_CODES = frozenset({""} | {h.value for h in HoldReason} | {p.value for p in PauseReason}
+                        | {r.value for r in RefusalCode})
+MAX_HINT = 200  # characters of Telemetry.hint
 
 
 class _Wire(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -233,6 +264,9 @@ class Telemetry(_Wire, kw_only=True):
     hold_reason: HoldReason
     controller: str  # operator id holding control, "" for none (an id or "", see ID_RULE)
     link_age_s: float  # age of the newest sensor frame at this tick
+    pause_reason: PauseReason = PauseReason.NONE  # why motion is paused without a hold; none when not
+    recovery: list[ArmMode] = msgspec.field(default_factory=list)  # continue/retreat offered after a hold on the flight
+    hint: Annotated[str, msgspec.Meta(max_length=MAX_HINT)] = ""  # what the operator can do next, for people
 
 
 class Event(_Wire, kw_only=True):
@@ -291,7 +325,12 @@ class SetStairs(_Command, tag="set_stairs"):
 
 
 class Arm(_Command, tag="arm"):
-    direction: Direction
+    """Arm a climb. ``mode`` start: ``direction`` is required (the climb from this landing).
+    continue / retreat: ``direction`` may be null (the held climb decides: continue keeps its
+    direction, retreat reverses it); if given it must be the direction the robot will drive."""
+
+    direction: Direction | None
+    mode: ArmMode = ArmMode.START
 
 
 class Start(_Command, tag="start"):

@@ -154,6 +154,8 @@ class Supervisor:
     control_rate: float = spec("hz", 1, 2000, "agent control loop rate")
     heartbeat_timeout: float = spec("s", 0.05, 60, "operator heartbeat loss that holds")
     stale_imu_periods: int = spec("count", 1, 100, "sensor data older than this many IMU periods is stale")
+    sensor_grace: float = spec("s", 0, 10, "a sensor gap or loop stall up to this long pauses; longer holds")
+    imu_stuck_frames: int = spec("count", 2, 10000, "bit-identical IMU frames while the tracks move that hold")
     pitch_limit: float = spec("deg", 1, 90, "|pitch| beyond this (debounced) holds")
     roll_limit: float = spec("deg", 1, 90, "|roll| beyond this (debounced) holds")
     attitude_debounce: float = spec("s", 0, 10, "how long an attitude limit must be exceeded")

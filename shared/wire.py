@@ -147,7 +147,7 @@ def _check(msg: Any) -> None:
         allowed = ", ".join(sorted(c for c in EVENT_CODES if c))
         raise WireError(
             f"bad {name} message: field `$.code` = {msg.code!r} is not allowed; "
-            f'use "" or a hold reason or refusal code: {allowed}'
+            f'use "" or a hold reason, pause reason or refusal code: {allowed}'
         )
     for field in rules.floats:
         value = getattr(msg, field)

@@ -57,7 +57,7 @@ def test_a_nonfinite_frame_is_passed_on_as_it_is():
     (b"\xc1garbage", "malformed"),
     (b"", "empty"),
     (raw(m.Heartbeat(operator_id="op", seq=1, stamp_s=0.0)), "invalid"),  # another message
-    (msgspec.msgpack.encode({**msgspec.structs.asdict(frame(1, 0.0)), "schema": 2}), "version"),
+    (msgspec.msgpack.encode({**msgspec.structs.asdict(frame(1, 0.0)), "schema": m.SCHEMA_VERSION + 1}), "version"),
 ])
 def test_other_bad_frames_are_refused(payload, kind):
     with pytest.raises(WireError) as refused:

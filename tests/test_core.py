@@ -46,8 +46,10 @@ class ScriptedEstimator:
         self.incline = theta_s
 
 
-def frame(t: float, nan: bool = False) -> m.SensorFrame:
-    a = (math.nan,) * 3 if nan else (0.0, 0.0, 9.81)
+def frame(t: float, nan: bool = False, stuck: bool = False) -> m.SensorFrame:
+    # like a real IMU's, the readings differ frame to frame by their noise (unless stuck)
+    noise = 0.0 if stuck else 1e-4 * (round(t / DT) % 7)
+    a = (math.nan,) * 3 if nan else (0.0, 0.0, 9.81 + noise)
     return m.SensorFrame(seq=round(t / DT), stamp_s=t, accel_mps2=a, gyro_radps=(0.0, 0.0, 0.0),
                          track_left_m=0.0, track_right_m=0.0, flipper_front_rad=FOLDED, flipper_rear_rad=FOLDED)
 
@@ -160,19 +162,78 @@ def test_heartbeat_loss_holds_within_the_timeout_plus_one_tick():
     assert rig.t - DT - last_beat <= KENAF.supervisor.heartbeat_timeout + 1e-9
 
 
-def test_stale_imu_holds_on_the_tick_the_newest_frame_is_older_than_the_limit():
+def test_a_sensor_gap_pauses_on_the_tick_the_newest_frame_is_older_than_the_limit_and_goes_on():
     rig = Rig()
     rig.climbing()
     rig.ticks(10)
+    climb_t = rig.core.state.fsm.climb_t_s
     last_frame = rig.t
     limit = KENAF.supervisor.stale_imu_periods / KENAF.imu.rate  # 3 periods: 15 ms
     for _ in range(3):  # 5, 10, 15 ms old: at the limit is not beyond it
         rig.tick(frame_ok=False)
         assert rig.phase is Phase.PITCH_UP_ASCEND
-    out = rig.tick(frame_ok=False)  # 20 ms old
+    out = rig.tick(frame_ok=False)  # 20 ms old: a pause, not a hold
     assert rig.t - last_frame > limit
+    assert rig.phase is Phase.PAUSED and out.track_left_mps == 0.0 == out.track_right_mps
+    kinds = {(e.kind, e.code) for e in rig.core.events}
+    assert (m.EventKind.PAUSE, "sensor_gap") in kinds and (m.EventKind.PHASE, "sensor_gap") in kinds
+    tel = rig.core.telemetry()
+    assert tel.pause_reason is m.PauseReason.SENSOR_GAP and tel.supervisor is m.SupervisorState.OK
+    assert tel.hold_reason is HoldReason.NONE and "goes on by itself" in tel.hint
+    rig.ticks(10, frame_ok=False)  # 0.07 s without frames: still paused
+    # frames are back: after the settle time (30 ms: six fresh ticks) the climb goes on by itself
+    for _ in range(6):
+        rig.tick()
+        assert rig.phase is Phase.PAUSED
+    out = rig.tick()
+    assert rig.phase is Phase.PITCH_UP_ASCEND and rig.core.state.fsm.climb_t_s == climb_t  # its progress kept
+    assert any(e.kind is m.EventKind.PAUSE and "pause over" in e.text for e in rig.core.events)
+    assert out.track_left_mps == KENAF.controller.ascend_speed
+    assert rig.core.telemetry().pause_reason is m.PauseReason.NONE
+
+
+def test_a_sensor_gap_beyond_the_grace_time_holds():
+    rig = Rig()
+    rig.climbing()
+    rig.ticks(10)
+    last_frame = rig.t
+    while rig.phase is not Phase.SAFE_HOLD:
+        rig.tick(frame_ok=False)
+    assert held(rig) is HoldReason.SENSOR_STALE
+    assert rig.t - last_frame == pytest.approx(KENAF.supervisor.sensor_grace + DT)
+    assert rig.core.state.fsm.climb_phase is Phase.PITCH_UP_ASCEND  # kept for continue / retreat
+    tel = rig.core.telemetry()
+    assert tel.supervisor is m.SupervisorState.HOLD and tel.pause_reason is m.PauseReason.NONE
+    assert tel.recovery == [m.ArmMode.CONTINUE, m.ArmMode.RETREAT] and "reset" in tel.hint
+
+
+def test_frames_that_arrive_but_were_sampled_long_ago_pause_then_hold():
+    rig = Rig()
+    rig.climbing()
+    rig.ticks(10)
+    for lag_ticks in (10, 60):  # sampled 50 ms, then 300 ms, before they arrive
+        k = rig.k + 1
+        f = frame((k - lag_ticks) * DT)
+        f = msgspec.structs.replace(f, stamp_s=(k - lag_ticks) * DT + 1e-6 * k)  # (stamps must advance)
+        rig.k = k
+        rig.core.step(f, OperatorInputs(), rig.t)
+        if lag_ticks == 10:
+            assert rig.phase is Phase.PAUSED and rig.core.sanity.lag_s == pytest.approx(0.05, abs=1e-4)
     assert rig.phase is Phase.SAFE_HOLD and held(rig) is HoldReason.SENSOR_STALE
-    assert out.track_left_mps == 0.0 == out.track_right_mps
+    assert "sampled 0.300 s before it arrived" in rig.core.state.supervisor.detail
+
+
+def test_a_stuck_imu_holds_with_its_own_reason_while_driving_only():
+    rig = Rig()
+    for _ in range(40):  # standing: identical readings are no fault (a still robot, a quiet IMU)
+        rig.core.step(frame(rig.t + DT, stuck=True), OperatorInputs(), rig.t + DT)
+        rig.k += 1
+    assert rig.core.state.supervisor.reason is HoldReason.NONE
+    rig.climbing()
+    while rig.phase is not Phase.SAFE_HOLD and rig.k < 100:
+        rig.k += 1
+        rig.core.step(frame(rig.t, stuck=True), OperatorInputs(), rig.t)
+    assert held(rig) is HoldReason.IMU_STUCK and "bit-identical" in rig.core.state.supervisor.detail
 
 
 def test_a_non_finite_frame_holds_at_once():
@@ -229,7 +290,7 @@ def test_a_stuck_flipper_holds_after_the_tracking_time():
     assert rig.t == pytest.approx(t_out + lasting, abs=3 * DT)
 
 
-def test_five_consecutive_loop_overruns_hold():
+def test_five_consecutive_loop_overruns_pause_and_a_long_stall_holds():
     rig = Rig()
     rig.climbing()
     for _ in range(4):
@@ -239,7 +300,38 @@ def test_five_consecutive_loop_overruns_hold():
         rig.tick(overrun=True)
         assert rig.phase is Phase.PITCH_UP_ASCEND
     rig.tick(overrun=True)
+    assert rig.phase is Phase.PAUSED and rig.core.telemetry().pause_reason is m.PauseReason.LOOP_OVERRUN
+    rig.ticks(7)  # on time again for the settle time: goes on
+    assert rig.phase is Phase.PITCH_UP_ASCEND
+    rig.k += 80  # the loop stalled 0.4 s (the beats queued meanwhile arrive now): beyond the grace time
+    beat = (m.Heartbeat(operator_id=OP, seq=9999, stamp_s=rig.t),)
+    rig.core.step(frame(rig.t), OperatorInputs(heartbeats=beat), rig.t, loop_overrun=True, loop_late_s=0.4)
     assert rig.phase is Phase.SAFE_HOLD and held(rig) is HoldReason.LOOP_OVERRUN
+
+
+def test_an_operator_pause_over_an_automatic_one_waits_for_resume():
+    rig = Rig()
+    rig.climbing()
+    rig.ticks(5)
+    rig.ticks(4, frame_ok=False)
+    assert rig.phase is Phase.PAUSED and rig.core.state.fsm.paused_by is m.PauseReason.SENSOR_GAP
+    rig.tick(rig.cmd(m.Resume), frame_ok=False)  # the supervisor's pause: resume is refused
+    assert not rig.core.acks[0].accepted and "goes on by itself" in rig.core.acks[0].text
+    rig.tick(rig.cmd(m.Pause, operator_id="observer"), frame_ok=False)  # anyone may pause
+    assert rig.core.acks[0].accepted and rig.core.state.fsm.paused_by is m.PauseReason.OPERATOR
+    rig.ticks(20)  # the data is back: the operator's pause stays
+    assert rig.phase is Phase.PAUSED and rig.core.telemetry().pause_reason is m.PauseReason.OPERATOR
+    rig.tick(rig.cmd(m.Resume))
+    assert rig.core.acks[0].accepted and rig.phase is Phase.PITCH_UP_ASCEND
+
+
+def test_the_hold_event_names_who_aborted():
+    rig = Rig()
+    rig.climbing()
+    rig.tick(rig.cmd(m.Abort, operator_id="bob@console"))
+    hold = next(e for e in rig.core.events if e.kind is m.EventKind.HOLD)
+    assert hold.code == "abort" and "abort by 'bob@console'" in hold.text
+    assert "abort by 'bob@console'" in rig.core.telemetry().hint
 
 
 @pytest.mark.parametrize("order", ["start_then_abort", "abort_then_start"])

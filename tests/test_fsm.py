@@ -260,13 +260,15 @@ def test_pitch_down_descend_completes_a_set_travel_after_the_body_first_reads_le
 
 
 def test_trigger_table_sources():
-    # arm only at rest; start only armed; pause only while climbing; resume only paused
+    # arm only at rest; start only armed; pause only while climbing (or paused: an automatic
+    # pause becomes the operator's); resume only paused
     assert fsm.may_fire(FsmState(), Trigger.ARM)
     assert fsm.may_fire(FsmState(phase=Phase.COMPLETED), Trigger.ARM)
     for phase in Phase:
         s = FsmState(phase=phase)
         assert fsm.may_fire(s, Trigger.START) == (phase is Phase.ARMED)
-        assert fsm.may_fire(s, Trigger.PAUSE) == (phase in fsm.CLIMBING_PHASES)
+        assert fsm.may_fire(s, Trigger.PAUSE) == (phase in fsm.CLIMBING_PHASES | {Phase.PAUSED})
+        assert fsm.may_fire(s, Trigger.AUTO_PAUSE) == (phase in fsm.CLIMBING_PHASES)
         assert fsm.may_fire(s, Trigger.RESUME) == (phase is Phase.PAUSED)
         assert fsm.may_fire(s, Trigger.HOLD) == (phase is not Phase.SAFE_HOLD)  # hold pre-empts all
         assert fsm.may_fire(s, Trigger.RESET) == (phase is Phase.SAFE_HOLD)

@@ -320,10 +320,10 @@ def test_steps_passed_may_not_be_negative():
     assert "`$.steps_passed`" in refused(with_field(m.Telemetry, steps_passed=-1), m.Telemetry, "invalid")
 
 
-@pytest.mark.parametrize("schema", [0, 2, 99])
+@pytest.mark.parametrize("schema", [0, m.SCHEMA_VERSION - 1, m.SCHEMA_VERSION + 1, 99])
 def test_another_schema_version_is_refused(schema):
     text = refused(with_field(m.SensorFrame, schema=schema), m.SensorFrame, "version")
-    assert f"schema version {schema} is not supported; this build speaks version 1" in text
+    assert f"schema version {schema} is not supported; this build speaks version {m.SCHEMA_VERSION}" in text
 
 
 def test_schema_of_the_wrong_type_is_refused():

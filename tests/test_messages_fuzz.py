@@ -111,7 +111,7 @@ def assert_obeys_the_rules(msg: Any) -> None:
     """What docs/messages.md promises of every message a decoder returns."""
     cls = type(msg)
     assert cls in CONCRETE_TYPES
-    assert msg.schema == 1
+    assert msg.schema == m.SCHEMA_VERSION
     for name in msgspec.structs.asdict(msg):
         value = getattr(msg, name)
         if name in ID_FIELDS:
@@ -120,8 +120,7 @@ def assert_obeys_the_rules(msg: Any) -> None:
             assert 0 <= value <= INT64_MAX
     if cls is m.Event:
         assert msg.code == "" or msg.code in {c.value for c in m.HoldReason} | {
-            c.value for c in m.RefusalCode
-        }
+            c.value for c in m.PauseReason} | {c.value for c in m.RefusalCode}
     for value in _floats_in(msgspec.to_builtins(msg)):
         assert math.isfinite(value)
 

@@ -22,7 +22,7 @@ from robot_agent.core.supervisor import (
     worst,
 )
 from shared import messages
-from shared.messages import HoldReason, RefusalCode
+from shared.messages import HoldReason, PauseReason, RefusalCode
 from shared.profiles import load_robot
 
 DT = 1 / 200  # control tick, s
@@ -56,6 +56,14 @@ def first_hold(states) -> int | None:
     return next((k for k, s in enumerate(states) if s.holding), None)
 
 
+def first_pause(states) -> int | None:
+    return next((k for k, s in enumerate(states) if s.pausing), None)
+
+
+GRACE_TICKS = round(LIMITS.sensor_grace_s / DT)  # 0.25 s = 50 ticks
+STALE = GRACE_TICKS + 10  # a frame this many ticks old is beyond the grace time: a latched hold
+
+
 # ---------------------------------------------------------------- limits
 
 
@@ -68,6 +76,8 @@ def test_limits_come_from_the_kenaf_profile_in_si():
     assert LIMITS.attitude_debounce_s == pytest.approx(0.25)
     assert LIMITS.tracking_error_limit_rad == pytest.approx(math.radians(25))
     assert LIMITS.tracking_error_time_s == pytest.approx(1.5)
+    assert LIMITS.sensor_grace_s == pytest.approx(0.25) and LIMITS.imu_stuck_frames == 10
+    assert LIMITS.pause_settle_s == 2 * LIMITS.stale_after_s
 
 
 def test_bad_limits_name_the_field():
@@ -78,7 +88,7 @@ def test_bad_limits_name_the_field():
 
 
 def test_precedence_is_the_briefs_order():
-    order = [HoldReason.ABORT, HoldReason.SENSOR_NONFINITE, HoldReason.SENSOR_STALE,
+    order = [HoldReason.ABORT, HoldReason.SENSOR_NONFINITE, HoldReason.IMU_STUCK, HoldReason.SENSOR_STALE,
              HoldReason.ATTITUDE_LIMIT, HoldReason.HEARTBEAT_LOST, HoldReason.FLIPPER_TRACKING,
              HoldReason.LOOP_OVERRUN]
     for i, better in enumerate(order):
@@ -122,13 +132,56 @@ def test_armed_without_any_heartbeat_holds_at_once():
 # ---------------------------------------------------------------- stale sensors
 
 
-def test_frames_stop_hold_after_three_imu_periods_not_before():
+def test_frames_stop_pause_after_three_imu_periods_and_hold_after_the_grace_time():
     last_frame_tick = 50
-    states = run(nominal(k, newest_frame_t_s=min(k, last_frame_tick) * DT) for k in range(80))
-    # 200 Hz IMU: 3 periods = 15 ms = 3 ticks; older than that is the 4th tick
-    assert not states[last_frame_tick + 3].holding
-    assert first_hold(states) == last_frame_tick + 4
-    assert states[last_frame_tick + 4].reason is HoldReason.SENSOR_STALE
+    states = run(nominal(k, newest_frame_t_s=min(k, last_frame_tick) * DT) for k in range(200))
+    # 200 Hz IMU: 3 periods = 15 ms = 3 ticks; older than that is the 4th tick: a pause
+    assert not states[last_frame_tick + 3].pausing and motion_allowed(states[last_frame_tick + 3])
+    assert first_pause(states) == last_frame_tick + 4
+    paused = states[last_frame_tick + 4]
+    assert paused.pause is PauseReason.SENSOR_GAP and not paused.holding and not motion_allowed(paused)
+    assert "0.020 s old" in paused.pause_detail
+    # older than the grace time (0.25 s = 50 ticks): the 51st tick latches sensor_stale
+    assert first_hold(states) == last_frame_tick + GRACE_TICKS + 1
+    held = states[last_frame_tick + GRACE_TICKS + 1]
+    assert held.reason is HoldReason.SENSOR_STALE and not held.pausing and "grace 0.250 s" in held.detail
+
+
+def test_a_gap_shorter_than_the_grace_time_pauses_then_goes_on_by_itself():
+    # frames stop after tick 50 and come back at tick 70 (a 0.1 s gap)
+    frames = [k if k <= 50 or k >= 70 else 50 for k in range(120)]
+    states = run(nominal(k, newest_frame_t_s=frames[k] * DT, flipper_front_meas_rad=(10 + k) * DEG)
+                 for k in range(120))
+    assert first_hold(states) is None
+    assert first_pause(states) == 54
+    # flippers frozen where measured when the pause began (not where they drift to)
+    assert hold_output(states[60]) == HoldCommand(0.0, 0.0, pytest.approx(64 * DEG), pytest.approx(-5 * DEG))
+    # fresh again at 70: the pause ends once the data has stayed fresh for the settle time (30 ms)
+    assert all(s.pausing for s in states[54:76]) and not states[76].pausing
+    assert motion_allowed(states[76]) and states[76].frozen_flipper_front_rad is None
+
+
+def test_a_stream_that_never_stays_fresh_latches_after_the_grace_time():
+    # a frame every 25 ms: each gap pauses, and the data never stays fresh for the settle time
+    frames = [k - k % 5 for k in range(200)]
+    states = run(nominal(k, newest_frame_t_s=frames[k] * DT) for k in range(200))
+    k = first_hold(states)
+    assert k is not None and states[k].reason is HoldReason.SENSOR_STALE
+    assert "longer than the grace time" in states[k].detail
+    assert (k - first_pause(states)) * DT == pytest.approx(LIMITS.sensor_grace_s + DT)
+
+
+def test_frames_sampled_long_ago_count_as_old_by_their_lag():
+    lagged = run(nominal(k, frame_lag_s=0.1 if k >= 10 else 0.0) for k in range(40))
+    assert first_pause(lagged) == 10 and "sampled 0.100 s before it arrived" in lagged[10].pause_detail
+    held = run(nominal(k, frame_lag_s=0.4 if k >= 10 else 0.0) for k in range(40))
+    assert first_hold(held) == 10 and held[10].reason is HoldReason.SENSOR_STALE
+
+
+def test_zero_grace_holds_at_the_stale_limit_as_before():
+    limits = dataclasses.replace(LIMITS, sensor_grace_s=0.0)
+    states = run((nominal(k, newest_frame_t_s=min(k, 50) * DT) for k in range(80)), limits=limits)
+    assert first_pause(states) is None and first_hold(states) == 54
 
 
 def test_stale_limit_follows_the_imu_rate_not_the_tick():
@@ -138,7 +191,7 @@ def test_stale_limit_follows_the_imu_rate_not_the_tick():
     last = 100
     states = run([nominal(k, newest_frame_t_s=min(frames[k], last) * DT) for k in range(200)],
                  limits=limits)
-    assert first_hold(states) == last + 7
+    assert first_pause(states) == last + 7
 
 
 def test_no_frame_ever_holds_only_when_armed():
@@ -268,16 +321,49 @@ def test_no_reference_means_no_tracking_check():
 # ---------------------------------------------------------------- loop overrun
 
 
-def test_overruns_hold_only_when_consecutive():
+def test_overruns_pause_only_when_consecutive_and_hold_when_they_go_on():
     n = LIMITS.overrun_ticks
     assert n == 5  # the documented choice
     pattern = ([True] * (n - 1) + [False]) * 20  # bursts of n − 1: never n in a row
     states = run(nominal(k, loop_overrun=o) for k, o in enumerate(pattern))
-    assert first_hold(states) is None
+    assert first_hold(states) is None and first_pause(states) is None
     assert states[-1].overrun_total == 20 * (n - 1)
-    states = run(nominal(k, loop_overrun=k >= 10) for k in range(30))
-    assert first_hold(states) == 10 + n - 1
-    assert states[10 + n - 1].reason is HoldReason.LOOP_OVERRUN
+    # n in a row pause; back on time, the pause ends after the settle time
+    states = run(nominal(k, loop_overrun=10 <= k < 20) for k in range(40))
+    assert first_pause(states) == 10 + n - 1 and states[10 + n - 1].pause is PauseReason.LOOP_OVERRUN
+    assert first_hold(states) is None and not states[26].pausing and states[25].pausing
+    # a loop that keeps overrunning for longer than the grace time latches loop_overrun
+    states = run(nominal(k, loop_overrun=k >= 10) for k in range(100))
+    k = first_hold(states)
+    assert k == 10 + n - 1 + GRACE_TICKS + 1 and states[k].reason is HoldReason.LOOP_OVERRUN
+
+
+def test_a_stalled_loop_pauses_if_short_and_holds_if_long():
+    short = run([nominal(0), nominal(20, loop_late_s=0.1, loop_overrun=True), nominal(21), nominal(22),
+                 nominal(23), nominal(24)])
+    assert short[1].pause is PauseReason.LOOP_OVERRUN and "stalled 0.100 s" in short[1].pause_detail
+    assert first_hold(short) is None and short[-1].pausing
+    short = run([nominal(0), nominal(20, loop_late_s=0.1, loop_overrun=True)] + [nominal(k) for k in range(21, 28)])
+    assert first_hold(short) is None and short[-2].pausing and not short[-1].pausing
+    long = run([nominal(0), nominal(200, loop_late_s=0.6, loop_overrun=True)])
+    assert long[1].reason is HoldReason.LOOP_OVERRUN and "stalled 0.600 s" in long[1].detail
+
+
+def test_a_stuck_imu_holds_with_its_own_reason():
+    n = LIMITS.imu_stuck_frames
+    states = run(nominal(k, imu_same_frames=max(0, k - 9)) for k in range(40))
+    k = first_hold(states)
+    assert k == 9 + n and states[k].reason is HoldReason.IMU_STUCK
+    assert f"{n} IMU frames in a row" in states[k].detail
+
+
+def test_a_hold_during_a_pause_keeps_the_pauses_flipper_targets():
+    states = run([nominal(0), nominal(5, newest_frame_t_s=0.0, flipper_front_meas_rad=40 * DEG),
+                  nominal(6, newest_frame_t_s=0.0, abort_requested=True, abort_by="'alice'",
+                          flipper_front_meas_rad=30 * DEG)])
+    assert states[1].pausing and states[2].holding and not states[2].pausing
+    assert states[2].detail == "abort by 'alice'"
+    assert hold_output(states[2]).flipper_front_rad == pytest.approx(40 * DEG)
 
 
 # ---------------------------------------------------------------- abort, precedence, latch
@@ -292,29 +378,29 @@ def test_abort_holds_regardless_of_everything_else():
 
 
 def test_abort_and_stale_in_one_tick_reason_is_abort():
-    s = run([nominal(0), nominal(10, newest_frame_t_s=0.0, abort_requested=True)])[-1]
+    s = run([nominal(0), nominal(STALE, newest_frame_t_s=0.0, abort_requested=True)])[-1]
     assert s.reason is HoldReason.ABORT
     assert s.active == (HoldReason.ABORT, HoldReason.SENSOR_STALE)
 
 
 def test_stale_then_abort_becomes_abort():
-    states = run([nominal(0), nominal(10, newest_frame_t_s=0.0),
-                  nominal(11, newest_frame_t_s=0.0, abort_requested=True)])
+    states = run([nominal(0), nominal(STALE, newest_frame_t_s=0.0),
+                  nominal(STALE + 1, newest_frame_t_s=0.0, abort_requested=True)])
     assert states[1].reason is HoldReason.SENSOR_STALE
     assert states[2].reason is HoldReason.ABORT
     assert states[2].seen == (HoldReason.ABORT, HoldReason.SENSOR_STALE)
 
 
 def test_abort_then_stale_stays_abort():
-    states = run([nominal(0, abort_requested=True), nominal(10, newest_frame_t_s=0.0)])
+    states = run([nominal(0, abort_requested=True), nominal(STALE, newest_frame_t_s=0.0)])
     assert states[1].reason is HoldReason.ABORT
     assert states[1].active == (HoldReason.SENSOR_STALE,)
     assert states[1].seen == (HoldReason.ABORT, HoldReason.SENSOR_STALE)
 
 
 def test_milder_condition_does_not_replace_the_reason():
-    states = run([nominal(0), nominal(10, newest_frame_t_s=0.0),
-                  nominal(11, newest_frame_t_s=0.0, loop_overrun=True, last_heartbeat_t_s=None)])
+    states = run([nominal(0), nominal(STALE, newest_frame_t_s=0.0),
+                  nominal(STALE + 1, newest_frame_t_s=0.0, loop_overrun=True, last_heartbeat_t_s=None)])
     assert states[-1].reason is HoldReason.SENSOR_STALE
     assert HoldReason.HEARTBEAT_LOST in states[-1].active
 
@@ -330,22 +416,23 @@ def test_hold_latches_after_the_cause_clears():
 
 
 def latched_stale():
-    """Held for stale sensors at tick 10, flippers measured 40° / −20° at that moment."""
-    return run([nominal(0), nominal(10, newest_frame_t_s=0.0, flipper_front_meas_rad=40 * DEG,
+    """Held for stale sensors at tick 60 (0.3 s without a frame: beyond the grace time),
+    flippers measured 40° / −20° at that moment."""
+    return run([nominal(0), nominal(STALE, newest_frame_t_s=0.0, flipper_front_meas_rad=40 * DEG,
                                     flipper_rear_meas_rad=-20 * DEG)])[-1]
 
 
 def test_hold_output_stops_tracks_and_freezes_flippers_where_measured_at_the_latch():
     s = latched_stale()
     # the flippers sag afterwards; the targets stay where they were at the latch
-    for k in range(11, 100):
+    for k in range(STALE + 1, STALE + 100):
         s = supervise(s, nominal(k, flipper_front_meas_rad=35 * DEG), LIMITS)
     assert hold_output(s) == HoldCommand(0.0, 0.0, pytest.approx(40 * DEG), pytest.approx(-20 * DEG))
 
 
 def test_reset_is_refused_while_the_cause_persists_and_changes_nothing():
     s = latched_stale()
-    still_stale = nominal(11, newest_frame_t_s=0.0)
+    still_stale = nominal(STALE + 1, newest_frame_t_s=0.0)
     after, ok, text = request_reset(s, still_stale, LIMITS)
     assert not ok and after is s
     assert "sensor_stale" in text and "old" in text
@@ -359,27 +446,28 @@ def test_reset_is_refused_while_the_cause_persists_and_changes_nothing():
 ])
 def test_reset_is_refused_for_any_cause_present_now(over, word):
     s = latched_stale()
-    after, ok, text = request_reset(s, nominal(20, **over), LIMITS)
+    after, ok, text = request_reset(s, nominal(STALE + 10, **over), LIMITS)
     assert not ok and after is s and word in text.lower()
 
 
 @pytest.mark.parametrize("over,code", [
     (dict(newest_frame_t_s=0.0), RefusalCode.SENSORS_STALE),
+    (dict(newest_frame_t_s=(STALE + 5) * DT), RefusalCode.SENSORS_STALE),  # a gap short enough to pause
     (dict(pitch_rad=float("nan")), RefusalCode.SENSORS_STALE),
     (dict(roll_rad=-30 * DEG), RefusalCode.NOT_LEVEL),
     (dict(abort_requested=True), RefusalCode.HOLD_ACTIVE),
     (dict(), RefusalCode.NONE),
 ])
 def test_reset_refusal_codes_for_the_ack(over, code):
-    assert reset_refusal(latched_stale(), nominal(20, **over), LIMITS)[0] is code
+    assert reset_refusal(latched_stale(), nominal(STALE + 10, **over), LIMITS)[0] is code
     assert reset_refusal(SupervisorState(), nominal(20), LIMITS)[0] is RefusalCode.NOT_HOLDING
 
 
 def test_reset_refused_while_overruns_continue():
     s = latched_stale()
-    for k in range(11, 20):
+    for k in range(STALE + 1, STALE + 10):
         s = supervise(s, nominal(k, loop_overrun=True), LIMITS)
-    _, ok, text = request_reset(s, nominal(19, loop_overrun=True), LIMITS)
+    _, ok, text = request_reset(s, nominal(STALE + 9, loop_overrun=True), LIMITS)
     assert not ok and "overrun" in text
 
 
@@ -391,28 +479,28 @@ def test_reset_when_not_holding_is_refused():
 
 def test_reset_accepted_once_the_cause_cleared_but_never_moves():
     s = latched_stale()
-    s = supervise(s, nominal(11), LIMITS)  # frames are back
-    s, ok, text = request_reset(s, nominal(11), LIMITS)
+    s = supervise(s, nominal(STALE + 1), LIMITS)  # frames are back
+    s, ok, text = request_reset(s, nominal(STALE + 1), LIMITS)
     assert ok and "accepted" in text
     assert not s.holding and s.reason is HoldReason.NONE and s.status is messages.SupervisorState.OK
     # the FSM (wrongly) still reports a moving phase: the output stays the hold
-    for k in range(12, 40):
+    for k in range(STALE + 2, STALE + 30):
         s = supervise(s, nominal(k), LIMITS)
         assert not motion_allowed(s)
         assert hold_output(s) == HoldCommand(0.0, 0.0, pytest.approx(40 * DEG), pytest.approx(-20 * DEG))
     # once seen disarmed, a fresh arm may move again
-    s = supervise(s, nominal(40, armed_or_moving=False), LIMITS)
+    s = supervise(s, nominal(STALE + 30, armed_or_moving=False), LIMITS)
     assert motion_allowed(s) and not s.holding
 
 
 def test_a_new_hold_after_a_reset_freezes_the_new_angles():
     s = latched_stale()
-    s = supervise(s, nominal(11), LIMITS)
-    s, ok, _ = request_reset(s, nominal(11), LIMITS)
-    s = supervise(s, nominal(12, armed_or_moving=False), LIMITS)
-    s = supervise(s, nominal(13, abort_requested=True, flipper_front_meas_rad=5 * DEG,
+    s = supervise(s, nominal(STALE + 1), LIMITS)
+    s, ok, _ = request_reset(s, nominal(STALE + 1), LIMITS)
+    s = supervise(s, nominal(STALE + 2, armed_or_moving=False), LIMITS)
+    s = supervise(s, nominal(STALE + 3, abort_requested=True, flipper_front_meas_rad=5 * DEG,
                              flipper_front_ref_rad=5 * DEG), LIMITS)
-    assert ok and s.reason is HoldReason.ABORT and s.hold_t_s == pytest.approx(13 * DT)
+    assert ok and s.reason is HoldReason.ABORT and s.hold_t_s == pytest.approx((STALE + 3) * DT)
     assert hold_output(s).flipper_front_rad == pytest.approx(5 * DEG)
 
 
@@ -421,7 +509,7 @@ def test_a_new_hold_after_a_reset_freezes_the_new_angles():
 
 tick_inputs = st.builds(
     dict,
-    frame_gap=st.integers(0, 6),
+    frame_gap=st.sampled_from([0, 0, 1, 3, 4, 6, 30, 60]),
     beat_gap=st.sampled_from([0, 0, 0, 120]),
     pitch_deg=st.sampled_from([0.0, 30.0, 65.0, float("nan")]),
     front_err_deg=st.sampled_from([0.0, 0.0, 30.0]),
@@ -450,6 +538,9 @@ def test_invariants_over_random_ticks(ticks):
             assert list(HoldReason).index(s.reason) <= list(HoldReason).index(before.reason)
         if d["abort_now"]:
             assert s.holding and s.reason is HoldReason.ABORT
+        assert not (s.holding and s.pausing)  # a hold supersedes a pause
+        if s.pausing:
+            assert not motion_allowed(s) and s.pause is not PauseReason.OPERATOR
         if s.holding:
             assert s.reason is worst(s.seen) and not motion_allowed(s)
             assert hold_output(s).track_left_mps == 0.0 == hold_output(s).track_right_mps

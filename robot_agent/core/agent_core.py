@@ -14,6 +14,8 @@ One tick, in order (docs/autonomy.md):
 2. the frame (if any) updates the estimate;
 3. the supervisor runs — every tick, every phase — and a new hold pre-empts the
    phase (→ safe hold); an abort in this tick's commands is part of its input;
+   a short interruption pauses a climbing phase (→ paused) and, once over, the
+   climb goes on by itself (docs/safety.md, "Graded responses");
 4. the commands, in order (an abort wins over the rest of its tick);
 5. auto-disarm; the climbing FSM takes at most one transition;
 6. the output: the hold output whenever motion is not allowed, else the
@@ -31,6 +33,8 @@ from robot_agent.core import authority as auth
 from robot_agent.core import commands
 from robot_agent.core import control
 from robot_agent.core import fsm
+from robot_agent.core import recovery
+from robot_agent.core.sanity import StreamSanity
 from robot_agent.estimation import Estimate, Estimator
 from robot_agent.estimation.estimator import frame_is_finite
 from robot_agent.core.fsm import Trigger
@@ -43,7 +47,7 @@ from robot_agent.core.supervisor import (
     supervise,
 )
 from shared import messages as m
-from shared.messages import ActuatorCommand, EventKind, Phase, RefusalCode, Telemetry
+from shared.messages import ActuatorCommand, ArmMode, EventKind, PauseReason, Phase, RefusalCode, Telemetry
 from shared.profiles import RobotProfile
 
 
@@ -64,10 +68,14 @@ class AgentCore:
 
     ``shock_mitigation=False`` keeps eq. (5)'s flipper angles through the
     pitch-down phases: the paper's baseline, for comparison.
+    ``stamps_on_agent_clock=True`` says the driver stamps its frames on the
+    agent's own clock (the lockstep runner), so a frame's lag is its arrival
+    time minus its stamp; otherwise the lag is judged against the fastest
+    delivery seen (robot_agent.core.sanity).
     """
 
     def __init__(self, robot: RobotProfile, *, robot_id: str = "robot", shock_mitigation: bool = True,
-                 estimator: Estimator | None = None) -> None:
+                 estimator: Estimator | None = None, stamps_on_agent_clock: bool = False) -> None:
         self.robot = robot
         self.robot_id = robot_id
         self.shock_mitigation = shock_mitigation
@@ -89,11 +97,12 @@ class AgentCore:
         self._manual: m.ManualSetpoint | None = None
         self._manual_t: float | None = None
         self._seq = self._event_seq = self._telemetry_seq = 0
+        self.sanity = StreamSanity(shared_clock=stamps_on_agent_clock)
 
     # ------------------------------------------------------------ the tick
 
     def step(self, frame: m.SensorFrame | None, inputs: OperatorInputs = NO_INPUTS, t: float = 0.0,
-             *, loop_overrun: bool = False) -> ActuatorCommand:
+             *, loop_overrun: bool = False, loop_late_s: float = 0.0) -> ActuatorCommand:
         self.acks, self.events = [], []
         self.t_s = t
         if inputs.robot_id is not None:
@@ -112,25 +121,29 @@ class AgentCore:
         if frame is not None:
             self._newest_frame_t = t
             self._frame_finite = frame_is_finite(frame)
+            if self._frame_finite:
+                self.sanity.observe(frame, t, self.tracks.left != 0.0 or self.tracks.right != 0.0)
             self.estimate = self.estimator.update(frame)
         est = self.estimate
 
-        abort = False
-        for c in inputs.commands:
-            abort = abort or isinstance(c, m.Abort)
-        sup_in = self._supervisor_inputs(st.fsm, a, est, t, abort, loop_overrun)
+        abort_by = ""
+        if inputs.commands:
+            abort_by = ", ".join(dict.fromkeys(f"'{c.operator_id}'" for c in inputs.commands if isinstance(c, m.Abort)))
+        sup_in = self._supervisor_inputs(st.fsm, a, est, t, bool(abort_by), loop_overrun, abort_by, loop_late_s)
         before = st.supervisor
         sup = supervise(before, sup_in, self.limits)
-        st = commands.AgentState(st.fsm, sup, a, st.stairs, st.course, st.plans)
+        st = commands.AgentState(st.fsm, sup, a, st.stairs, st.course, st.plans, st.held)
         if sup.holding:
             st = self._on_hold(before, st, est)
+        elif sup.pausing or before.pausing:
+            st = self._on_pause(before, st, est)
 
         if inputs.commands:
             tick = commands.Tick(t, self.robot, self.limits, sup_in, est.pitch_rad, est.roll_rad,
-                                 est.distance_m, self._sensors_problem(est, t), abort, self.shock_mitigation)
+                                 est.distance_m, self._sensors_problem(est, t), bool(abort_by), self.shock_mitigation)
             for cmd in inputs.commands:
                 new, ack, notes = commands.handle(st, cmd, tick)
-                if ack.accepted and isinstance(cmd, m.Arm):
+                if ack.accepted and isinstance(cmd, m.Arm) and cmd.mode is ArmMode.START:
                     why = self._calibrate_level()
                     if why:  # the arm is refused after all, and changes nothing
                         new, ack, notes = commands.refuse(
@@ -148,8 +161,9 @@ class AgentCore:
         return self._output(st, est, t)
 
     def _supervisor_inputs(self, f: fsm.FsmState, a: auth.Authority, est: Estimate, t: float, abort: bool,
-                           overrun: bool) -> SupervisorInputs:
+                           overrun: bool, abort_by: str = "", late_s: float = 0.0) -> SupervisorInputs:
         refs = self.refs
+        sanity = self.sanity
         return SupervisorInputs(
             t_s=t,
             newest_frame_t_s=self._newest_frame_t,
@@ -165,6 +179,10 @@ class AgentCore:
             armed_or_moving=f.phase not in fsm.AT_REST_PHASES,
             abort_requested=abort,
             loop_overrun=overrun,
+            abort_by=abort_by,
+            frame_lag_s=sanity.lag_s,
+            imu_same_frames=sanity.same_frames,
+            loop_late_s=late_s,
         )
 
     def _on_hold(self, before, st: commands.AgentState, est: Estimate) -> commands.AgentState:
@@ -181,6 +199,30 @@ class AgentCore:
             st = replace(st, fsm=new_fsm)
         return st
 
+    def _on_pause(self, before, st: commands.AgentState, est: Estimate) -> commands.AgentState:
+        """A short interruption pauses a climbing phase; once over, the climb goes on by itself."""
+        sup, f = st.supervisor, st.fsm
+        grace = self.limits.sensor_grace_s
+        if sup.pausing and not before.pausing:
+            self._event(EventKind.PAUSE, f"paused: {sup.pause.value} ({sup.pause_detail}); tracks stopped, flippers "
+                        f"held; goes on by itself once it is over, holds after {grace:.2f} s", sup.pause.value)
+            if fsm.may_fire(f, Trigger.AUTO_PAUSE):
+                new = fsm.fire(f, Trigger.AUTO_PAUSE, self.t_s, est.distance_m, paused_by=sup.pause)
+                self._event(EventKind.PHASE, f"{f.phase.value} → paused: {sup.pause.value}", sup.pause.value,
+                            Phase.PAUSED)
+                st = replace(st, fsm=new)
+        elif before.pausing and not sup.pausing:
+            lasted = self.t_s - before.pause_t_s if before.pause_t_s is not None else 0.0
+            auto = f.phase is Phase.PAUSED and f.paused_by is before.pause
+            goes_on = f"; {f.climb_phase.value} goes on" if auto and f.climb_phase is not None else ""
+            self._event(EventKind.PAUSE, f"pause over after {lasted:.3f} s ({before.pause.value}){goes_on}",
+                        before.pause.value)
+            if auto:
+                new = fsm.fire(f, Trigger.AUTO_RESUME, self.t_s, est.distance_m)
+                self._event(EventKind.PHASE, f"paused → {new.phase.value}: {before.pause.value} over", "", new.phase)
+                st = replace(st, fsm=new)
+        return st
+
     def _calibrate_level(self) -> str | None:
         """At arming the robot stands on a horizontal floor (paper §2.2): the estimator learns
         its accelerometer bias there (docs/estimation.md). Returns why not, or None."""
@@ -190,9 +232,11 @@ class AgentCore:
     def _sensors_problem(self, est: Estimate, t: float) -> str:
         if self._newest_frame_t is None:
             return "no sensor frame has arrived"
-        age = t - self._newest_frame_t
+        age = t - self._newest_frame_t + self.sanity.lag_s
         if age > self.limits.stale_after_s + 1e-9:
-            return f"sensors stale: newest frame {age:.3f} s old (limit {self.limits.stale_after_s:.3f} s)"
+            lag = f", sampled {self.sanity.lag_s:.3f} s before it arrived" if self.sanity.lag_s > 1e-9 else ""
+            return (f"sensors stale: newest frame {age:.3f} s old{lag} "
+                    f"(limit {self.limits.stale_after_s:.3f} s)")
         if not self._frame_finite or not est.valid:
             return "sensors unusable: the newest frame is non-finite or the estimate is invalid"
         return ""
@@ -207,6 +251,10 @@ class AgentCore:
             return replace(st, fsm=new, course=None)
         if f.phase not in fsm.CLIMBING_PHASES or st.course is None or not motion_allowed(st.supervisor):
             return st
+        if f.settling and self._flippers_set(f, st.course, est, t):
+            f = replace(f, settling=False)
+            st = replace(st, fsm=f)
+            self._event(EventKind.INFO, f"{f.phase.value}: flippers set, driving")
         snap = fsm.snapshot(f, st.course, t, est.pitch_rad, est.roll_rad, est.flipper_front_rad,
                             est.flipper_rear_rad, est.distance_m)
         new, tr = fsm.climb_step(f, st.course, snap, est.distance_m)
@@ -215,6 +263,16 @@ class AgentCore:
         if tr is not None:
             self._event(EventKind.PHASE, f"{tr.source.value} → {tr.target.value}: {tr.why}", "", tr.target)
         return replace(st, fsm=new, course=st.course if new.armed else None)
+
+    def _flippers_set(self, f: fsm.FsmState, course: fsm.Course, est: Estimate, t: float) -> bool:
+        """A continue or retreat entered: have the flippers reached the phase's angles (or has the
+        settle time run out)? Until then the tracks stand (control.SETTLE_*)."""
+        if t - f.phase_t_s >= control.SETTLE_TIMEOUT_S - 1e-9:
+            return True
+        target = control.law_targets(f.phase, course, est.pitch_rad)
+        if target is None or self.refs is None:
+            return True
+        return control.flippers_set(self.refs, target, FlipperRefs(est.flipper_front_rad, est.flipper_rear_rad))
 
     def _sync_incline(self) -> None:
         """The estimator's θs for eq. (8): the armed stairs' inclination, 0 when disarmed."""
@@ -247,6 +305,8 @@ class AgentCore:
                                                          self.control, st.fsm.climb_t_s, self.dt)
             refs = control.limited(previous, target, self.robot, self.dt)
             tracks = control.climb_tracks(phase, st.course, est.heading_error_rad, self.robot.tracks.max_speed)
+            if st.fsm.settling:  # a continue or retreat: flippers first, then drive
+                tracks = control.STOPPED
         elif phase is Phase.MANUAL:
             tracks, refs = control.manual_command(self._fresh_manual(st, t), previous, self.robot, self.dt)
         else:  # idle, armed, completed, paused: stand still, flippers where they were sent
@@ -302,7 +362,59 @@ class AgentCore:
             distance_m=_finite(est.distance_m), steps_passed=self.steps_passed(),
             supervisor=st.supervisor.status, hold_reason=st.supervisor.reason,
             controller=st.authority.holder or "", link_age_s=_finite(link),
+            pause_reason=self.pause_reason(), recovery=self.recovery_modes(), hint=self.hint()[:m.MAX_HINT],
         )
+
+    def pause_reason(self) -> PauseReason:
+        """Why motion is paused without a hold: the supervisor's pause, else an operator's."""
+        st = self.state
+        if st.supervisor.pausing:
+            return st.supervisor.pause
+        if st.fsm.phase is Phase.PAUSED:
+            return st.fsm.paused_by if st.fsm.paused_by is not PauseReason.NONE else PauseReason.OPERATOR
+        return PauseReason.NONE
+
+    def held_climb(self) -> recovery.HeldClimb | None:
+        """The climb continue and retreat would start from: kept after a reset, or (in safe hold)
+        the one the reset will keep."""
+        st = self.state
+        if st.fsm.phase is Phase.SAFE_HOLD:
+            return recovery.held_climb(st.fsm, st.course, self.estimate.distance_m, self.estimate.pitch_rad) \
+                or st.held
+        return st.held
+
+    def recovery_modes(self) -> list[m.ArmMode]:
+        """Continue / retreat, where a hold stopped a climb (in safe hold: after the reset)."""
+        st = self.state
+        if st.fsm.phase not in (Phase.SAFE_HOLD, Phase.IDLE):
+            return []
+        return recovery.offered(self.held_climb(), st.plans)
+
+    def hint(self) -> str:
+        """What the operator can do next, in words (telemetry's ``hint``)."""
+        st, sup = self.state, self.state.supervisor
+        modes = " or ".join(mo.value for mo in self.recovery_modes())
+        if sup.holding:
+            then = f"arm {modes}" if modes else "arm and start again"
+            who = f" ({sup.detail})" if sup.reason is m.HoldReason.ABORT else ""
+            return f"safe hold: {sup.reason.value}{who}; reset once the cause is gone, then {then}"
+        if sup.pausing:
+            return (f"paused: {sup.pause.value}; goes on by itself once it is over, holds after "
+                    f"{self.limits.sensor_grace_s:.2f} s")
+        if st.fsm.phase is Phase.PAUSED:
+            return "paused by an operator: resume to go on (holder of control), or abort"
+        if sup.must_pass_idle:
+            return "reset accepted: nothing moves until the robot is disarmed"
+        if st.fsm.phase is Phase.IDLE and modes:
+            pitch = self.estimate.pitch_rad
+            if abs(pitch) > self.robot.supervisor.level_tolerance:
+                return f"on the flight (pitch {math.degrees(pitch):+.1f}°): arm {modes}"
+            return f"arm {modes} (the held climb), or arm start for a new climb"
+        if st.fsm.phase is Phase.ARMED:
+            entry = st.fsm.entry
+            what = f"{entry.mode.value} ({entry.phase.value})" if entry is not None else "the climb"
+            return f"armed: start to {what}, or wait {self.robot.supervisor.auto_disarm:.0f} s to disarm"
+        return ""
 
     def steps_passed(self) -> int:
         """Step edges the CoG has passed in the climbing direction, from the phases and odometry."""

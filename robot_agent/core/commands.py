@@ -18,7 +18,9 @@ from msgspec.structs import replace
 
 from robot_agent.core import authority as auth
 from robot_agent.core import fsm
+from robot_agent.core import recovery
 from robot_agent.core.fsm import Course, FsmState, Trigger
+from robot_agent.core.recovery import HeldClimb
 from robot_agent.laws.plan import Plan, plan
 from robot_agent.core.supervisor import (
     SupervisorInputs,
@@ -29,7 +31,7 @@ from robot_agent.core.supervisor import (
     reset_refusal,
 )
 from shared import messages as m
-from shared.messages import Ack, Direction, EventKind, Phase, PlanPreview, RefusalCode
+from shared.messages import Ack, ArmMode, Direction, EventKind, PauseReason, Phase, PlanPreview, RefusalCode
 from shared.profiles import ProfileError, RobotProfile, StairProfile, stairs_from_values
 
 
@@ -42,6 +44,7 @@ class AgentState(msgspec.Struct, frozen=True):
     stairs: StairProfile | None = None  # accepted by set_stairs
     course: Course | None = None  # the armed plan; None when disarmed
     plans: dict[Direction, Plan] | None = None  # both directions' plans of the stairs (set_stairs)
+    held: HeldClimb | None = None  # the climb a reset hold stopped on the flight: continue / retreat from it
 
 
 class Tick(msgspec.Struct, frozen=True):
@@ -94,8 +97,8 @@ def accept(state: AgentState, cmd: object, text: str, notes: list[Note] | None =
 
 
 def _to(state: AgentState, trigger: Trigger, tick: Tick, why: str,
-        direction: Direction | None = None) -> tuple[AgentState, Note]:
-    new_fsm = fsm.fire(state.fsm, trigger, tick.t_s, tick.distance_m, direction)
+        direction: Direction | None = None, **kw: object) -> tuple[AgentState, Note]:
+    new_fsm = fsm.fire(state.fsm, trigger, tick.t_s, tick.distance_m, direction, **kw)  # type: ignore[arg-type]
     course = state.course if new_fsm.armed else None
     note = Note(EventKind.PHASE, f"{state.fsm.phase.value} → {new_fsm.phase.value}: {why}")
     return replace(state, fsm=new_fsm, course=course), note
@@ -152,7 +155,13 @@ def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
     if len(ways) == 1:
         text += "; " + "; ".join(preview.reasons)
     plans = {Direction.ASCEND: up, Direction.DESCEND: down}
-    return accept(replace(state, stairs=stairs, plans=plans), cmd, text, [Note(EventKind.INFO, text)], preview)
+    held = state.held
+    if held is not None and (held.course.plan.incline, held.course.plan.pitch, held.course.plan.steps) != (
+            stairs.incline, stairs.pitch, stairs.steps):
+        held = None
+        text += "; the held climb is forgotten (other stairs): continue and retreat are off"
+    return accept(replace(state, stairs=stairs, plans=plans, held=held), cmd, text, [Note(EventKind.INFO, text)],
+                  preview)
 
 
 # ---------------------------------------------------------------- arm, start, pause, resume
@@ -166,13 +175,28 @@ def _level_problem(tick: Tick) -> str:
 
 
 def _arm(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
+    if cmd.mode is ArmMode.START:
+        return _arm_start(state, cmd, tick)
+    return _arm_recovery(state, cmd, tick)
+
+
+def _at_rest_problems(state: AgentState) -> list[tuple[RefusalCode, str]]:
     problems: list[tuple[RefusalCode, str]] = []
     if state.fsm.phase not in fsm.AT_REST_PHASES:
         problems.append((RefusalCode.NOT_IDLE, f"the robot is in {state.fsm.phase.value}, not idle"))
     if not motion_allowed(state.supervisor):
+        sup = state.supervisor
         problems.append((RefusalCode.HOLD_ACTIVE, "the supervisor holds the robot"
-                         + (f" ({state.supervisor.reason.value})" if state.supervisor.holding else
+                         + (f" ({sup.reason.value})" if sup.holding else
+                            f" (paused: {sup.pause.value})" if sup.pausing else
                             " until it has seen the robot disarmed after the reset")))
+    return problems
+
+
+def _arm_start(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
+    if cmd.direction is None:
+        return refuse(state, cmd, RefusalCode.MALFORMED, "arm start refused: a direction (ascend or descend) is needed")
+    problems = _at_rest_problems(state)
     planned: Plan | None = None
     if state.stairs is None:
         problems.append((RefusalCode.NO_STAIRS, "no stairs are set (send set_stairs first)"))
@@ -184,7 +208,11 @@ def _arm(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
     if tick.sensors_problem:
         problems.append((RefusalCode.SENSORS_STALE, tick.sensors_problem))
     level = _level_problem(tick)
-    if level:
+    if level and state.held is not None:
+        modes = " or ".join(mo.value for mo in recovery.offered(state.held, state.plans))
+        problems.append((RefusalCode.NOT_LEVEL, f"on the flight (pitch {math.degrees(tick.pitch_rad):+.1f}°): "
+                         f"arm {modes}"))
+    elif level:
         problems.append((RefusalCode.NOT_LEVEL, f"not level: {level}"))
     if problems:
         text = f"arm {cmd.direction.value} refused: " + "; ".join(t for _c, t in problems)
@@ -193,8 +221,56 @@ def _arm(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
     course = fsm.course_for(tick.robot, planned, tick.shock_mitigation)
     new, note = _to(replace(state, course=course), Trigger.ARM, tick, f"armed to {cmd.direction.value}",
                     cmd.direction)
-    return accept(new, cmd, f"armed to {cmd.direction.value}; send start within "
-                  f"{tick.robot.supervisor.auto_disarm:.0f} s", [note])
+    text = f"armed to {cmd.direction.value}; send start within {tick.robot.supervisor.auto_disarm:.0f} s"
+    if state.held is not None:
+        text += "; the held climb is forgotten (a new climb from this landing)"
+        new = replace(new, held=None)
+    return accept(new, cmd, text, [note])
+
+
+def _arm_recovery(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
+    """Arm continue or retreat: pre-arm checks that fit a robot on the slope."""
+    mode, held = cmd.mode, state.held
+    problems = _at_rest_problems(state)
+    direction: Direction | None = None
+    if held is None:
+        problems.append((RefusalCode.NO_RECOVERY, f"nothing to {mode.value}: no climb was held on the flight "
+                         "(on a landing, arm start)"))
+    else:
+        direction = recovery.direction_for(held, mode)
+        if cmd.direction is not None and cmd.direction is not direction:
+            problems.append((RefusalCode.NO_RECOVERY, f"{mode.value} of the held {held.direction.value} drives "
+                             f"to {direction.value}, not {cmd.direction.value}"))
+    if tick.sensors_problem:
+        problems.append((RefusalCode.SENSORS_STALE, tick.sensors_problem))
+    attitude = _attitude_problem(tick)
+    if attitude:
+        problems.append((RefusalCode.NOT_LEVEL, f"attitude beyond the limits: {attitude}"))
+    if held is not None:
+        place = recovery.place_problem(held, tick.distance_m, tick.pitch_rad)
+        if place:
+            problems.append((RefusalCode.NO_RECOVERY, place))
+    planned = None
+    if held is not None and not problems:
+        planned = recovery.plan_entry(held, mode, tick.robot, state.plans, tick.distance_m, tick.shock_mitigation)
+        if isinstance(planned, str):
+            problems.append((RefusalCode.INVALID_STAIRS, planned))
+    if problems:
+        text = f"arm {mode.value} refused: " + "; ".join(t for _c, t in problems)
+        return refuse(state, cmd, problems[0][0], text)
+    assert held is not None and direction is not None and planned is not None and not isinstance(planned, str)
+    course, entry = planned
+    why = f"armed to {mode.value} ({direction.value}): {entry.phase.value}, {entry.why}"
+    new, note = _to(replace(state, course=course), Trigger.ARM, tick, why, direction, entry=entry)
+    return accept(new, cmd, f"{why}; send start within {tick.robot.supervisor.auto_disarm:.0f} s", [note])
+
+
+def _attitude_problem(tick: Tick) -> str:
+    lim = tick.limits
+    parts = [f"|{name}| {_deg(abs(v))} beyond {_deg(limit)}"
+             for name, v, limit in (("pitch", tick.pitch_rad, lim.pitch_limit_rad),
+                                    ("roll", tick.roll_rad, lim.roll_limit_rad)) if not abs(v) <= limit]
+    return ", ".join(parts)
 
 
 def _start(state: AgentState, cmd: m.Start, tick: Tick) -> Outcome:
@@ -203,14 +279,24 @@ def _start(state: AgentState, cmd: m.Start, tick: Tick) -> Outcome:
                       f"start refused: the robot is in {state.fsm.phase.value}, not armed")
     if not motion_allowed(state.supervisor):
         return refuse(state, cmd, RefusalCode.HOLD_ACTIVE, "start refused: the supervisor holds the robot")
+    entry = state.fsm.entry
+    if entry is not None:  # a continue or retreat: the held climb is taken up now
+        new, note = _to(replace(state, held=None), Trigger.START, tick, f"started to {entry.mode.value}: {entry.why}")
+        settle = "; tracks wait until the flippers are set" if entry.settle else ""
+        return accept(new, cmd, f"started to {entry.mode.value}: {new.fsm.phase.value}{settle}", [note])
     new, note = _to(state, Trigger.START, tick, "started")
     return accept(new, cmd, f"started: {new.fsm.phase.value}", [note])
 
 
 def _pause(state: AgentState, cmd: m.Pause, tick: Tick) -> Outcome:
-    if not fsm.may_fire(state.fsm, Trigger.PAUSE):
+    f = state.fsm
+    if f.phase is Phase.PAUSED and f.paused_by not in (PauseReason.NONE, PauseReason.OPERATOR):
+        new, note = _to(state, Trigger.PAUSE, tick, f"paused by {cmd.operator_id}")
+        return accept(new, cmd, f"paused by {cmd.operator_id}: the supervisor's pause ({f.paused_by.value}) is now "
+                      "the operator's; it will not go on by itself: resume to go on", [note])
+    if not fsm.may_fire(f, Trigger.PAUSE) or f.phase is Phase.PAUSED:
         return refuse(state, cmd, RefusalCode.NOT_RUNNING,
-                      f"pause refused: the robot is in {state.fsm.phase.value}, not climbing")
+                      f"pause refused: the robot is in {f.phase.value}, not climbing")
     new, note = _to(state, Trigger.PAUSE, tick, f"paused by {cmd.operator_id}")
     return accept(new, cmd, f"paused in {state.fsm.phase.value}: tracks stopped, flippers held", [note])
 
@@ -219,7 +305,15 @@ def _resume(state: AgentState, cmd: m.Resume, tick: Tick) -> Outcome:
     if not fsm.may_fire(state.fsm, Trigger.RESUME):
         return refuse(state, cmd, RefusalCode.NOT_PAUSED,
                       f"resume refused: the robot is in {state.fsm.phase.value}, not paused")
-    if not motion_allowed(state.supervisor):
+    sup = state.supervisor
+    if state.fsm.paused_by not in (PauseReason.NONE, PauseReason.OPERATOR):
+        return refuse(state, cmd, RefusalCode.HOLD_ACTIVE,
+                      f"resume refused: the supervisor paused the climb ({state.fsm.paused_by.value}); it goes on "
+                      f"by itself once that is over, or holds after {tick.limits.sensor_grace_s:.2f} s")
+    if sup.pausing:
+        return refuse(state, cmd, RefusalCode.HOLD_ACTIVE,
+                      f"resume refused: the supervisor pauses motion ({sup.pause.value}: {sup.pause_detail})")
+    if not motion_allowed(sup):
         return refuse(state, cmd, RefusalCode.HOLD_ACTIVE, "resume refused: the supervisor holds the robot")
     new, note = _to(state, Trigger.RESUME, tick, "resumed")
     return accept(new, cmd, f"resumed {new.fsm.phase.value}", [note])
@@ -242,7 +336,12 @@ def _reset(state: AgentState, cmd: m.Reset, tick: Tick) -> Outcome:
     new_sup, accepted, text = request_reset(sup, tick.sup_inputs, tick.limits)
     if not accepted:
         return refuse(state, cmd, code, why or text)
-    new, note = _to(replace(state, supervisor=new_sup), Trigger.RESET, tick, "reset: disarmed")
+    held = recovery.held_climb(state.fsm, state.course, tick.distance_m, tick.pitch_rad) or state.held
+    if held is not None:
+        modes = " or ".join(mo.value for mo in recovery.offered(held, state.plans))
+        text = (f"reset accepted (was holding for {sup.reason.value}); the {held.direction.value} was held in "
+                f"{held.phase.value}: arm {modes} to move")
+    new, note = _to(replace(state, supervisor=new_sup, held=held), Trigger.RESET, tick, "reset: disarmed")
     return accept(new, cmd, text, [Note(EventKind.RESET, text), note])
 
 
@@ -261,7 +360,11 @@ def _manual(state: AgentState, cmd: m.ManualOverride, tick: Tick) -> Outcome:
         return refuse(state, cmd, RefusalCode.HOLD_ACTIVE,
                       "manual_override refused: the supervisor holds the robot; reset first")
     new, note = _to(state, Trigger.MANUAL_ON, tick, f"manual override by {cmd.operator_id}")
-    return accept(new, cmd, "manual override on: drive with the deadman held", [note])
+    text = "manual override on: drive with the deadman held"
+    if state.held is not None:  # driven by hand, its place on the flight is no longer known
+        text += "; the held climb is forgotten: continue and retreat are off"
+        new = replace(new, held=None)
+    return accept(new, cmd, text, [note])
 
 
 def _take(state: AgentState, cmd: m.TakeControl, tick: Tick) -> Outcome:

@@ -86,6 +86,36 @@ def climb_targets(phase: Phase, course: Course, pitch: float, landing: bool, pre
     return out[0], state
 
 
+# A continue or retreat enters a phase with the tracks standing until the flipper references
+# have reached the phase's angles and the flippers are within SETTLE_TOLERANCE_RAD of them
+# (or SETTLE_TIMEOUT_S passed: a flipper that cannot get there is the tracking check's case).
+SETTLE_REF_RAD = math.radians(0.5)
+SETTLE_TOLERANCE_RAD = math.radians(5.0)
+SETTLE_TIMEOUT_S = 3.0
+
+
+def law_targets(phase: Phase, course: Course, pitch: float) -> FlipperRefs | None:
+    """The phase's flipper targets (rad) where they follow from the plan and the pitch alone
+    (None for pitch-up descend, whose PI carries state, and for non-climbing phases)."""
+    if phase is Phase.PITCH_UP_DESCEND or phase not in _LAW_PHASES:
+        return None
+    if not course.shock_mitigation and phase in (Phase.PITCH_DOWN_ASCEND, Phase.PITCH_DOWN_DESCEND):
+        return phase_refs.normal_climbing_refs(course.plan)
+    out = phase_refs.flipper_refs(phase, course.plan, pitch)
+    return None if out is None else out[0]
+
+
+_LAW_PHASES = frozenset({Phase.PITCH_UP_ASCEND, Phase.NORMAL_CLIMBING_UP, Phase.PITCH_DOWN_ASCEND,
+                         Phase.DESCEND_READY, Phase.NORMAL_CLIMBING_DOWN, Phase.PITCH_DOWN_DESCEND})
+
+
+def flippers_set(sent: FlipperRefs, target: FlipperRefs, measured: FlipperRefs) -> bool:
+    """The references sent (rad) have reached the target and the flippers are near them."""
+    return (abs(sent.front - target.front) <= SETTLE_REF_RAD and abs(sent.rear - target.rear) <= SETTLE_REF_RAD
+            and abs(measured.front - sent.front) <= SETTLE_TOLERANCE_RAD
+            and abs(measured.rear - sent.rear) <= SETTLE_TOLERANCE_RAD)
+
+
 def climb_tracks(phase: Phase, course: Course, heading_error: float | None, max_speed: float) -> TrackSpeeds:
     """Belt speeds (m/s) of a climbing phase: the plan's speed (+ up, − down, backward),
     steered by eq. (6) in the normal phases only (ϕ is observable on the slope)."""

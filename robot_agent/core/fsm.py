@@ -29,7 +29,7 @@ from msgspec.structs import replace
 from robot_agent.laws import common as laws
 from robot_agent.laws import phase_refs
 from robot_agent.laws.plan import Plan
-from shared.messages import Direction, Phase
+from shared.messages import ArmMode, Direction, Phase, PauseReason
 from shared.profiles import RobotProfile
 
 # Landing after pitch-down ascend: once odometry puts the CoG this far past the
@@ -78,7 +78,7 @@ class Course:
     shock_mitigation: bool = True  # False: eq. (5) through the pitch-down phases (the baseline)
 
 
-def _outline_rear_x(robot: RobotProfile, theta_r: float) -> float:
+def outline_rear_x(robot: RobotProfile, theta_r: float) -> float:
     """Body x (m) of the rearmost point of the outline for a rear flipper angle (rad)."""
     g = robot.geometry
     tip = -g.l_m / 2.0 - g.l_r * math.cos(theta_r) - g.r_r
@@ -114,13 +114,19 @@ def ascend_completion_run(robot: RobotProfile, plan: Plan, shock_mitigation: boo
     floor). Done when that run carries the rearmost point of the level outline
     past E.
     """
+    rear = outline_rear_x(robot, final_flippers(plan, shock_mitigation).rear)
+    return switch_origin_behind_edge(robot, plan) - rear + COMPLETION_MARGIN_M
+
+
+def switch_origin_behind_edge(robot: RobotProfile, plan: Plan) -> float:
+    """How far (m, horizontally) the body origin is behind the top edge E at the switch of
+    eq. (14): e cos θs + r_m sin θs with e = l_m/2 − C_L − C_H tan θs + h/sin θs (the body on
+    the stair line, the CoG's vertical the switch lead short of E, flippers in line)."""
     g, a = robot.geometry, plan.ascend
-    assert a is not None, "ascend_completion_run needs a feasible ascent plan"
+    assert a is not None, "needs a feasible ascent plan"
     ts = plan.incline
     e = g.l_m / 2.0 - plan.c_l - plan.c_h * math.tan(ts) + a.switch_lead
-    origin_behind_edge = e * math.cos(ts) + g.r_m * math.sin(ts)
-    rear = _outline_rear_x(robot, final_flippers(plan, shock_mitigation).rear)
-    return origin_behind_edge - rear + COMPLETION_MARGIN_M
+    return e * math.cos(ts) + g.r_m * math.sin(ts)
 
 
 def descend_completion_travel(robot: RobotProfile, plan: Plan, shock_mitigation: bool = True) -> float:
@@ -242,23 +248,46 @@ class Trigger(str, enum.Enum):
     MANUAL_ON = "manual_on"
     MANUAL_OFF = "manual_off"
     DISARM = "disarm"  # armed but not started for robot.supervisor.auto_disarm
+    AUTO_PAUSE = "auto_pause"  # the supervisor paused motion (a short interruption)
+    AUTO_RESUME = "auto_resume"  # the supervisor's pause is over: the climb goes on by itself
 
 
 _NOT_HOLDING = frozenset(Phase) - {Phase.SAFE_HOLD}
 
 # trigger -> (phases it may fire from, target; None = decided by the state: START
-# goes to the direction's first phase, RESUME to the phase the pause stopped).
+# goes to the direction's first phase (or an armed recovery's entry phase), RESUME
+# and AUTO_RESUME to the phase the pause stopped). PAUSE from PAUSED turns an
+# automatic pause into the operator's.
 TRIGGER_TRANSITIONS: dict[Trigger, tuple[frozenset[Phase], Phase | None]] = {
     Trigger.HOLD: (_NOT_HOLDING, Phase.SAFE_HOLD),
     Trigger.RESET: (frozenset({Phase.SAFE_HOLD}), Phase.IDLE),
     Trigger.ARM: (AT_REST_PHASES, Phase.ARMED),
     Trigger.DISARM: (frozenset({Phase.ARMED}), Phase.IDLE),
     Trigger.START: (frozenset({Phase.ARMED}), None),
-    Trigger.PAUSE: (CLIMBING_PHASES, Phase.PAUSED),
+    Trigger.PAUSE: (CLIMBING_PHASES | {Phase.PAUSED}, Phase.PAUSED),
     Trigger.RESUME: (frozenset({Phase.PAUSED}), None),
+    Trigger.AUTO_PAUSE: (CLIMBING_PHASES, Phase.PAUSED),
+    Trigger.AUTO_RESUME: (frozenset({Phase.PAUSED}), None),
     Trigger.MANUAL_ON: (_NOT_HOLDING - {Phase.MANUAL}, Phase.MANUAL),
     Trigger.MANUAL_OFF: (frozenset({Phase.MANUAL}), Phase.IDLE),
 }
+
+
+class Entry(msgspec.Struct, frozen=True):
+    """Where an armed continue or retreat enters the climb (docs/autonomy.md, "Continue or
+    retreat"): the climbing phase and the progress its guards count from (SI, in the
+    course's driving direction)."""
+
+    mode: ArmMode
+    phase: Phase
+    sign: float = 1.0  # the course's driving direction: +1 forward (ascend), −1 backward (descend)
+    travel_m: float = 0.0  # travel already made in the phase
+    run_m: float = 0.0  # horizontal run already made in the phase
+    was_tilted: bool = False
+    level_travel_m: float | None = None  # travel in the phase at which the body first read level
+    climb_t_s: float | None = None  # keep the phase's start (its PI goes on); None: starts now
+    settle: bool = True  # tracks stand until the flippers reached the phase's angles
+    why: str = ""  # how the place was judged, for the events
 
 
 class FsmState(msgspec.Struct, frozen=True):
@@ -274,6 +303,9 @@ class FsmState(msgspec.Struct, frozen=True):
     run_m: float = 0.0  # ∫ cos θp ds since the climbing phase began (driving direction)
     last_distance_m: float = 0.0  # odometry at the last observed tick
     level_travel0_m: float | None = None  # phase travel at which the body first read level (last phases)
+    paused_by: PauseReason = PauseReason.NONE  # in paused: the operator, or the supervisor's reason
+    entry: Entry | None = None  # armed as a continue or retreat: where start enters
+    settling: bool = False  # entered by a continue or retreat: tracks stand until the flippers are set
 
     @property
     def armed(self) -> bool:
@@ -294,13 +326,24 @@ def _enter(state: FsmState, phase: Phase, t_s: float, distance_m: float) -> FsmS
     if phase in CLIMBING_PHASES:
         return replace(state, phase=phase, phase_t_s=t_s, climb_phase=phase, climb_t_s=t_s,
                        climb_travel0_m=distance_m, was_tilted=False, run_m=0.0, last_distance_m=distance_m,
-                       level_travel0_m=None)
+                       level_travel0_m=None, settling=False)
     return replace(state, phase=phase, phase_t_s=t_s)
 
 
+def _enter_at(state: FsmState, e: Entry, t_s: float, distance_m: float) -> FsmState:
+    """``state`` in the entry's climbing phase, with the progress the entry says was made."""
+    return replace(state, phase=e.phase, phase_t_s=t_s, climb_phase=e.phase,
+                   climb_t_s=e.climb_t_s if e.climb_t_s is not None else t_s,
+                   climb_travel0_m=distance_m - e.sign * e.travel_m, was_tilted=e.was_tilted, run_m=e.run_m,
+                   last_distance_m=distance_m, level_travel0_m=e.level_travel_m, entry=None,
+                   paused_by=PauseReason.NONE, settling=e.settle)
+
+
 def fire(state: FsmState, trigger: Trigger, t_s: float, distance_m: float = 0.0,
-         direction: Direction | None = None) -> FsmState:
-    """The state after ``trigger`` at t_s (odometry distance_m, signed); ``direction`` for ARM.
+         direction: Direction | None = None, *, entry: Entry | None = None,
+         paused_by: PauseReason = PauseReason.OPERATOR) -> FsmState:
+    """The state after ``trigger`` at t_s (odometry distance_m, signed); ``direction`` (and an
+    ``entry`` for a continue or retreat) for ARM; ``paused_by`` for AUTO_PAUSE.
 
     Raises ValueError if the trigger may not fire from this phase: the command
     handler checks :func:`may_fire` first and refuses instead.
@@ -311,17 +354,28 @@ def fire(state: FsmState, trigger: Trigger, t_s: float, distance_m: float = 0.0,
     if trigger is Trigger.ARM:
         if direction is None:
             raise ValueError("arm needs a direction")
-        return replace(_enter(state, Phase.ARMED, t_s, distance_m), direction=direction, climb_phase=None)
+        return replace(_enter(state, Phase.ARMED, t_s, distance_m), direction=direction, climb_phase=None,
+                       entry=entry)
     if trigger is Trigger.START:
         assert state.direction is not None
+        if state.entry is not None:
+            return _enter_at(state, state.entry, t_s, distance_m)
         return _enter(state, FIRST_PHASE[state.direction], t_s, distance_m)
-    if trigger is Trigger.RESUME:
+    if trigger is Trigger.PAUSE and state.phase is Phase.PAUSED:
+        return replace(state, paused_by=PauseReason.OPERATOR)  # the operator's now: only resume goes on
+    if trigger in (Trigger.PAUSE, Trigger.AUTO_PAUSE):
+        who = PauseReason.OPERATOR if trigger is Trigger.PAUSE else paused_by
+        return replace(state, phase=Phase.PAUSED, phase_t_s=t_s, paused_by=who)
+    if trigger in (Trigger.RESUME, Trigger.AUTO_RESUME):
         assert state.climb_phase is not None
-        return replace(state, phase=state.climb_phase, phase_t_s=t_s)  # travel and flags kept
+        # travel and flags kept
+        return replace(state, phase=state.climb_phase, phase_t_s=t_s, paused_by=PauseReason.NONE)
     assert target is not None
     out = _enter(state, target, t_s, distance_m)
     if target in (Phase.IDLE, Phase.MANUAL):  # disarmed: the operator must arm anew
-        out = replace(out, direction=None, climb_phase=None)
+        out = replace(out, direction=None, climb_phase=None, entry=None, paused_by=PauseReason.NONE)
+    elif target is Phase.SAFE_HOLD:
+        out = replace(out, paused_by=PauseReason.NONE)
     return out
 
 
@@ -343,26 +397,31 @@ def snapshot(state: FsmState, course: Course, t_s: float, pitch: float, roll: fl
 
 
 _LAST_PHASES = frozenset({Phase.PITCH_DOWN_ASCEND, Phase.PITCH_DOWN_DESCEND})
+# Phases whose horizontal run is kept: the last phases' completion needs it; pitch-up
+# descend's tells a retreat how far the robot has backed over the top edge.
+_RUN_PHASES = _LAST_PHASES | {Phase.PITCH_UP_DESCEND}
 
 
 def observe(state: FsmState, course: Course, s: Snapshot, distance_m: float) -> FsmState:
     """Memory the guards need, updated once per tick: descend-ready's tilt (eq. 20);
-    in the last phases the horizontal run ∫ cos θp ds and where the body first read level."""
+    in the last phases (and pitch-up descend) the horizontal run ∫ cos θp ds, and in
+    the last phases where the body first read level."""
     if state.phase is Phase.DESCEND_READY:
         if not state.was_tilted and phase_refs.descend_ready_tilted(course.plan, s.pitch_rad):
             return replace(state, was_tilted=True)
         return state
-    if state.phase not in _LAST_PHASES:
+    if state.phase not in _RUN_PHASES:
         return state
     ds = _sign(course) * (distance_m - state.last_distance_m)
     level0 = state.level_travel0_m
-    if level0 is None and phase_refs.climb_complete(course.plan, s.pitch_rad):
+    if level0 is None and state.phase in _LAST_PHASES and phase_refs.climb_complete(course.plan, s.pitch_rad):
         level0 = s.travel_in_phase_m
     # built field by field: this runs every tick of the last phases, replace() costs 3x more
     return FsmState(phase=state.phase, direction=state.direction, phase_t_s=state.phase_t_s,
                     climb_phase=state.climb_phase, climb_t_s=state.climb_t_s, climb_travel0_m=state.climb_travel0_m,
                     was_tilted=state.was_tilted, run_m=state.run_m + ds * math.cos(s.pitch_rad),
-                    last_distance_m=distance_m, level_travel0_m=level0)
+                    last_distance_m=distance_m, level_travel0_m=level0, paused_by=state.paused_by,
+                    entry=state.entry, settling=state.settling)
 
 
 def next_transition(state: FsmState, course: Course, s: Snapshot) -> Transition | None:

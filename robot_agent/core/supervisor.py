@@ -7,6 +7,12 @@ reset is accepted. Rules (docs/safety.md):
 * abort always wins; the worst active condition is the reason, and while
   holding a worse condition replaces the reason, a milder one does not;
 * a hold latches: conditions clearing do not clear it;
+* graded responses: a short, harmless interruption — sensor data older than
+  the stale limit but not older than ``sensor_grace_s``, or a loop that
+  overran its period a few times or stalled shorter than the grace time —
+  *pauses* instead (:attr:`SupervisorState.pause`: motion stops, flippers
+  freeze) and the pause ends by itself once the cause has been gone for the
+  settle time; a pause that lasts longer than the grace time latches a hold;
 * a reset is refused (and changes nothing) while any cause is present now;
   an accepted reset never permits motion by itself: :func:`motion_allowed`
   stays False until the FSM has been seen disarmed (``armed_or_moving`` False).
@@ -25,7 +31,7 @@ import msgspec
 from msgspec.structs import replace
 
 from shared import messages
-from shared.messages import HoldReason
+from shared.messages import HoldReason, PauseReason
 from shared.profiles import RobotProfile
 
 # Ticks are k·dt in floating point; 1 ns absorbs the rounding so that a
@@ -39,6 +45,9 @@ TIME_EPS_S = 1e-9
 LOOP_OVERRUN_TICKS = 5
 
 _RANK = {reason: i for i, reason in enumerate(HoldReason)}
+_PAUSE_RANK = {reason: i for i, reason in enumerate(PauseReason)}
+# A pause that lasts longer than the grace time latches the hold of its kind.
+PAUSE_HOLDS = {PauseReason.SENSOR_GAP: HoldReason.SENSOR_STALE, PauseReason.LOOP_OVERRUN: HoldReason.LOOP_OVERRUN}
 
 
 def worst(reasons: tuple[HoldReason, ...] | list[HoldReason]) -> HoldReason:
@@ -62,11 +71,22 @@ class SupervisorLimits:
     attitude_debounce_s: float  # how long the attitude excess must persist
     tracking_error_limit_rad: float  # |flipper reference − measured| beyond this ...
     tracking_error_time_s: float  # ... for this long holds
-    overrun_ticks: int = LOOP_OVERRUN_TICKS  # consecutive loop overruns that hold
+    overrun_ticks: int = LOOP_OVERRUN_TICKS  # consecutive loop overruns that pause
+    sensor_grace_s: float = 0.25  # data older than stale_after_s pauses; older than this holds (0: no pauses)
+    imu_stuck_frames: int = 10  # this many bit-identical IMU frames in a row while driving hold
+
+    @property
+    def pause_settle_s(self) -> float:
+        """How long the cause of a pause must stay away before the pause ends by itself (s):
+        twice the stale limit (30 ms, six fresh frames at 200 Hz). A stream whose frames keep
+        coming more than the stale limit apart is never fresh that long, so it stays paused
+        and latches after the grace time instead of stuttering."""
+        return 2.0 * self.stale_after_s
 
     def __post_init__(self) -> None:
         for name in ("heartbeat_timeout_s", "stale_after_s", "pitch_limit_rad", "roll_limit_rad",
-                     "attitude_debounce_s", "tracking_error_limit_rad", "tracking_error_time_s"):
+                     "attitude_debounce_s", "tracking_error_limit_rad", "tracking_error_time_s",
+                     "sensor_grace_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"SupervisorLimits.{name} = {v!r}; expected a finite number >= 0")
@@ -74,6 +94,10 @@ class SupervisorLimits:
                 or self.overrun_ticks < 1:
             raise ValueError(f"SupervisorLimits.overrun_ticks = {self.overrun_ticks!r}; "
                              "expected a whole number >= 1")
+        if isinstance(self.imu_stuck_frames, bool) or not isinstance(self.imu_stuck_frames, int) \
+                or self.imu_stuck_frames < 2:
+            raise ValueError(f"SupervisorLimits.imu_stuck_frames = {self.imu_stuck_frames!r}; "
+                             "expected a whole number >= 2")
 
     @classmethod
     def from_profile(cls, robot: RobotProfile) -> SupervisorLimits:
@@ -86,6 +110,8 @@ class SupervisorLimits:
             attitude_debounce_s=s.attitude_debounce,
             tracking_error_limit_rad=f.tracking_error_limit,
             tracking_error_time_s=f.tracking_error_time,
+            sensor_grace_s=s.sensor_grace,
+            imu_stuck_frames=s.imu_stuck_frames,
         )
 
 
@@ -97,6 +123,11 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     A flipper reference of None means no target is commanded (not checked).
     ``estimate_valid`` is the estimator's own flag; an invalid estimate while
     armed or moving is missing data (held as sensor_nonfinite).
+    ``frame_lag_s`` is how much longer than usual the newest frame took from its
+    sampling (its stamp) to its arrival: the data's age is the arrival age plus
+    this lag. ``imu_same_frames`` counts the newest frames in a row whose IMU
+    readings are bit-identical while the tracks move (0 while they stand).
+    ``loop_late_s`` is how late this tick started (a stall of the loop).
     """
 
     t_s: float
@@ -113,6 +144,10 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     armed_or_moving: bool = False
     abort_requested: bool = False
     loop_overrun: bool = False
+    abort_by: str = ""  # who aborted this tick (operator ids, for the hold's words)
+    frame_lag_s: float = 0.0
+    imu_same_frames: int = 0
+    loop_late_s: float = 0.0
 
 
 class HoldCommand(msgspec.Struct, frozen=True):
@@ -147,15 +182,23 @@ class SupervisorState(msgspec.Struct, frozen=True):
     overrun_streak: int = 0  # consecutive overrun ticks
     overrun_total: int = 0
     must_pass_idle: bool = False  # set by an accepted reset; cleared once seen disarmed
+    pause: PauseReason = PauseReason.NONE  # a short interruption pauses motion (never OPERATOR here)
+    pause_t_s: float | None = None  # when the pause began
+    pause_detail: str = ""  # why, in words
+    pause_clear_since_s: float | None = None  # first tick of the current run without its cause
 
     @property
     def status(self) -> messages.SupervisorState:
         return messages.SupervisorState.HOLD if self.holding else messages.SupervisorState.OK
 
+    @property
+    def pausing(self) -> bool:
+        return self.pause is not PauseReason.NONE
+
 
 def motion_allowed(state: SupervisorState) -> bool:
     """Whether the core may output anything but :func:`hold_output` this tick."""
-    return not state.holding and not state.must_pass_idle
+    return not state.holding and not state.must_pass_idle and state.pause is PauseReason.NONE
 
 
 def hold_command(flipper_front_rad: float | None, flipper_rear_rad: float | None) -> HoldCommand:
@@ -168,7 +211,8 @@ def hold_command(flipper_front_rad: float | None, flipper_rear_rad: float | None
 
 
 def hold_output(state: SupervisorState) -> HoldCommand:
-    """The hold command for this state: flippers frozen at the angles of the latch."""
+    """The hold command for this state: flippers frozen at the angles of the latch
+    (of the pause's start while pausing)."""
     return hold_command(state.frozen_flipper_front_rad, state.frozen_flipper_rear_rad)
 
 
@@ -182,12 +226,27 @@ def _finite(*values: float | None) -> bool:
     return True
 
 
-def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits) -> dict[HoldReason, str]:
-    """Conditions that hold at once (no debounce), with the words that explain them."""
+def _data_age(inputs: SupervisorInputs) -> float | None:
+    """Age (s) of the newest sensor data: since its arrival, plus its lag by the stamps."""
+    if inputs.newest_frame_t_s is None:
+        return None
+    return inputs.t_s - inputs.newest_frame_t_s + inputs.frame_lag_s
+
+
+def _age_words(inputs: SupervisorInputs, age: float, limit: float, what: str) -> str:
+    lag = f", sampled {inputs.frame_lag_s:.3f} s before it arrived" if inputs.frame_lag_s > TIME_EPS_S else ""
+    return f"newest sensor data is {age:.3f} s old{lag} ({what} {limit:.3f} s)"
+
+
+def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits
+                        ) -> tuple[dict[HoldReason, str], dict[PauseReason, str]]:
+    """Conditions present now (no debounce), with the words that explain them: those that
+    hold at once, and the short interruptions that pause (sensor gap, loop stall)."""
     out: dict[HoldReason, str] = {}
+    pause: dict[PauseReason, str] = {}
     i, t = inputs, inputs.t_s
     if i.abort_requested:
-        out[HoldReason.ABORT] = "operator abort"
+        out[HoldReason.ABORT] = f"abort by {i.abort_by}" if i.abort_by else "operator abort"
     if not i.frame_finite:
         out[HoldReason.SENSOR_NONFINITE] = "the newest sensor frame holds a NaN or infinite value"
     elif not _finite(i.pitch_rad, i.roll_rad, i.flipper_front_meas_rad, i.flipper_rear_meas_rad,
@@ -195,13 +254,17 @@ def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits) -> d
         out[HoldReason.SENSOR_NONFINITE] = "the estimate or a flipper angle is NaN or infinite"
     elif not i.estimate_valid and i.armed_or_moving:
         out[HoldReason.SENSOR_NONFINITE] = "the estimator reports its estimate invalid"
-    if i.newest_frame_t_s is None:
+    if i.imu_same_frames >= limits.imu_stuck_frames:
+        out[HoldReason.IMU_STUCK] = (f"{i.imu_same_frames} IMU frames in a row with bit-identical gyro and "
+                                     f"accelerometer readings while the tracks move (limit {limits.imu_stuck_frames})")
+    age = _data_age(i)
+    if age is None:
         if i.armed_or_moving:
             out[HoldReason.SENSOR_STALE] = "no sensor frame has arrived"
-    elif t - i.newest_frame_t_s > limits.stale_after_s + TIME_EPS_S:
-        out[HoldReason.SENSOR_STALE] = (
-            f"newest sensor frame is {t - i.newest_frame_t_s:.3f} s old "
-            f"(limit {limits.stale_after_s:.3f} s)")
+    elif age > limits.sensor_grace_s + TIME_EPS_S and age > limits.stale_after_s + TIME_EPS_S:
+        out[HoldReason.SENSOR_STALE] = _age_words(i, age, limits.sensor_grace_s, "grace")
+    elif age > limits.stale_after_s + TIME_EPS_S:
+        pause[PauseReason.SENSOR_GAP] = _age_words(i, age, limits.stale_after_s, "limit")
     if i.armed_or_moving:
         if i.last_heartbeat_t_s is None:
             out[HoldReason.HEARTBEAT_LOST] = "no operator heartbeat"
@@ -209,7 +272,14 @@ def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits) -> d
             out[HoldReason.HEARTBEAT_LOST] = (
                 f"operator heartbeat is {t - i.last_heartbeat_t_s:.3f} s old "
                 f"(limit {limits.heartbeat_timeout_s:.3f} s)")
-    return out
+    late = i.loop_late_s
+    if late > limits.stale_after_s + TIME_EPS_S:
+        if late > limits.sensor_grace_s + TIME_EPS_S:
+            out[HoldReason.LOOP_OVERRUN] = (f"the control loop stalled {late:.3f} s "
+                                            f"(grace {limits.sensor_grace_s:.3f} s)")
+        else:
+            pause[PauseReason.LOOP_OVERRUN] = f"the control loop stalled {late:.3f} s"
+    return out, pause
 
 
 def _attitude_excess(inputs: SupervisorInputs, limits: SupervisorLimits) -> str:
@@ -249,9 +319,9 @@ def _lasted(since: float | None, t_s: float, duration_s: float) -> bool:
 
 def supervise(state: SupervisorState, inputs: SupervisorInputs,
               limits: SupervisorLimits) -> SupervisorState:
-    """One tick: update the debounce timers, latch or escalate the hold."""
+    """One tick: update the debounce timers; start, keep or end a pause; latch or escalate the hold."""
     t = inputs.t_s
-    conditions = _instant_conditions(inputs, limits)
+    conditions, pausable = _instant_conditions(inputs, limits)
 
     attitude_words = _attitude_excess(inputs, limits)
     attitude_since = _since(state.attitude_excess_since_s, bool(attitude_words), t)
@@ -271,8 +341,14 @@ def supervise(state: SupervisorState, inputs: SupervisorInputs,
             conditions[HoldReason.FLIPPER_TRACKING] = "; ".join(lagging)
 
     streak = state.overrun_streak + 1 if inputs.loop_overrun else 0
-    if streak >= limits.overrun_ticks:
-        conditions[HoldReason.LOOP_OVERRUN] = f"{streak} consecutive control loop overruns"
+    if streak >= limits.overrun_ticks and PauseReason.LOOP_OVERRUN not in pausable:
+        pausable[PauseReason.LOOP_OVERRUN] = f"{streak} consecutive control loop overruns"
+    if state.pause is not PauseReason.NONE and not state.holding:
+        lasted = t - state.pause_t_s if state.pause_t_s is not None else 0.0
+        if lasted > limits.sensor_grace_s + TIME_EPS_S:  # not short after all: latch
+            held = PAUSE_HOLDS[state.pause]
+            conditions.setdefault(held, f"paused {lasted:.3f} s, longer than the grace time "
+                                        f"{limits.sensor_grace_s:.3f} s ({state.pause_detail})")
 
     front = inputs.flipper_front_meas_rad
     rear = inputs.flipper_rear_meas_rad
@@ -296,16 +372,42 @@ def supervise(state: SupervisorState, inputs: SupervisorInputs,
         new = replace(new, must_pass_idle=False, frozen_flipper_front_rad=None,
                       frozen_flipper_rear_rad=None)
     if not active:
-        return new
+        return _paused(new, pausable, t, limits, last_front, last_rear) if pausable or new.pausing else new
     top = active[0]
     if not state.holding:
+        if state.pausing:  # the robot is frozen already: keep the pause's targets
+            last_front, last_rear = state.frozen_flipper_front_rad, state.frozen_flipper_rear_rad
         return replace(new, holding=True, must_pass_idle=False, reason=top, detail=conditions[top],
                        seen=active, hold_t_s=t,
-                       frozen_flipper_front_rad=last_front, frozen_flipper_rear_rad=last_rear)
+                       frozen_flipper_front_rad=last_front, frozen_flipper_rear_rad=last_rear,
+                       pause=PauseReason.NONE, pause_t_s=None, pause_detail="", pause_clear_since_s=None)
     seen = _sorted(set(state.seen) | set(active))
     if _RANK[top] < _RANK[state.reason]:
         return replace(new, reason=top, detail=conditions[top], seen=seen)
     return replace(new, seen=seen)
+
+
+def _paused(new: SupervisorState, pausable: dict[PauseReason, str], t: float, limits: SupervisorLimits,
+            front: float | None, rear: float | None) -> SupervisorState:
+    """Start, keep or end a pause (no hold condition is present this tick)."""
+    if new.holding:
+        return new  # a hold supersedes any pause
+    if pausable:
+        top = min(pausable, key=_PAUSE_RANK.__getitem__)
+        if not new.pausing:
+            frozen = {} if new.frozen_flipper_front_rad is not None or new.frozen_flipper_rear_rad is not None \
+                else dict(frozen_flipper_front_rad=front, frozen_flipper_rear_rad=rear)
+            return replace(new, pause=top, pause_t_s=t, pause_detail=pausable[top], pause_clear_since_s=None,
+                           **frozen)
+        if _PAUSE_RANK[top] < _PAUSE_RANK[new.pause]:
+            return replace(new, pause=top, pause_detail=pausable[top], pause_clear_since_s=None)
+        return replace(new, pause_clear_since_s=None) if new.pause_clear_since_s is not None else new
+    clear = new.pause_clear_since_s if new.pause_clear_since_s is not None else t
+    if t - clear >= limits.pause_settle_s - TIME_EPS_S:  # gone for the settle time: go on by itself
+        frozen = {} if new.must_pass_idle else dict(frozen_flipper_front_rad=None, frozen_flipper_rear_rad=None)
+        return replace(new, pause=PauseReason.NONE, pause_t_s=None, pause_detail="", pause_clear_since_s=None,
+                       **frozen)
+    return replace(new, pause_clear_since_s=clear)
 
 
 def reset_refusal(state: SupervisorState, inputs: SupervisorInputs,
@@ -318,7 +420,11 @@ def reset_refusal(state: SupervisorState, inputs: SupervisorInputs,
     code = messages.RefusalCode
     if not state.holding:
         return code.NOT_HOLDING, "reset refused: the supervisor is not holding"
-    causes = _instant_conditions(inputs, limits)
+    causes, pausable = _instant_conditions(inputs, limits)
+    if PauseReason.SENSOR_GAP in pausable:
+        causes.setdefault(HoldReason.SENSOR_STALE, pausable[PauseReason.SENSOR_GAP])
+    if PauseReason.LOOP_OVERRUN in pausable:
+        causes.setdefault(HoldReason.LOOP_OVERRUN, pausable[PauseReason.LOOP_OVERRUN])
     attitude_words = _attitude_excess(inputs, limits)
     if attitude_words:
         causes[HoldReason.ATTITUDE_LIMIT] = attitude_words
@@ -356,6 +462,7 @@ def request_reset(state: SupervisorState, inputs: SupervisorInputs,
     cleared = replace(
         state, holding=False, reason=HoldReason.NONE, active=(), seen=(), hold_t_s=None,
         detail="", attitude_excess_since_s=None, front_tracking_since_s=None,
-        rear_tracking_since_s=None, must_pass_idle=True,
+        rear_tracking_since_s=None, must_pass_idle=True, pause=PauseReason.NONE, pause_t_s=None,
+        pause_detail="", pause_clear_since_s=None,
     )
     return cleared, True, f"reset accepted (was holding for {state.reason.value}); arm again to move"

@@ -218,7 +218,8 @@ class AgentNode:
             else:
                 self._pending.append((query, read))
 
-    def step(self, now: float, *, overrun: bool = False, telemetry: bool = False, urgent: bool = False) -> bool:
+    def step(self, now: float, *, overrun: bool = False, telemetry: bool = False, urgent: bool = False,
+             late_s: float = 0.0) -> bool:
         """Run the core once at ``now`` (s, agent clock) and publish; False if an urgent
         wake-up found no abort to act on (then nothing ran and everything waits)."""
         self._urgent.clear()  # before draining: an abort queued after this wakes us again
@@ -239,7 +240,7 @@ class AgentNode:
         holder = core.state.authority.holder
         inputs = OperatorInputs(commands=tuple(cmd for _q, cmd in pending), heartbeats=beats,
                                 manual=newest_manual(setpoints, holder), robot_id=self.robot_id)
-        command = core.step(frame, inputs, now, loop_overrun=overrun)
+        command = core.step(frame, inputs, now, loop_overrun=overrun, loop_late_s=late_s)
         self._put_actuator(command)
         for (query, cmd), ack in zip(pending, core.acks):
             self._reply(query, ack if ack.request_id == cmd.request_id else _mismatch(cmd, ack))
@@ -315,10 +316,12 @@ class AgentNode:
 
         Missed deadlines are skipped, not caught up in a burst (a controller gains
         nothing from stale ticks): the tick after a stall is reported to the core as an
-        overrun, so only a loop that keeps missing (LOOP_OVERRUN_TICKS in a row) holds.
-        A stall of ``stall_hold_s`` or more (the heartbeat timeout: the loop was as
-        absent as a lost operator, and the driver may have stopped on its own) is
-        reported as LOOP_OVERRUN_TICKS overruns, so the robot holds until reset.
+        overrun with how late it started, so only a loop that keeps missing
+        (LOOP_OVERRUN_TICKS in a row) or a tick later than the stale limit pauses, and a
+        stall longer than ``supervisor.sensor_grace_s`` holds (docs/safety.md, "Graded
+        responses"). A stall of ``stall_hold_s`` or more (the heartbeat timeout: the loop
+        was as absent as a lost operator, and the driver may have stopped on its own) is
+        also reported as LOOP_OVERRUN_TICKS overruns, so the robot holds until reset.
         """
         clock = self.clock
         sched = self.schedule = DeadlineSchedule(self.period_s, clock())  # no catch-up: stale ticks skipped
@@ -346,7 +349,8 @@ class AgentNode:
                 self.say(f"tick started {late_s * 1e3:.1f} ms late ({sched.missed} late ticks, "
                          f"{sched.skipped} deadlines skipped so far; {held} more late since the last line)")
             self.tick_count += 1
-            self.step(t0, overrun=overrun, telemetry=self.tick_count % self.telemetry_every == 0)
+            self.step(t0, overrun=overrun, telemetry=self.tick_count % self.telemetry_every == 0,
+                      late_s=max(0.0, late_s))
             if self._last_arrival_s is not None:
                 self.frame_age.add(max(0.0, t0 - self._last_arrival_s))
             if self._align_to_s is not None:  # ticks half a period after the frames: jitter both ways
