@@ -11,16 +11,20 @@ import math
 import pytest
 
 from robot_agent.mission.lockstep import (
+    FAULT_KEYS,
     RESULT_KEYS,
     AbortAt,
+    AgentStall,
     HeartbeatStop,
     ImuDropout,
     MissionConfig,
     NonFiniteImu,
+    SensorLag,
+    StuckImu,
     initial_heading_error,
     run_mission,
 )
-from shared.messages import Direction
+from shared.messages import ArmMode, Direction
 from shared.profiles import load_robot, load_stairs
 
 KENAF = load_robot("kenaf")
@@ -96,7 +100,9 @@ def test_imu_dropout_mid_climb_holds_and_nothing_fails_while_held():
     r = mission(seed=2, faults=(ImuDropout(18.0, 30.0),), hold_linger_s=10.0)
     assert phase_times(r).get("normal_climbing_up", 99) < 18.0
     assert r.outcome == "aborted" and "sensor_stale" in r.reason
-    assert 18.0 < r.hold_t_s <= 18.0 + 4 / KENAF.imu.rate + 1e-6  # the 4th missing frame at 200 Hz
+    # paused at the 4th missing frame at 200 Hz, latched once the gap outlasted the grace time
+    assert 18.0 < r.pauses[0]["t_s"] <= 18.0 + 4 / KENAF.imu.rate + 1e-6
+    assert 18.0 + KENAF.supervisor.sensor_grace < r.hold_t_s <= 18.0 + KENAF.supervisor.sensor_grace + 2 / KENAF.imu.rate
     # held for 10 s on the flight: no failure mode of any kind (it does not slide, tip or drift)
     assert r.duration_s >= r.hold_t_s + 10.0 - 1e-6
     assert r.failures == []
@@ -133,3 +139,67 @@ def test_stairs_the_plan_refuses_end_the_mission_refused():
 
     r = run_mission(MissionConfig(KENAF, stairs_from_values(30, 400, 4), Direction.ASCEND))
     assert r.outcome == "refused" and "breaks L >= 2p" in r.reason and r.duration_s == 0.0
+
+
+# ---------------------------------------------------------------- graded responses, recovery (issue 12)
+
+
+def test_a_short_sensor_gap_mid_climb_pauses_and_the_climb_completes():
+    r = mission(seed=2, faults=(ImuDropout(18.0, 0.1),))
+    assert r.outcome == "completed" and r.failures == []
+    assert r.holds == [] and len(r.pauses) == 1
+    p = r.pauses[0]
+    assert p["reason"] == "sensor_gap" and 18.0 < p["t_s"] < 18.05 and 0.1 < p["duration_s"] < 0.15
+    assert [x["phase"] for x in r.phases][3:6] == ["normal_climbing_up", "paused", "normal_climbing_up"]
+    assert tuple(r.as_dict()) == RESULT_KEYS + FAULT_KEYS
+
+
+def test_a_long_sensor_gap_latches_and_nothing_fails_for_ten_seconds():
+    r = mission(seed=2, faults=(ImuDropout(18.0, 1.0),), hold_linger_s=10.0)
+    assert r.outcome == "aborted" and "sensor_stale" in r.reason and r.failures == []
+    assert r.holds[0]["reason"] == "sensor_stale" and r.holds[0]["phase"] == "normal_climbing_up"
+    assert r.hold_t_s == pytest.approx(18.0 + KENAF.supervisor.sensor_grace, abs=2 / KENAF.imu.rate)
+    assert r.duration_s >= r.hold_t_s + 10.0 - 1e-6
+
+
+@pytest.mark.parametrize("name,direction,seed,t_abort", [
+    ("paper-30-200", Direction.ASCEND, 3, 30.0),  # pitch-down ascend, centre of gravity past the top edge
+    ("paper-45-200", Direction.DESCEND, 4, 20.0),  # normal climbing-down
+])
+def test_after_an_abort_on_the_flight_continue_completes_and_retreat_returns_to_the_start(
+        name, direction, seed, t_abort):
+    start = "lower_landing" if direction is Direction.ASCEND else "upper_landing"
+    done = mission(name, direction, seed=seed, faults=(AbortAt(t_abort),), after_hold=ArmMode.CONTINUE)
+    assert done.outcome == "completed" and done.failures == [] and done.after_hold["reached"], done.reason
+    assert done.after_hold["final_place"] != start
+    back = mission(name, direction, seed=seed, faults=(AbortAt(t_abort),), after_hold=ArmMode.RETREAT)
+    assert back.outcome == "completed" and back.failures == [], back.reason
+    assert back.after_hold["final_place"] == start and back.after_hold["level"]
+    steps = [s["command"] for s in back.after_hold["steps"]]
+    assert steps == ["reset", "arm", "start"] and all(s["accepted"] for s in back.after_hold["steps"])
+
+
+def test_a_stuck_imu_holds_with_its_own_reason():
+    r = mission(seed=1, faults=(StuckImu(16.0),), hold_linger_s=2.0)
+    assert r.outcome == "aborted" and "imu_stuck" in r.reason and r.failures == []
+    assert r.hold_t_s == pytest.approx(16.0 + (KENAF.supervisor.imu_stuck_frames - 1) / KENAF.imu.rate, abs=0.011)
+
+
+def test_frames_that_arrive_regularly_but_late_hold_by_their_stamps():
+    r = mission(seed=1, faults=(SensorLag(16.0, 0.1),), hold_linger_s=1.0)
+    assert r.outcome == "aborted" and "sensor_stale" in r.reason
+    assert "sampled 0.100 s before it arrived" in r.reason or "longer than the grace time" in r.reason
+
+
+def test_an_agent_stall_pauses_if_short_and_holds_if_long():
+    short = mission(seed=1, faults=(AgentStall(16.0, 0.1),))
+    assert short.outcome == "completed" and short.pauses[0]["reason"] == "loop_overrun" and short.holds == []
+    long = mission(seed=1, faults=(AgentStall(16.0, 0.4),), hold_linger_s=1.0)
+    assert long.outcome == "aborted" and "loop_overrun" in long.reason and "stalled 0.400 s" in long.reason
+
+
+def test_after_a_lost_heartbeat_the_operator_takes_control_again_and_continues():
+    r = mission(seed=5, faults=(HeartbeatStop(20.0, 3.0),), after_hold=ArmMode.CONTINUE)
+    assert r.outcome == "completed" and r.failures == [], r.reason
+    assert r.holds[0]["reason"] == "heartbeat_lost"
+    assert [s["command"] for s in r.after_hold["steps"]] == ["take_control", "reset", "arm", "start"]

@@ -18,6 +18,11 @@ core, one thread, robot_agent.mission.lockstep) of at least ``--duration`` simul
 seconds: an ascent of the ``--stairs`` flight lengthened to LOCKSTEP_STEPS
 steps (paper-30-200: 62 s), median over ``--runs`` seeds, wall-clock and CPU.
 
+Target ``recovery``: abort at seeded times spread over every moving phase of the
+paper's conditions, both directions, then recover as an operator would
+(``--after-hold continue`` and ``retreat``): the table of successes per condition
+(robot_agent.bench.recovery). ``--conditions`` narrows it (``paper-30-200:ascend,...``).
+
 Target ``sim``: real-time factor of the mock robot (physics + sensors + truth,
 one thread) over an open-loop ascent of the paper's stairs, median of ``--runs``:
 wall-clock and process-CPU figures (on a shared machine the CPU figure is the
@@ -260,7 +265,36 @@ def bench_estimation(args: argparse.Namespace) -> dict[str, Any]:
     return run_estimation(robot=args.robot, seed=0, noise=args.noise)
 
 
+def parse_conditions(text: str) -> list[tuple[str, Any]]:
+    """'all' or 'paper-30-200:ascend,paper-45-200' -> [(stairs, Direction)] (no direction: both)."""
+    from shared.messages import Direction
+
+    if text.strip() == "all":
+        return [(name, d) for name in PAPER_CONDITIONS for d in Direction]
+    out = []
+    for part in text.split(","):
+        name, _, direction = part.strip().partition(":")
+        try:
+            ways = [Direction(direction)] if direction else list(Direction)
+        except ValueError:
+            raise UserError(f"--conditions {text!r}: {direction!r} is not ascend or descend") from None
+        if not name:
+            raise UserError(f"--conditions {text!r}: expected STAIRS[:DIRECTION],... or all")
+        out.extend((name, d) for d in ways)
+    return out
+
+
+def bench_recovery(args: argparse.Namespace) -> dict[str, Any]:
+    """Abort anywhere on the flight, then continue or retreat (robot_agent.bench.recovery)."""
+    from robot_agent.bench.recovery import run as run_recovery
+    from shared.profiles import load_robot
+
+    return run_recovery(load_robot(args.robot), parse_conditions(args.conditions), parse_seeds(args.seeds),
+                        noise=args.noise)
+
+
 TARGETS: dict[str, Target] = {
+    "recovery": bench_recovery,
     "sim": bench_sim,
     "estimation": bench_estimation,
     "latency": bench_latency,
@@ -282,6 +316,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", default="0-19", help="missions: seeds, e.g. 0-19 or 0,3,5-7 (default 0-19)")
     parser.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
                         help="missions: sensor noise preset (default: default)")
+    parser.add_argument("--conditions", default="all",
+                        help="recovery: STAIRS[:DIRECTION],... of the sweep (default: all paper conditions, both ways)")
     parser.add_argument("--no-shock-mitigation", action="store_true",
                         help="missions: keep eq. (5) through the pitch-down phases (the paper's baseline)")
 
@@ -295,6 +331,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
     else:
+        for line in result.get("table", ()):  # a target with a table prints it first
+            print(line)
         for key, value in result.items():
-            print(f"{key}: {value}")
+            if key != "table":
+                print(f"{key}: {value}")
     return 0

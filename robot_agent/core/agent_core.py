@@ -403,7 +403,7 @@ class AgentCore:
                     f"{self.limits.sensor_grace_s:.2f} s")
         if st.fsm.phase is Phase.PAUSED:
             return "paused by an operator: resume to go on (holder of control), or abort"
-        if sup.must_pass_idle:
+        if sup.must_pass_idle and st.fsm.phase is not Phase.IDLE:
             return "reset accepted: nothing moves until the robot is disarmed"
         if st.fsm.phase is Phase.IDLE and modes:
             pitch = self.estimate.pitch_rad

@@ -36,9 +36,11 @@ from shared.profiles import RobotProfile
 PLACE_TOLERANCE_M = 0.05
 PLACE_PITCH_TOLERANCE_RAD = math.radians(5.0)
 # Retreat from pitch-down ascend goes back through descend-ready (a whole descent) only
-# when the rear flipper, pushed down to θde, would stand this far (m) on the upper floor
-# past the top edge: descend-ready needs it there to tilt the body and find the edge.
-DESCEND_READY_CLEARANCE_M = 0.05
+# when the rear flipper, pushed down to θde, would stand on the upper floor this far (m)
+# past the top edge (its tip pulley, where it touches the floor): descend-ready needs it
+# there to tilt the body and find the edge. Odometry over the ~0.6 m of the phase is good
+# to a few %: 20 mm.
+DESCEND_READY_CLEARANCE_M = 0.02
 
 OPPOSITE = {Direction.ASCEND: Direction.DESCEND, Direction.DESCEND: Direction.ASCEND}
 
@@ -135,7 +137,8 @@ def _retreat_from_ascent(held: HeldClimb, robot: RobotProfile, down: Course, dis
         return Entry(mode, Phase.NORMAL_CLIMBING_DOWN, sign,
                      why=f"centre of gravity {(lead - travel) * 1000:.0f} mm short of the top edge")
     origin = held.fsm.run_m - fsm.switch_origin_behind_edge(robot, up)  # body origin past the top edge
-    rear_at_de = origin + fsm.outline_rear_x(robot, down.plan.descend.ready_rear)
+    g = robot.geometry
+    rear_at_de = origin - (g.l_m / 2.0 + g.l_r * math.cos(down.plan.descend.ready_rear))  # its tip pulley
     if rear_at_de >= DESCEND_READY_CLEARANCE_M:  # on the upper floor: a whole descent
         return Entry(mode, Phase.DESCEND_READY, sign,
                      why=f"on the upper floor, rear flipper at θde {rear_at_de * 1000:.0f} mm past the top edge")
@@ -156,11 +159,12 @@ def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, dist
         return Entry(mode, Phase.PITCH_DOWN_ASCEND, sign, travel_m=landing, run_m=up.complete_m - max(0.0, travel),
                      settle=False, why=f"on the upper floor, {max(0.0, travel) * 1000:.0f} mm back to where it armed")
     if held.phase is Phase.PITCH_UP_DESCEND:
-        # the rear flipper at θde was at the top edge when the phase began; since then the body
-        # backed held.fsm.run_m (horizontal). Forward run that puts the level outline past the
-        # edge by the margin, from here:
+        # eq. (20) fired when the body read level again: the rear flipper had dropped over the top
+        # edge and the rear main pulley come onto it, so the body origin was l_m/2 past the edge
+        # (the simulator: within 15 mm). Since then it backed held.fsm.run_m (horizontal). The
+        # forward run that puts the level outline (flippers in line) past the edge by the margin:
         need = (fsm.COMPLETION_MARGIN_M - fsm.outline_rear_x(robot, fsm.final_flippers(up.plan).rear)
-                + fsm.outline_rear_x(robot, down.descend.ready_rear) + max(0.0, held.fsm.run_m))
+                - robot.geometry.l_m / 2.0 + max(0.0, held.fsm.run_m))
         return Entry(mode, Phase.PITCH_DOWN_ASCEND, sign, travel_m=landing, run_m=up.complete_m - need,
                      settle=False, why=f"centre of gravity over the upper floor, {need * 1000:.0f} mm of run to go")
     if held.phase is Phase.NORMAL_CLIMBING_DOWN:

@@ -2,7 +2,11 @@
 
 Exit 0 completed, 1 failed / aborted / timeout, 2 refused or bad arguments (a
 one-line reason). ``--json`` prints one JSON object with exactly the keys of
-:data:`robot_agent.mission.lockstep.RESULT_KEYS`.
+:data:`robot_agent.mission.lockstep.RESULT_KEYS`, followed by those of
+:data:`~robot_agent.mission.lockstep.FAULT_KEYS` when ``--inject`` or
+``--after-hold`` is given. ``--inject KIND@T[:ARG]`` (repeatable) injects a fault
+at simulated time T (robot_agent.mission.faults); ``--after-hold continue|retreat``
+recovers from a hold as an operator would (reset, arm that recovery, start).
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import argparse
 import json
 import math
 
+from robot_agent.mission.faults import INJECT_FORM, parse_inject
 from robot_agent.mission.lockstep import (
     HEADING_SPREAD_DEG,
     MissionConfig,
@@ -20,10 +25,13 @@ from robot_agent.mission.lockstep import (
 from shared import profiles
 from shared.cli_args import number, stairs_from_args, whole
 from shared.errors import UserError
-from shared.messages import Direction
+from shared.messages import ArmMode, Direction
 
 EXIT_CODES = {"completed": 0, "failed": 1, "aborted": 1, "timeout": 1, "refused": 2}
 DEFAULT_TIMEOUT_S = 180.0
+# With --inject or --after-hold a hold that is not recovered from is watched this long for
+# a failure mode (the acceptance: no failure while held).
+HOLD_LINGER_S = 10.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -41,6 +49,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--timeout", default=str(DEFAULT_TIMEOUT_S), metavar="S",
                    help=f"simulated seconds before giving up (default {DEFAULT_TIMEOUT_S:g})")
+    p.add_argument("--inject", action="append", default=[], metavar="KIND@T[:ARG]",
+                   help=f"inject a fault at simulated time T s (repeatable): {INJECT_FORM}; e.g. abort@20, "
+                        "sensor_gap@18:0.1, heartbeat_loss@20:2, agent_stall@20:0.1, stuck_imu@20")
+    p.add_argument("--after-hold", metavar="continue|retreat",
+                   help="after a hold, recover as an operator would: reset, then arm and start continue "
+                        "(finish the climb) or retreat (back to the landing it started from)")
     from robot_agent.mission import live as mission_live
 
     mission_live.add_arguments(p)
@@ -57,10 +71,23 @@ def config_from_args(args: argparse.Namespace) -> MissionConfig:
     timeout = number("--timeout", args.timeout, "seconds")
     if timeout <= 0:
         raise UserError(f"--timeout must be more than 0 s, got {args.timeout!r}")
+    faults = []
+    for text in getattr(args, "inject", None) or []:
+        try:
+            faults.append(parse_inject(text))
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+    after_hold = None
+    if getattr(args, "after_hold", None) is not None:
+        if args.after_hold not in (ArmMode.CONTINUE.value, ArmMode.RETREAT.value):
+            raise UserError(f"--after-hold must be continue or retreat, got {args.after_hold!r}")
+        after_hold = ArmMode(args.after_hold)
     robot = profiles.load_robot(args.robot)
     stairs = stairs_from_args(args)
     return MissionConfig(robot, stairs, direction, seed=seed, noise=args.noise,
-                         shock_mitigation=not args.no_shock_mitigation, timeout_s=timeout)
+                         shock_mitigation=not args.no_shock_mitigation, timeout_s=timeout,
+                         faults=tuple(faults), after_hold=after_hold,
+                         hold_linger_s=HOLD_LINGER_S if faults or after_hold else 0.0)
 
 
 def format_result(cfg: MissionConfig, r: MissionResult) -> str:
@@ -74,6 +101,21 @@ def format_result(cfg: MissionConfig, r: MissionResult) -> str:
         return "\n".join(lines)
     lines.append("phases: " + " → ".join(f"{p['phase']} ({p['t_s']:.1f} s)" for p in r.phases))
     lines += [f"failure: {f['mode']} at {f['t_s']:.2f} s: {f['detail']}" for f in r.failures]
+    if r.injected is not None:
+        lines += [f"injected: {f['kind']} at {f['t_s']:g} s" + (f" ({f['arg']:g} s)" if f["arg"] is not None else "")
+                  for f in r.injected]
+        lines += [f"pause: {p['reason']} at {p['t_s']:.2f} s"
+                  + (f" for {p['duration_s']:.3f} s" if p["duration_s"] is not None else ", not over") for p in r.pauses or []]
+        lines += [f"hold: {h['text']} at {h['t_s']:.2f} s in {h['phase']}" for h in r.holds or []]
+    if r.after_hold is not None:
+        a = r.after_hold
+        lines += [f"  {s['t_s']:.1f} s {s['command']}: {'accepted' if s['accepted'] else 'REFUSED'}: {s['text']}"
+                  for s in a["steps"]]
+        lines.append(f"after hold ({a['mode']}): ends on the {a['final_place'].replace('_', ' ')} "
+                     f"({a['place_clearance_mm']:.0f} mm), {'level' if a['level'] else 'not level'}; "
+                     + ("reached the " + a["goal"].replace("_", " ") if a["reached"] else
+                        f"did not reach the {a['goal'].replace('_', ' ')}")
+                     + (f"; gave up: {a['gave_up']}" if a["gave_up"] else ""))
     lines.append(
         f"duration {r.duration_s:.1f} s simulated ({r.realtime_factor:.0f}x real time); "
         f"peak acceleration {r.peak_accel_g:.2f} g (20 ms mean); free fall {r.max_free_fall_mm:.0f} mm; "
@@ -83,6 +125,8 @@ def format_result(cfg: MissionConfig, r: MissionResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "live", False) and (getattr(args, "inject", None) or getattr(args, "after_hold", None)):
+        raise UserError("--inject and --after-hold run in lockstep only (without --live)")
     if getattr(args, "live", False):
         from robot_agent.mission import live as mission_live
 

@@ -8,7 +8,10 @@ failures so far) and ask :meth:`MissionJudge.over`. Endings, in rank order:
   included); the run goes on ``failure_linger_s`` so the peaks are measured whole;
 * ``refused`` — the agent refused a scripted command: ends at once;
 * ``aborted`` — a safe hold latched: the run goes on ``hold_linger_s`` to watch
-  what happens while held (a failure then still turns it into ``failed``);
+  what happens while held (a failure then still turns it into ``failed``); with
+  ``recovering`` (an operator who recovers from holds) a hold ends nothing until
+  the operator gives up (:meth:`MissionJudge.gave_up`: ``aborted``, or
+  ``refused`` if the agent refused the recovery);
 * ``completed`` — the agent says completed: ends at once;
 * ``timeout`` — none of these within ``timeout_s``.
 
@@ -47,6 +50,8 @@ class MissionJudge:
     reason: str = ""
     hold_t_s: float | None = None
     stop_at_s: float = math.inf
+    recovering: bool = False  # holds are recovered from: only giving up ends the run
+    hold_text: str = ""  # the first hold, in words
 
     def __post_init__(self) -> None:
         self.stop_at_s = self.timeout_s
@@ -60,11 +65,21 @@ class MissionJudge:
         """What the agent reports at ``t_s``: held (safe hold) with its reason, or completed."""
         if held and self.hold_t_s is None:
             self.hold_t_s = t_s
-            if self.outcome is None:
-                self.outcome, self.reason = "aborted", hold_text
-            self.stop_at_s = min(self.stop_at_s, t_s + self.hold_linger_s)
+            self.hold_text = hold_text
+            if not self.recovering:
+                if self.outcome is None:
+                    self.outcome, self.reason = "aborted", hold_text
+                self.stop_at_s = min(self.stop_at_s, t_s + self.hold_linger_s)
         if completed and self.outcome is None:
             self.outcome, self.reason = "completed", "completed: level past the last edge"
+
+    def gave_up(self, t_s: float, why: str, *, refused: bool) -> None:
+        """The operator gave up recovering from a hold (``why``): aborted, or refused."""
+        if self.outcome is None:
+            held = self.hold_text or "safe hold"
+            self.outcome = "refused" if refused else "aborted"
+            self.reason = f"{held}; recovery given up: {why}"
+            self.stop_at_s = min(self.stop_at_s, t_s + self.hold_linger_s)
 
     def failures(self, t_s: float, found: list[FailureSeen]) -> None:
         """The ground-truth failures seen so far (oldest first)."""

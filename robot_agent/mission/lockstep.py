@@ -10,8 +10,12 @@ optional linger, to watch what happens while held), at a ground-truth failure
     result = run_mission(MissionConfig(robot, stairs, Direction.ASCEND, seed=3))
     result.outcome, result.as_dict()
 
-Faults are injected at given simulated times: :class:`ImuDropout`,
-:class:`HeartbeatStop`, :class:`AbortAt`, :class:`NonFiniteImu`.
+Faults are injected at given simulated times (robot_agent.mission.faults):
+:class:`ImuDropout`, :class:`HeartbeatStop`, :class:`AbortAt`,
+:class:`NonFiniteImu`, :class:`AgentStall`, :class:`StuckImu`, :class:`SensorLag`.
+With ``after_hold`` ("continue" or "retreat") the operator recovers from a hold
+as a person at the console would: waits, takes control back if it was lost,
+resets (again each second while refused), arms the chosen recovery and starts it.
 """
 
 from __future__ import annotations
@@ -26,6 +30,18 @@ import numpy as np
 
 from robot_agent.core.agent_core import NO_INPUTS, AgentCore, OperatorInputs
 from robot_agent.drivers.sim import Simulator
+from robot_agent.mission.faults import (
+    AbortAt,
+    AgentStall,
+    Fault,
+    FrameFaults,
+    HeartbeatStop,
+    ImuDropout,
+    NonFiniteImu,
+    SensorLag,
+    StuckImu,
+    describe,
+)
 from robot_agent.mission.judge import FailureSeen, MissionJudge, Outcome
 from shared import messages as m
 from shared.messages import Direction, Phase
@@ -37,6 +53,15 @@ RESULT_KEYS = (
     "outcome", "reason", "failures", "phases", "duration_s", "peak_accel_g", "max_free_fall_mm",
     "max_abs_roll_deg", "max_abs_heading_error_deg", "final_pitch_deg", "realtime_factor",
 )
+# Added after RESULT_KEYS when the mission has faults or an after-hold recovery.
+FAULT_KEYS = ("injected", "holds", "pauses", "after_hold")
+# The operator's recovery (after_hold): how long it watches the hold before acting, between
+# its steps, and between refused resets; how many resets it tries and holds it recovers from.
+RECOVER_AFTER_S = 2.0
+RECOVER_STEP_S = 0.5
+RESET_RETRY_S = 1.0
+RESET_TRIES = 30
+MAX_RECOVERIES = 3
 HEARTBEAT_PERIOD_S = 0.1
 # Initial heading error, uniform within ± this (deg) per noise preset.
 HEADING_SPREAD_DEG = {"none": 0.0, "default": 5.0, "harsh": 8.0}
@@ -45,39 +70,10 @@ ROBOT_ID = "sim"
 TRUTH_EVERY = 4  # sample roll and heading truth every 4 ticks (50 Hz): they change slowly
 
 
-# ---------------------------------------------------------------- faults
+# ---------------------------------------------------------------- faults (robot_agent.mission.faults)
 
-
-@dataclass(frozen=True)
-class ImuDropout:
-    """No sensor frame arrives in [t_s, t_s + duration_s)."""
-
-    t_s: float
-    duration_s: float
-
-
-@dataclass(frozen=True)
-class HeartbeatStop:
-    """The operator's console stops sending heartbeats from t_s on."""
-
-    t_s: float
-
-
-@dataclass(frozen=True)
-class AbortAt:
-    """The operator sends abort at t_s."""
-
-    t_s: float
-
-
-@dataclass(frozen=True)
-class NonFiniteImu:
-    """The first frame sampled at or after t_s carries NaN IMU values."""
-
-    t_s: float
-
-
-Fault = ImuDropout | HeartbeatStop | AbortAt | NonFiniteImu
+__all__ = ["AbortAt", "AgentStall", "Fault", "HeartbeatStop", "ImuDropout", "NonFiniteImu", "SensorLag", "StuckImu",
+           "MissionConfig", "MissionResult", "RESULT_KEYS", "FAULT_KEYS", "ScriptStep", "default_script", "run_mission"]
 
 
 # ---------------------------------------------------------------- the scripted operator
@@ -105,32 +101,115 @@ def default_script(stairs: StairProfile, direction: Direction, operator_id: str 
 
 
 class ScriptedOperator:
-    """Hands the core what an operator would send, tick by tick."""
+    """Hands the core what an operator would send, tick by tick; with ``after_hold`` it also
+    recovers from a hold (reset, arm continue or retreat, start) as a person would."""
 
     def __init__(self, script: Sequence[ScriptStep], faults: Sequence[Fault], operator_id: str,
-                 robot_id: str) -> None:
+                 robot_id: str, after_hold: m.ArmMode | None = None, recover_after_s: float = RECOVER_AFTER_S) -> None:
         steps = list(script) + [ScriptStep(f.t_s, m.Abort(request_id=f"abort-{i}", operator_id=operator_id))
                                 for i, f in enumerate(faults) if isinstance(f, AbortAt)]
         self.pending = sorted(steps, key=lambda s: s.t_s)
-        stops = [f.t_s for f in faults if isinstance(f, HeartbeatStop)]
-        self.heartbeat_stop = min(stops) if stops else math.inf
+        self.silent = [(f.t_s, f.t_s + f.duration_s) for f in faults if isinstance(f, HeartbeatStop)]
         self.operator_id, self.robot_id = operator_id, robot_id
         self.next_beat = 0.0
         self.beats = 0
+        self.after_hold = after_hold
+        self.recover_after_s = recover_after_s
+        self.log: list[dict[str, Any]] = []  # the recovery's commands and answers
+        self.recoveries = 0
+        self.gave_up = ""  # why the recovery was given up ("" while it goes on or succeeded)
+        self.gave_up_refused = False
+        self._step = "watch"  # watch → wait → (take_control) → reset → arm → start → watch
+        self._due = math.inf
+        self._sent: dict[str, str] = {}  # request id → step
+        self._resets = 0
+        self._n = 0
+
+    def beating(self, t: float) -> bool:
+        return not any(a - 1e-9 <= t < b - 1e-9 for a, b in self.silent)
 
     def inputs(self, t: float) -> OperatorInputs:
         eps = 1e-9
         due = []
         while self.pending and self.pending[0].t_s <= t + eps:
             due.append(self.pending.pop(0).command)
+        if self._due <= t + eps and self.beating(t):
+            cmd = self._recovery_command()
+            if cmd is not None:
+                due.append(cmd)
         beats: tuple[m.Heartbeat, ...] = ()
-        if t + eps >= self.next_beat and t < self.heartbeat_stop - eps:
+        if t + eps >= self.next_beat and self.beating(t):
             beats = (m.Heartbeat(operator_id=self.operator_id, seq=self.beats, stamp_s=t),)
             self.beats += 1
             self.next_beat += HEARTBEAT_PERIOD_S
+            if self.next_beat <= t:  # back after a silence: the usual pace, not a burst
+                self.next_beat = t + HEARTBEAT_PERIOD_S
         if not due and not beats:
             return NO_INPUTS  # most ticks: nothing arrives
         return OperatorInputs(commands=tuple(due), heartbeats=beats, robot_id=self.robot_id)
+
+    # ------------------------------------------------------------ the recovery
+
+    def observe(self, t: float, phase: Phase, holder: str | None, acks: Sequence[m.Ack]) -> None:
+        """What the console shows after a tick: the phase, who holds control, the answers."""
+        self._holder = holder
+        for ack in acks:
+            step = self._sent.pop(ack.request_id, None)
+            if step is not None:
+                self._answer(t, step, ack)
+        if self.after_hold is None or self.gave_up:
+            return
+        if self._step == "watch" and phase is Phase.SAFE_HOLD:
+            if self.recoveries >= MAX_RECOVERIES:
+                self._give_up(f"held again after {MAX_RECOVERIES} recoveries", refused=False)
+                return
+            self.recoveries += 1
+            self._step, self._due = "reset", t + self.recover_after_s
+
+    def _recovery_command(self) -> m.Command | None:
+        step = self._step
+        if step not in ("reset", "arm", "start"):
+            return None
+        self._due = math.inf  # until the answer
+        if step == "reset" and getattr(self, "_holder", None) != self.operator_id:
+            step = "take_control"  # the console came back: take control again first
+        self._n += 1
+        rid = f"recover-{self._n}"
+        op = self.operator_id
+        cmd: m.Command
+        if step == "take_control":
+            cmd = m.TakeControl(request_id=rid, operator_id=op)
+        elif step == "reset":
+            cmd = m.Reset(request_id=rid, operator_id=op)
+        elif step == "arm":
+            assert self.after_hold is not None
+            cmd = m.Arm(request_id=rid, operator_id=op, direction=None, mode=self.after_hold)
+        else:
+            cmd = m.Start(request_id=rid, operator_id=op)
+        self._sent[rid] = step
+        return cmd
+
+    def _answer(self, t: float, step: str, ack: m.Ack) -> None:
+        self.log.append({"t_s": round(t, 3), "command": step, "accepted": ack.accepted, "text": ack.text})
+        if ack.accepted:
+            nxt = {"take_control": "reset", "reset": "arm", "arm": "start", "start": "watch"}[step]
+            self._step = nxt
+            self._due = t + RECOVER_STEP_S if nxt != "watch" else math.inf
+            if step == "reset":
+                self._resets = 0
+            return
+        if step in ("reset", "take_control"):
+            self._resets += 1
+            if self._resets >= RESET_TRIES:
+                self._give_up(f"{step} refused {RESET_TRIES} times: {ack.text}", refused=False)
+            else:
+                self._step, self._due = "reset", t + RESET_RETRY_S
+            return
+        self._give_up(f"{step} refused: {ack.text}", refused=True)
+
+    def _give_up(self, why: str, *, refused: bool) -> None:
+        self.gave_up, self.gave_up_refused = why, refused
+        self._step, self._due = "gave_up", math.inf
 
 
 # ---------------------------------------------------------------- configuration and result
@@ -151,6 +230,8 @@ class MissionConfig:
     faults: tuple[Fault, ...] = ()
     heading_error_rad: float | None = None  # None: drawn from the seed (HEADING_SPREAD_DEG)
     trace_every: int = 0  # keep a telemetry sample every N ticks (0: none)
+    after_hold: m.ArmMode | None = None  # recover from a hold: ArmMode.CONTINUE or RETREAT (None: the hold ends it)
+    recover_after_s: float = RECOVER_AFTER_S  # the operator watches a hold this long before recovering
 
 
 @dataclass
@@ -172,10 +253,19 @@ class MissionResult:
     trace: list[dict[str, float | str]] = field(default_factory=list)  # debugging only, not in as_dict
     acks: list[m.Ack] = field(default_factory=list)
     events: list[m.Event] = field(default_factory=list)
+    # with faults or an after-hold recovery (FAULT_KEYS; None: neither was asked for)
+    injected: list[dict[str, Any]] | None = None  # the faults: kind, t_s, arg
+    holds: list[dict[str, Any]] | None = None  # every hold: t_s, reason, phase (the one it stopped), text
+    pauses: list[dict[str, Any]] | None = None  # every automatic pause: t_s, reason, duration_s (None: not over)
+    after_hold: dict[str, Any] | None = None  # the recovery: mode, steps, final place (null without one)
 
     def as_dict(self) -> dict[str, Any]:
-        """Exactly :data:`RESULT_KEYS` (what ``stairpilot mission --json`` prints)."""
-        return {k: getattr(self, k) for k in RESULT_KEYS}
+        """:data:`RESULT_KEYS` (what ``stairpilot mission --json`` prints), followed by
+        :data:`FAULT_KEYS` when the mission had faults or an after-hold recovery."""
+        out = {k: getattr(self, k) for k in RESULT_KEYS}
+        if self.injected is not None:
+            out.update({k: getattr(self, k) for k in FAULT_KEYS})
+        return out
 
 
 def initial_heading_error(seed: int, noise: str) -> float:
@@ -206,32 +296,55 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
             sim.inject_imu_dropout(f.t_s, f.duration_s)
         elif isinstance(f, NonFiniteImu):
             sim.inject_imu_nonfinite(f.t_s)
+    frame_faults = FrameFaults(cfg.faults)
+    stalls = sorted((f for f in cfg.faults if isinstance(f, AgentStall)), key=lambda f: f.t_s)
     script = cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction)
-    op = ScriptedOperator(script, cfg.faults, OPERATOR_ID, ROBOT_ID)
-    core = AgentCore(robot, robot_id=ROBOT_ID, shock_mitigation=cfg.shock_mitigation)
+    op = ScriptedOperator(script, cfg.faults, OPERATOR_ID, ROBOT_ID, cfg.after_hold, cfg.recover_after_s)
+    core = AgentCore(robot, robot_id=ROBOT_ID, shock_mitigation=cfg.shock_mitigation, stamps_on_agent_clock=True)
 
     phases: list[dict[str, Any]] = [{"phase": core.phase.value, "t_s": 0.0}]
     acks: list[m.Ack] = []
     events: list[m.Event] = []
+    holds: list[dict[str, Any]] = []
+    pauses: list[dict[str, Any]] = []
     trace: list[dict[str, float | str]] = []
     max_roll = max_heading = 0.0
-    judge = MissionJudge(cfg.timeout_s, cfg.hold_linger_s, cfg.failure_linger_s)
+    judge = MissionJudge(cfg.timeout_s, cfg.hold_linger_s, cfg.failure_linger_s, recovering=cfg.after_hold is not None)
     t = 0.0
     tick = 0
     script_ids = {s.command.request_id for s in script}
+    frame = frame_faults(frame, t)
     cmd = core.step(frame, op.inputs(t), t)
+    climbing_phase = core.phase
+    stalled_since: float | None = None
+    stalled_frames: list[m.SensorFrame] = []
+    stalled_inputs: list[OperatorInputs] = []
+    stepped = True
     while True:
-        for ack in core.acks:
-            acks.append(ack)
-            if not ack.accepted and ack.request_id in script_ids:
-                judge.refused(ack.text)
-        for ev in core.events:
-            events.append(ev)
-            if ev.kind is m.EventKind.PHASE and ev.phase.value != phases[-1]["phase"]:
-                phases.append({"phase": ev.phase.value, "t_s": round(ev.stamp_s, 3)})
-        sup = core.state.supervisor
-        judge.observe(t, held=core.phase is Phase.SAFE_HOLD, hold_text=f"safe hold: {sup.reason.value} ({sup.detail})",
-                      completed=core.phase is Phase.COMPLETED)
+        if stepped:
+            for ack in core.acks:
+                acks.append(ack)
+                if not ack.accepted and ack.request_id in script_ids:
+                    judge.refused(ack.text)
+            for ev in core.events:
+                events.append(ev)
+                if ev.kind is m.EventKind.PHASE and ev.phase.value != phases[-1]["phase"]:
+                    phases.append({"phase": ev.phase.value, "t_s": round(ev.stamp_s, 3)})
+                if ev.kind is m.EventKind.HOLD:
+                    holds.append({"t_s": round(ev.stamp_s, 3), "reason": ev.code, "phase": climbing_phase.value,
+                                  "text": ev.text})
+                elif ev.kind is m.EventKind.PAUSE:
+                    _note_pause(pauses, ev)
+            sup = core.state.supervisor
+            op.observe(t, core.phase, core.state.authority.holder, core.acks)
+            if op.gave_up:
+                judge.gave_up(t, op.gave_up, refused=op.gave_up_refused)
+            if core.phase is not Phase.SAFE_HOLD:  # the phase a hold stops: the climb's (also when paused)
+                climbing_phase = core.state.fsm.climb_phase if core.phase is Phase.PAUSED and \
+                    core.state.fsm.climb_phase is not None else core.phase
+            judge.observe(t, held=core.phase is Phase.SAFE_HOLD,
+                          hold_text=f"safe hold: {sup.reason.value} ({sup.detail})",
+                          completed=core.phase is Phase.COMPLETED)
         if judge.outcome not in ("failed", "refused"):
             judge.failures(t, [_seen(f) for f in sim.failures()])
         if judge.over(t, core.phase.value):
@@ -242,15 +355,38 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
             max_heading = max(max_heading, abs(tr.heading_rad))
             if cfg.trace_every and tick % cfg.trace_every == 0:
                 trace.append(_trace_row(core, tr))
-        frame = sim.step(cmd)
+        frame = frame_faults(sim.step(cmd), sim.t)
         t = sim.t
         tick += 1
-        cmd = core.step(frame, op.inputs(t), t)
+        inputs = op.inputs(t)
+        if stalls and stalls[0].t_s <= t + 1e-9 < stalls[0].t_s + stalls[0].duration_s:
+            # the agent stalls: the simulator runs on with the last command; what arrives waits
+            if stalled_since is None:
+                stalled_since = t
+            if frame is not None:
+                stalled_frames.append(frame)
+            stalled_inputs.append(inputs)
+            stepped = False
+            continue
+        late = 0.0
+        if stalled_since is not None:  # the first tick after the stall: it started that late
+            late = t - stalled_since
+            if frame is not None:
+                stalled_frames.append(frame)
+            for f in stalled_frames[:-1]:  # every sample reaches the filters, as in the node
+                core.estimator.update(f)
+            frame = stalled_frames[-1] if stalled_frames else None
+            inputs = _merged(stalled_inputs + [inputs], ROBOT_ID)
+            stalled_since, stalled_frames, stalled_inputs = None, [], []
+            stalls.pop(0)
+        cmd = core.step(frame, inputs, t, loop_overrun=late > 0.0, loop_late_s=late)
+        stepped = True
     truth = sim.truth()
     max_roll = max(max_roll, abs(truth.roll_rad))
     max_heading = max(max_heading, abs(truth.heading_rad))
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     assert judge.outcome is not None
+    faulted = bool(cfg.faults) or cfg.after_hold is not None
     return MissionResult(
         outcome=judge.outcome,
         reason=judge.reason,
@@ -269,7 +405,63 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
         trace=trace,
         acks=acks,
         events=events,
+        injected=[describe(f) for f in cfg.faults] if faulted else None,
+        holds=holds if faulted else None,
+        pauses=pauses if faulted else None,
+        after_hold=_after_hold(cfg, op, truth, phases) if faulted and cfg.after_hold is not None else None,
     )
+
+
+def _merged(many: list[OperatorInputs], robot_id: str) -> OperatorInputs:
+    """What queued up during a stall, as one tick's inputs (the newest manual setpoint wins)."""
+    commands = tuple(c for i in many for c in i.commands)
+    beats = tuple(b for i in many for b in i.heartbeats)
+    manual = next((i.manual for i in reversed(many) if i.manual is not None), None)
+    if not commands and not beats and manual is None:
+        return NO_INPUTS
+    return OperatorInputs(commands=commands, heartbeats=beats, manual=manual, robot_id=robot_id)
+
+
+def _note_pause(pauses: list[dict[str, Any]], ev: m.Event) -> None:
+    """A pause event: the start of one (``paused: …``) or the end of the last (``pause over …``)."""
+    if ev.text.startswith("paused"):
+        pauses.append({"t_s": round(ev.stamp_s, 3), "reason": ev.code, "duration_s": None})
+    elif pauses and pauses[-1]["duration_s"] is None:
+        pauses[-1]["duration_s"] = round(ev.stamp_s - pauses[-1]["t_s"], 3)
+
+
+def landing_place(robot: RobotProfile, stairs: StairProfile, truth: Any) -> tuple[str, float]:
+    """Ground truth: where the whole robot stands — "lower_landing" (outline before the first
+    riser), "upper_landing" (past the top edge) or "flight" — and by how much (m; for the
+    flight, the negative of the shorter way off it)."""
+    pose = Pose(truth.x_m, truth.z_m, truth.pitch_rad)
+    xs = [p[0] for p in outline_world(robot, truth.flipper_front_rad, truth.flipper_rear_rad, pose, 24)]
+    lower, upper = -max(xs), min(xs) - edge(stairs, stairs.steps)[0]
+    if lower >= 0.0:
+        return "lower_landing", lower
+    if upper >= 0.0:
+        return "upper_landing", upper
+    return "flight", max(lower, upper)
+
+
+def _after_hold(cfg: MissionConfig, op: ScriptedOperator, truth: Any, phases: list[dict[str, Any]]) -> dict[str, Any]:
+    place, clearance = landing_place(cfg.robot, cfg.stairs, truth)
+    start = "lower_landing" if cfg.direction is Direction.ASCEND else "upper_landing"
+    goal = start if cfg.after_hold is m.ArmMode.RETREAT else ("upper_landing" if start == "lower_landing"
+                                                              else "lower_landing")
+    level = abs(truth.pitch_rad) <= cfg.robot.controller.e_p
+    assert cfg.after_hold is not None
+    return {
+        "mode": cfg.after_hold.value,
+        "recoveries": op.recoveries,
+        "steps": op.log,
+        "gave_up": op.gave_up,
+        "final_place": place,
+        "goal": goal,
+        "place_clearance_mm": round(clearance * 1000.0, 1),
+        "level": level,
+        "reached": place == goal and level and phases[-1]["phase"] == Phase.COMPLETED.value,
+    }
 
 
 def clearance_past_last_edge(robot: RobotProfile, stairs: StairProfile, direction: Direction, truth: Any) -> float:
