@@ -20,7 +20,7 @@ from console.ui_messages import CommandFinished
 from console.validate import StairsForm
 from shared.client import StairpilotClient
 from shared.command_result import CommandResult, Outcome
-from shared.messages import Phase
+from shared.messages import ArmMode, Phase
 
 OUTCOME_KIND = {Outcome.ACCEPTED: "accepted", Outcome.REFUSED: "refused"}
 
@@ -104,6 +104,17 @@ class CommandActions:
             return
         direction = v.direction
         self._command("arm", lambda c: c.arm(direction))
+
+    def action_arm_recovery(self, mode: str) -> None:
+        """[g] continue / [b] retreat: after the reset of a hold on the flight, arm that recovery;
+        the start is confirmed in the same dialog as a climb's."""
+        which = ArmMode(mode)
+        why = local_refusal(f"arm_{which.value}", self._snapshot())
+        if why:
+            self._result("local", f"{why} (not sent)")
+            return
+        self._command("arm", (lambda c: c.arm_continue()) if which is ArmMode.CONTINUE else (lambda c: c.arm_retreat()),
+                      check=False)
 
     def _ask_start(self) -> None:
         if isinstance(self.screen, StartConfirm):

@@ -10,7 +10,7 @@ import math
 import time
 from collections.abc import Mapping
 
-from shared.messages import Direction, Event, HoldReason, Phase, PlanPreview
+from shared.messages import ArmMode, Direction, Event, HoldReason, PauseReason, Phase, PlanPreview, Telemetry
 
 # ---------------------------------------------------------------- numbers
 
@@ -124,6 +124,47 @@ def direction_label(direction: Direction | None) -> str:
 def hold_text(reason: HoldReason) -> str:
     """A hold reason for people: ``heartbeat lost`` from ``heartbeat_lost``."""
     return reason.value.replace("_", " ")
+
+
+# ---------------------------------------------------------------- pause vs hold, continue / retreat
+
+# Automatic pauses: the climb goes on by itself (an operator's pause waits for resume).
+PAUSES_BY_ITSELF = frozenset({PauseReason.SENSOR_GAP, PauseReason.LOOP_OVERRUN})
+# The keys that arm a recovery after a hold on the flight (console/screens/main.py binds them).
+RECOVERY_KEYS = {ArmMode.CONTINUE: "g", ArmMode.RETREAT: "b"}
+
+
+def pause_text(reason: PauseReason) -> str:
+    """Why motion is paused, and whether it goes on by itself: ``sensor gap: goes on by itself``."""
+    if reason is PauseReason.NONE:
+        return ""
+    if reason is PauseReason.OPERATOR:
+        return "paused by an operator: [r] resume"
+    return f"{reason.value.replace('_', ' ')}: goes on by itself"
+
+
+def phase_suffix(tel: Telemetry | None) -> str:
+    """What the phase banner adds to the phase: the hold reason, or the pause's."""
+    if tel is None:
+        return ""
+    if tel.phase is Phase.SAFE_HOLD:
+        return hold_text(tel.hold_reason).upper()
+    if tel.pause_reason is not PauseReason.NONE:
+        return pause_text(tel.pause_reason).upper()
+    return ""
+
+
+def recovery_text(modes: list[ArmMode] | tuple[ArmMode, ...]) -> str:
+    """The recovery keys on offer: ``[g] continue · [b] retreat`` ("" for none)."""
+    return " · ".join(f"[{RECOVERY_KEYS[mode]}] {mode.value}" for mode in modes if mode in RECOVERY_KEYS)
+
+
+def next_step(tel: Telemetry | None) -> str:
+    """What the operator can do next: the robot's hint, with the console's recovery keys."""
+    if tel is None or not tel.hint:
+        return ""
+    keys = recovery_text(tel.recovery) if tel.phase is Phase.IDLE else ""
+    return f"{tel.hint} ({keys})" if keys else tel.hint
 
 
 # ---------------------------------------------------------------- link

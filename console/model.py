@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from console import format as fmt
 from console.validate import StairsForm
-from shared.messages import Direction, Phase, PlanPreview, SupervisorState, Telemetry
+from shared.messages import ArmMode, Direction, Phase, PlanPreview, SupervisorState, Telemetry
 
 
 class Link(str, enum.Enum):
@@ -40,7 +40,8 @@ class SentStairs:
 
 # Commands that move the robot or change what it will do: never from an observer,
 # never over a stale link. Abort and pause only take motion away: always allowed.
-MOVING_COMMANDS = frozenset({"set_stairs", "arm", "start", "resume", "reset", "manual_override", "drive"})
+MOVING_COMMANDS = frozenset({"set_stairs", "arm", "start", "resume", "reset", "manual_override", "drive",
+                             "arm_continue", "arm_retreat"})
 CONTROL_COMMANDS = frozenset({"take_control", "release_control"})
 SAFETY_COMMANDS = frozenset({"abort", "pause"})
 
@@ -204,10 +205,30 @@ def local_refusal(command: str, v: ConsoleView) -> str:
         return f"start: the robot is {fmt.phase_label(phase)}, not ARMED"
     elif command == "resume" and phase is not Phase.PAUSED:
         return f"resume: the robot is {fmt.phase_label(phase)}, not PAUSED"
+    elif command in ("arm_continue", "arm_retreat"):
+        why = recovery_refusal(ArmMode(command.removeprefix("arm_")), v)
+        if why:
+            return why
     elif command == "reset" and phase is not Phase.SAFE_HOLD:
         return f"reset: the robot is {fmt.phase_label(phase)}, not in SAFE HOLD; nothing to reset"
     elif command == "drive" and phase is not Phase.MANUAL:
         return f"manual drive: manual override is off (robot {fmt.phase_label(phase)}); turn it on with [m]"
     if not v.in_control:
         return f"{command}: you do not hold control: {_control_check(v).detail}"
+    return ""
+
+
+def recovery_refusal(mode: ArmMode, v: ConsoleView) -> str:
+    """Why arming ``mode`` (continue / retreat) is refused here, "" to send it: the robot must be
+    idle after the reset of a hold on the flight, and offer that recovery."""
+    t = v.telemetry
+    what = f"{mode.value}"
+    if t is None:
+        return f"{what}: no telemetry"
+    if t.phase is Phase.SAFE_HOLD:
+        return f"{what}: the robot is in SAFE HOLD: reset first [R], then {fmt.recovery_text([mode])}"
+    if t.phase is not Phase.IDLE:
+        return f"{what}: the robot is {fmt.phase_label(t.phase)}, not IDLE after a reset"
+    if mode not in t.recovery:
+        return f"{what}: the robot offers no {mode.value}: no climb was held on the flight (on a landing, arm [a])"
     return ""

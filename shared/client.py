@@ -40,6 +40,7 @@ from shared.messages import (
     ID_RULE,
     Abort,
     Arm,
+    ArmMode,
     Direction,
     Event,
     Heartbeat,
@@ -345,8 +346,19 @@ class StairpilotClient:
         """The stairs to climb: inclination θs (rad), step pitch p (m), number of steps n."""
         return self.send(self._new(SetStairs, incline_rad=incline_rad, pitch_m=pitch_m, steps=steps), **kw)
 
-    def arm(self, direction: Direction, **kw: Any) -> CommandResult:
-        return self.send(self._new(Arm, direction=Direction(direction)), **kw)
+    def arm(self, direction: Direction | None, mode: ArmMode = ArmMode.START, **kw: Any) -> CommandResult:
+        """Arm a climb from this landing (``mode`` start, ``direction`` needed), or a recovery after
+        a hold on the flight (continue / retreat; ``direction`` None: the held climb decides)."""
+        way = Direction(direction) if direction is not None else None
+        return self.send(self._new(Arm, direction=way, mode=ArmMode(mode)), **kw)
+
+    def arm_continue(self, **kw: Any) -> CommandResult:
+        """After a hold on the flight, reset: arm to finish the held climb from where the robot is."""
+        return self.arm(None, ArmMode.CONTINUE, **kw)
+
+    def arm_retreat(self, **kw: Any) -> CommandResult:
+        """After a hold on the flight, reset: arm to go back to the landing the held climb started from."""
+        return self.arm(None, ArmMode.RETREAT, **kw)
 
     def start(self, **kw: Any) -> CommandResult:
         return self.send(self._new(Start), **kw)

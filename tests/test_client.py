@@ -22,6 +22,7 @@ from shared.discovery import RobotChange, RobotWatcher, discover, wait_for_query
 from shared.errors import UserError
 from shared.messages import (
     Ack,
+    ArmMode,
     Direction,
     Event,
     EventKind,
@@ -146,7 +147,14 @@ def test_every_helper_sends_its_own_command_on_its_own_key(responder, client):
     assert tags == ["arm", "start", "pause", "resume", "abort", "reset", "take_control",
                     "release_control", "manual_override"]
     assert r.received[0].direction is Direction.DESCEND and r.received[-1].enable is True
+    assert r.received[0].mode is ArmMode.START
     assert len({c.request_id for c in r.received}) == len(results)  # a fresh id per request
+
+
+def test_continue_and_retreat_arm_with_their_mode_and_no_direction(responder, client):
+    r = responder(lambda cmd: ack_for(cmd))
+    assert client.arm_continue().accepted and client.arm_retreat().accepted
+    assert [(c.mode, c.direction) for c in r.received] == [(ArmMode.CONTINUE, None), (ArmMode.RETREAT, None)]
 
 
 @pytest.mark.parametrize(

@@ -23,6 +23,8 @@ from shared.messages import (
     Abort,
     Ack,
     Arm,
+    ArmMode,
+    Direction,
     Heartbeat,
     HoldReason,
     ManualSetpoint,
@@ -230,6 +232,34 @@ async def test_arm_then_confirm_start_in_the_modal(zenoh_pair, robot):
         await pilot.press("enter")
         await until(pilot, lambda: robot.of(Start), "a Start query")
         assert robot.of(Arm)[0].direction.value == "ascend"
+
+
+async def test_after_a_hold_on_the_flight_g_arms_continue_and_the_start_is_confirmed(zenoh_pair, robot):
+    robot.state = telemetry(pitch_rad=0.52, recovery=[ArmMode.CONTINUE, ArmMode.RETREAT],
+                            hint="on the flight (pitch +29.8°): arm continue or retreat")
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        assert "[g] continue · [b] retreat" in text_of(app, "SupervisorPanel")
+        await pilot.press("a")  # a climb from a landing: the console's own pre-arm checks refuse (not level)
+        await pilot.pause(0.05)
+        assert "not level" in app.result_text and not robot.of(Arm)
+        robot.after["arm"] = telemetry(phase=Phase.ARMED, direction=Direction.ASCEND, pitch_rad=0.52)
+        await pilot.press("g")
+        await until(pilot, lambda: app.screen.__class__.__name__ == "StartConfirm", "the confirm modal")
+        (arm,) = robot.of(Arm)
+        assert arm.mode is ArmMode.CONTINUE and arm.direction is None
+        await pilot.press("enter")
+        await until(pilot, lambda: robot.of(Start), "a Start query")
+
+
+async def test_retreat_is_refused_here_when_the_robot_offers_none(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        await pilot.press("b")
+        await pilot.pause(0.05)
+        assert "offers no retreat" in app.result_text and robot.received == []
 
 
 async def test_cancel_in_the_modal_sends_no_start_and_says_the_robot_stays_armed(zenoh_pair, robot):

@@ -7,7 +7,7 @@ import math
 from console import format as fmt
 from robot_agent.core.commands import merged_preview
 from robot_agent.laws.plan import plan
-from shared.messages import Direction, Phase
+from shared.messages import ArmMode, Direction, HoldReason, PauseReason, Phase, SupervisorState, Telemetry
 from shared.profiles import load_robot, stairs_from_values
 
 KENAF = load_robot("kenaf")
@@ -94,3 +94,31 @@ def test_reasons_of_the_agents_merged_preview_are_split_by_direction():
 def test_stairs_summary_reads_as_the_confirm_question_wants():
     assert fmt.stairs_summary(math.radians(30.0), 0.2, 4) == "4 steps, 30°, 200 mm"
     assert fmt.stairs_summary(math.radians(32.5), 0.18, 1) == "1 step, 32.5°, 180 mm"
+
+
+def _tel(**kw) -> Telemetry:
+    base = dict(robot_id="r", seq=1, stamp_s=1.0, phase=Phase.IDLE, direction=None, armed=False, manual=False,
+                pitch_rad=0.0, roll_rad=0.0, heading_error_rad=None, flipper_front_rad=0.0, flipper_rear_rad=0.0,
+                flipper_front_ref_rad=0.0, flipper_rear_ref_rad=0.0, track_left_mps=0.0, track_right_mps=0.0,
+                distance_m=0.0, steps_passed=0, supervisor=SupervisorState.OK, hold_reason=HoldReason.NONE,
+                controller="", link_age_s=0.0)
+    base.update(kw)
+    return Telemetry(**base)
+
+
+def test_pause_and_hold_read_differently():
+    assert fmt.pause_text(PauseReason.SENSOR_GAP) == "sensor gap: goes on by itself"
+    assert fmt.pause_text(PauseReason.OPERATOR) == "paused by an operator: [r] resume"
+    assert fmt.pause_text(PauseReason.NONE) == ""
+    assert fmt.phase_suffix(_tel(phase=Phase.PAUSED, pause_reason=PauseReason.LOOP_OVERRUN)) == \
+        "LOOP OVERRUN: GOES ON BY ITSELF"
+    assert fmt.phase_suffix(_tel(phase=Phase.SAFE_HOLD, hold_reason=HoldReason.IMU_STUCK)) == "IMU STUCK"
+    assert fmt.phase_suffix(_tel()) == "" and fmt.phase_suffix(None) == ""
+
+
+def test_the_next_step_names_the_recovery_keys_when_idle():
+    idle = _tel(recovery=[ArmMode.CONTINUE, ArmMode.RETREAT], hint="on the flight (pitch +29.6°): arm continue or retreat")
+    assert fmt.next_step(idle) == "on the flight (pitch +29.6°): arm continue or retreat ([g] continue · [b] retreat)"
+    held = _tel(phase=Phase.SAFE_HOLD, recovery=[ArmMode.CONTINUE], hint="safe hold: abort; reset")
+    assert fmt.next_step(held) == "safe hold: abort; reset"  # the keys only once reset
+    assert fmt.recovery_text([ArmMode.RETREAT]) == "[b] retreat" and fmt.next_step(_tel()) == ""

@@ -9,7 +9,7 @@ import pytest
 
 from console.model import ConsoleView, Link, SentStairs, arm_allowed, local_refusal, prearm_checks
 from console.validate import StairsForm, local_preview
-from shared.messages import Direction, HoldReason, Phase, SupervisorState, Telemetry
+from shared.messages import ArmMode, Direction, HoldReason, Phase, SupervisorState, Telemetry
 from shared.profiles import load_robot
 
 KENAF = load_robot("kenaf")
@@ -131,3 +131,15 @@ def test_moving_commands_need_a_fresh_link_but_control_requests_do_not():
     stale = ready(age_s=2.0)
     assert "fresh link" in local_refusal("manual_override", stale)
     assert local_refusal("take_control", stale) == ""
+
+
+def test_continue_and_retreat_are_sent_only_when_the_robot_offers_them_idle():
+    offered = [ArmMode.CONTINUE, ArmMode.RETREAT]
+    on_flight = ready(telemetry=telemetry(pitch_rad=math.radians(29.6), recovery=offered))
+    assert local_refusal("arm_continue", on_flight) == "" and local_refusal("arm_retreat", on_flight) == ""
+    assert "not level" in local_refusal("arm", on_flight)  # a climb from a landing
+    held = ready(telemetry=telemetry(phase=Phase.SAFE_HOLD, supervisor=SupervisorState.HOLD, recovery=offered))
+    assert "reset first [R], then [g] continue" in local_refusal("arm_continue", held)
+    assert "offers no retreat" in local_refusal("arm_retreat", ready())
+    observer = replace(on_flight, observer=True)
+    assert "observer console" in local_refusal("arm_continue", observer)

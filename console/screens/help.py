@@ -23,6 +23,9 @@ HELP_TEXT = f"""\
 [b]c[/]   take control of the robot / release it (one operator holds control; it needs this console's heartbeat)
 [b]p[/]   pause the climb (tracks stop, flippers hold);  [b]r[/] resume it
 [b]R[/]   reset after a SAFE HOLD: back to IDLE, disarmed. Reset never starts motion: arm and start again
+[b]g[/]   after the reset of a hold on the flight: arm [b]continue[/] (finish the climb from where it is), then confirm
+[b]b[/]   after the reset of a hold on the flight: arm [b]retreat[/] (back to the landing it started from), then confirm
+    PAUSED with a sensor gap or loop overrun goes on by itself; past 0.25 s it becomes a SAFE HOLD
 [b]m[/]   manual override on / off (off hands back to autonomy: IDLE, arm again to climb)
 [b]n[/]   next robot (when several agents are alive; release control first)
 [b]v[/]   rerun viewer: opens one where there is a display, else says how to connect

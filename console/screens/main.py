@@ -40,6 +40,8 @@ COMMAND_BINDINGS = [
     Binding("p", "app.pause", "pause"),
     Binding("r", "app.resume", "resume"),
     Binding("R", "app.reset", "reset"),
+    Binding("g", "app.arm_recovery('continue')", "continue"),
+    Binding("b", "app.arm_recovery('retreat')", "retreat"),
     Binding("m", "app.manual", "manual"),
     Binding("n", "app.next_robot", "robot"),
     Binding("v", "app.rerun", "rerun"),

@@ -21,8 +21,9 @@ class PhaseBanner(Panel):
         label = fmt.phase_label(v.phase)
         if tel is not None and tel.direction is not None and v.phase is not None and v.phase not in fmt.AT_REST:
             label += f"   ·   {fmt.direction_label(tel.direction)}"
-        if tel is not None and v.phase is Phase.SAFE_HOLD:
-            label += f"   ·   {fmt.hold_text(tel.hold_reason).upper()}"
+        suffix = fmt.phase_suffix(tel)
+        if suffix:
+            label += f"   ·   {suffix}"
         if v.link is Link.STALE:
             css, text = "phase-stale", f"⚠ STALE LINK {fmt.seconds(v.age_s)} · last known: {label}"
         elif v.link is not Link.OK:

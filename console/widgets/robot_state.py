@@ -75,7 +75,10 @@ class SupervisorPanel(Panel):
             self.put(Text("supervisor: no telemetry", style="dim"))
         elif holding:
             self.put(Text.assemble(("SAFE HOLD", "bold"), (f": {fmt.hold_text(t.hold_reason)}", "bold"),
-                                      ("\ntracks stopped, flippers held · [R] reset (never moves)", "")))
+                                      ("\ntracks stopped, flippers held · [R] reset (never moves)", ""),
+                                      (f"\n{fmt.next_step(t)}" if t.hint else "", "")))
+        elif fmt.next_step(t):  # paused, or idle after a hold on the flight: what to do next
+            self.put(Text.assemble(("supervisor ", "bold"), ("OK", "bold green"), (f"\n{fmt.next_step(t)}", "bold")))
         else:
             self.put(Text.assemble(("supervisor ", "bold"), ("OK", "bold green"),
                                       ("\nno hold: every safety check passes", "dim")))
