@@ -364,3 +364,16 @@ def test_error_text_stays_one_short_line_whatever_the_payload_holds():
     text = refused(with_field(m.Heartbeat, **{"evil\nfield" * 100: 1}), m.Heartbeat, "invalid")
     assert len(text) <= m.WireError.MAX_TEXT
     assert "evil\\nfield" in text
+
+
+def test_version_2_fields_round_trip_and_keep_their_rules():
+    arm = m.Arm(request_id="r-9", operator_id="alice", direction=None, mode=m.ArmMode.RETREAT)
+    assert decode_command(encode(arm)) == arm
+    assert decode(raw({k: v for k, v in fields_of(m.Arm).items() if k != "mode"}), m.Arm).mode is m.ArmMode.START
+    tel = msgspec.structs.replace(SAMPLES[m.Telemetry], pause_reason=m.PauseReason.SENSOR_GAP,
+                                  recovery=[m.ArmMode.CONTINUE, m.ArmMode.RETREAT], hint="arm continue or retreat")
+    assert decode(encode(tel), m.Telemetry) == tel
+    assert "`$.hint`" in refused(with_field(m.Telemetry, hint="x" * 201), m.Telemetry, "invalid")
+    assert "allowed" in refused(with_field(m.Arm, mode="onward"), m.Arm, "invalid")
+    ev = msgspec.structs.replace(SAMPLES[m.Event], kind=m.EventKind.PAUSE, code="sensor_gap")
+    assert decode(encode(ev), m.Event) == ev

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from robot_agent.mission.lockstep import RESULT_KEYS
+from robot_agent.mission.lockstep import FAULT_KEYS, RESULT_KEYS
 from shared.cli import main
 
 
@@ -65,3 +65,34 @@ def test_a_bad_direction_is_refused_in_one_line():
     out = cli("--stairs", "paper-30-200", "--direction", "sideways")
     assert out.returncode == 2 and "--direction must be ascend or descend" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_inject_and_after_hold_add_the_fault_keys_to_the_json(capsys):
+    code = main(["mission", "--stairs", "paper-30-200", "--direction", "ascend", "--seed", "2", "--json",
+                 "--inject", "abort@20", "--after-hold", "retreat"])
+    result = json.loads(capsys.readouterr().out)
+    assert code == 0 and tuple(result) == RESULT_KEYS + FAULT_KEYS
+    assert result["injected"] == [{"kind": "abort", "t_s": 20.0, "arg": None}]
+    assert result["holds"][0]["reason"] == "abort" and "abort by 'operator'" in result["holds"][0]["text"]
+    after = result["after_hold"]
+    assert after["mode"] == "retreat" and after["final_place"] == "lower_landing" and after["reached"]
+
+
+@pytest.mark.parametrize("inject,words", [
+    ("abort", "expected KIND@T[:ARG], KIND one of abort, sensor_gap, heartbeat_loss, agent_stall, stuck_imu"),
+    ("sensor_gap@18", "sensor_gap needs the gap in seconds"),
+    ("sensor_gap@18:-1", "ARG must be a finite number of seconds > 0"),
+    ("abort@soon", "T must be a number of seconds, got 'soon'"),
+    ("abort@20:1", "abort takes no argument"),
+])
+def test_bad_injections_exit_2_with_one_line(inject, words, capsys):
+    code = main(["mission", "--stairs", "paper-30-200", "--direction", "ascend", "--inject", inject])
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1
+
+
+def test_after_hold_is_lockstep_only_and_checked(capsys):
+    assert main(["mission", "--stairs", "paper-30-200", "--direction", "ascend", "--after-hold", "onward"]) == 2
+    assert "--after-hold must be continue or retreat" in capsys.readouterr().err
+    assert main(["mission", "--stairs", "paper-30-200", "--direction", "ascend", "--live", "--inject", "abort@3"]) == 2
+    assert "lockstep only" in capsys.readouterr().err

@@ -339,7 +339,8 @@ def _reset(state: AgentState, cmd: m.Reset, tick: Tick) -> Outcome:
     held = recovery.held_climb(state.fsm, state.course, tick.distance_m, tick.pitch_rad) or state.held
     if held is not None:
         modes = " or ".join(mo.value for mo in recovery.offered(held, state.plans))
-        text = (f"reset accepted (was holding for {sup.reason.value}); the {held.direction.value} was held in "
+        climb = "ascent" if held.direction is Direction.ASCEND else "descent"
+        text = (f"reset accepted (was holding for {sup.reason.value}); the {climb} was held in "
                 f"{held.phase.value}: arm {modes} to move")
     new, note = _to(replace(state, supervisor=new_sup, held=held), Trigger.RESET, tick, "reset: disarmed")
     return accept(new, cmd, text, [Note(EventKind.RESET, text), note])
