@@ -184,10 +184,15 @@ def wait_until(predicate: Callable[[], bool], timeout_s: float) -> bool:
 
 
 def phases_of(events: list[m.Event]) -> list[str]:
-    """The phase sequence the agent's phase events tell, repeated phases folded."""
+    """The phase sequence the agent's phase events tell, repeated phases folded; an automatic
+    pause (a sensor gap or loop overrun on a busy machine, which goes on by itself) is left out."""
     out: list[str] = []
     for ev in events:
-        if ev.kind is m.EventKind.PHASE and (not out or out[-1] != ev.phase.value):
+        if ev.kind is not m.EventKind.PHASE:
+            continue
+        if ev.phase is m.Phase.PAUSED and ev.code in (m.PauseReason.SENSOR_GAP.value, m.PauseReason.LOOP_OVERRUN.value):
+            continue
+        if not out or out[-1] != ev.phase.value:
             out.append(ev.phase.value)
     return out
 

@@ -23,13 +23,17 @@ from contextlib import contextmanager
 
 import pytest
 
-from shared.messages import Event, EventKind, HoldReason
+from shared.messages import Event, EventKind, HoldReason, PauseReason
 
-# The holds a stalled machine causes, not the behaviour a live test is about.
+# The holds a stalled machine causes, not the behaviour a live test is about; and the automatic
+# pauses (docs/safety.md, "Graded responses") that a shorter stall causes: they add a "paused"
+# phase to the climb and delay it.
 SCHEDULING_HOLDS = frozenset({HoldReason.SENSOR_STALE.value, HoldReason.LOOP_OVERRUN.value})
+SCHEDULING_PAUSES = frozenset({PauseReason.SENSOR_GAP.value, PauseReason.LOOP_OVERRUN.value})
 # How an agent's hold event reads in text (robot_agent.core.agent_core: "safe hold: <reason> (<detail>)"),
-# as the demo's narration and the mission result's reason print it.
-SCHEDULING_HOLD_TEXT = re.compile(r"safe hold: (?:%s)\b.*" % "|".join(sorted(SCHEDULING_HOLDS)))
+# as the demo's narration and the mission result's reason print it; a pause: "paused: <reason> (...)".
+SCHEDULING_HOLD_TEXT = re.compile(r"(?:safe hold|paused): (?:%s)\b.*"
+                                  % "|".join(sorted(SCHEDULING_HOLDS | SCHEDULING_PAUSES)))
 
 
 class LiveStall(AssertionError):
@@ -42,8 +46,10 @@ rerun_on_stall = pytest.mark.flaky(reruns=2, reruns_delay=1, only_rerun=[r"^Live
 
 
 def scheduling_holds(events: Iterable[Event]) -> list[str]:
-    """The agent's holds for a scheduling reason, as "<stamp s> <text>"."""
-    return [f"{e.stamp_s:.3f} {e.text}" for e in events if e.kind is EventKind.HOLD and e.code in SCHEDULING_HOLDS]
+    """The agent's holds (and automatic pauses) for a scheduling reason, as "<stamp s> <text>"."""
+    return [f"{e.stamp_s:.3f} {e.text}" for e in events
+            if (e.kind is EventKind.HOLD and e.code in SCHEDULING_HOLDS)
+            or (e.kind is EventKind.PAUSE and e.code in SCHEDULING_PAUSES and e.text.startswith("paused"))]
 
 
 def scheduling_holds_in_text(text: str) -> list[str]:

@@ -278,7 +278,8 @@ def _start(state: AgentState, cmd: m.Start, tick: Tick) -> Outcome:
         return refuse(state, cmd, RefusalCode.NOT_ARMED,
                       f"start refused: the robot is in {state.fsm.phase.value}, not armed")
     if not motion_allowed(state.supervisor):
-        return refuse(state, cmd, RefusalCode.HOLD_ACTIVE, "start refused: the supervisor holds the robot")
+        _code, why = _at_rest_problems(replace(state, fsm=FsmState()))[0]
+        return refuse(state, cmd, RefusalCode.HOLD_ACTIVE, f"start refused: {why}")
     entry = state.fsm.entry
     if entry is not None:  # a continue or retreat: the held climb is taken up now
         new, note = _to(replace(state, held=None), Trigger.START, tick, f"started to {entry.mode.value}: {entry.why}")

@@ -373,7 +373,7 @@ def fire(state: FsmState, trigger: Trigger, t_s: float, distance_m: float = 0.0,
     assert target is not None
     out = _enter(state, target, t_s, distance_m)
     if target in (Phase.IDLE, Phase.MANUAL):  # disarmed: the operator must arm anew
-        out = replace(out, direction=None, climb_phase=None, entry=None, paused_by=PauseReason.NONE)
+        out = replace(out, direction=None, climb_phase=None, entry=None, paused_by=PauseReason.NONE, settling=False)
     elif target is Phase.SAFE_HOLD:
         out = replace(out, paused_by=PauseReason.NONE)
     return out
