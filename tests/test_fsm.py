@@ -203,6 +203,16 @@ def test_descend_ready_waits_for_the_tilt_and_then_the_level():
     assert up[k][0] >= -C.e_p > up[k - 1][0]  # eq. (20): θp ≥ −e_p, after the tilt
 
 
+def test_descend_ready_whose_rear_drops_over_the_edge_untilted_goes_on_to_pitch_up_descend():
+    # entered with the rear flipper already past the top edge (a retreat): no tilt, the nose rises
+    c = course(S30, Direction.DESCEND)
+    state = started(Direction.DESCEND)
+    up = [(DEG(0.1 * k), 0.0, -0.001 * k) for k in range(1, 60)]
+    state, phases = run(state, c, up)
+    k = first(phases, Phase.PITCH_UP_DESCEND)
+    assert up[k][0] > C.e_p >= up[k - 1][0]  # nose up beyond e_p without the tilt of eq. (20)
+
+
 def test_pitch_up_descend_needs_both_the_front_flipper_and_the_pitch():
     c = course(S30, Direction.DESCEND)
     threshold = c.plan.descend.normal_entry_front

@@ -52,40 +52,47 @@ def held_on_the_flight(direction=Direction.ASCEND, travel=0.3) -> Rig:
 # ---------------------------------------------------------------- the entry table (pure)
 
 
-def held_in(phase: Phase, direction: Direction, travel: float = 0.0, run: float = 0.0) -> recovery.HeldClimb:
+ON_SLOPE = DEG(29.6)
+
+
+def held_in(phase: Phase, direction: Direction, travel: float = 0.0, run: float = 0.0,
+            level: float | None = None) -> recovery.HeldClimb:
     sign = 1.0 if direction is Direction.ASCEND else -1.0
-    state = FsmState(phase=Phase.SAFE_HOLD, direction=direction, climb_phase=phase, climb_travel0_m=0.0, run_m=run)
-    return recovery.HeldClimb(COURSES[direction], state, phase, sign * travel, DEG(20.0))
+    state = FsmState(phase=Phase.SAFE_HOLD, direction=direction, climb_phase=phase, climb_travel0_m=0.0, run_m=run,
+                     level_travel0_m=level)
+    return recovery.HeldClimb(COURSES[direction], state, phase, sign * travel, ON_SLOPE)
 
 
-@pytest.mark.parametrize("phase,travel,run,continue_to,retreat_to", [
+@pytest.mark.parametrize("phase,travel,run,level,continue_to,retreat_to", [
     # ascending: retreat is a descent from where the robot is
-    (Phase.PITCH_UP_ASCEND, 0.1, 0.0, Phase.PITCH_UP_ASCEND, Phase.PITCH_DOWN_DESCEND),  # eqs. (3)-(4) both ways
-    (Phase.NORMAL_CLIMBING_UP, 0.3, 0.0, Phase.NORMAL_CLIMBING_UP, Phase.NORMAL_CLIMBING_DOWN),  # eq. (5) both ways
-    (Phase.PITCH_DOWN_ASCEND, 0.05, 0.04, Phase.PITCH_DOWN_ASCEND, Phase.NORMAL_CLIMBING_DOWN),  # CoG short of the edge
-    (Phase.PITCH_DOWN_ASCEND, 0.3, 0.28, Phase.PITCH_DOWN_ASCEND, Phase.PITCH_UP_DESCEND),  # CoG past it
-    (Phase.PITCH_DOWN_ASCEND, 0.55, 0.52, Phase.PITCH_DOWN_ASCEND, Phase.DESCEND_READY),  # on the upper floor
+    (Phase.PITCH_UP_ASCEND, 0.1, 0.0, None, Phase.PITCH_UP_ASCEND, Phase.PITCH_DOWN_DESCEND),  # eqs. (3)-(4) both ways
+    (Phase.NORMAL_CLIMBING_UP, 0.3, 0.0, None, Phase.NORMAL_CLIMBING_UP, Phase.NORMAL_CLIMBING_DOWN),  # eq. (5)
+    (Phase.PITCH_DOWN_ASCEND, 0.05, 0.04, None, Phase.PITCH_DOWN_ASCEND, Phase.NORMAL_CLIMBING_DOWN),  # CoG short
+    (Phase.PITCH_DOWN_ASCEND, 0.3, 0.28, None, Phase.PITCH_DOWN_ASCEND, Phase.PITCH_UP_DESCEND),  # past, pivoting
+    (Phase.PITCH_DOWN_ASCEND, 0.3, 0.28, 0.28, Phase.PITCH_DOWN_ASCEND, Phase.PITCH_UP_DESCEND),  # level just now
+    (Phase.PITCH_DOWN_ASCEND, 0.55, 0.52, 0.4, Phase.PITCH_DOWN_ASCEND, Phase.DESCEND_READY),  # on the upper floor
 ])
-def test_entries_after_a_hold_in_an_ascent(phase, travel, run, continue_to, retreat_to):
-    held = held_in(phase, Direction.ASCEND, travel, run)
-    course, entry = recovery.plan_entry(held, ArmMode.CONTINUE, KENAF, PLANS, held.distance_m)
+def test_entries_after_a_hold_in_an_ascent(phase, travel, run, level, continue_to, retreat_to):
+    held = held_in(phase, Direction.ASCEND, travel, run, level)
+    course, entry = recovery.plan_entry(held, ArmMode.CONTINUE, KENAF, PLANS, held.distance_m, ON_SLOPE)
     assert course is held.course and entry.phase is continue_to
     assert entry.travel_m == pytest.approx(travel) and entry.run_m == run  # its progress kept
-    course, entry = recovery.plan_entry(held, ArmMode.RETREAT, KENAF, PLANS, held.distance_m)
+    course, entry = recovery.plan_entry(held, ArmMode.RETREAT, KENAF, PLANS, held.distance_m, ON_SLOPE)
     assert course.plan.direction is Direction.DESCEND and entry.phase is retreat_to and entry.sign == -1.0
 
 
-@pytest.mark.parametrize("phase,travel,retreat_to,travel_in", [
-    (Phase.DESCEND_READY, 0.2, Phase.PITCH_DOWN_ASCEND, LEAD + fsm.LANDING_PAST_EDGE_M),  # the landing: back to the arm spot
-    (Phase.PITCH_UP_DESCEND, 0.1, Phase.PITCH_DOWN_ASCEND, LEAD + fsm.LANDING_PAST_EDGE_M),  # CoG over the upper floor
-    (Phase.NORMAL_CLIMBING_DOWN, 0.05, Phase.PITCH_DOWN_ASCEND, LEAD - 0.05),  # CoG 50 mm below the edge
-    (Phase.NORMAL_CLIMBING_DOWN, 0.4, Phase.NORMAL_CLIMBING_UP,
+@pytest.mark.parametrize("phase,travel,pitch,retreat_to,travel_in", [
+    (Phase.DESCEND_READY, 0.2, DEG(-10), Phase.PITCH_DOWN_ASCEND, LEAD + fsm.LANDING_PAST_EDGE_M),  # back to the arm spot
+    (Phase.PITCH_UP_DESCEND, 0.1, DEG(15), Phase.PITCH_DOWN_ASCEND, LEAD + fsm.LANDING_PAST_EDGE_M),  # CoG over the floor
+    (Phase.NORMAL_CLIMBING_DOWN, 0.05, ON_SLOPE, Phase.PITCH_DOWN_ASCEND, LEAD - 0.05),  # CoG 50 mm below the edge
+    (Phase.NORMAL_CLIMBING_DOWN, 0.4, ON_SLOPE, Phase.NORMAL_CLIMBING_UP,
      PLANS[Direction.ASCEND].ascend.switch_distance - (0.4 - LEAD)),  # the switch of eq. (14) where it belongs
-    (Phase.PITCH_DOWN_DESCEND, 0.1, Phase.PITCH_UP_ASCEND, 0.0),  # eqs. (3)-(4) both ways
+    (Phase.NORMAL_CLIMBING_DOWN, 0.8, DEG(15), Phase.PITCH_UP_ASCEND, 0.0),  # the rear on the lower floor already
+    (Phase.PITCH_DOWN_DESCEND, 0.1, DEG(10), Phase.PITCH_UP_ASCEND, 0.0),  # eqs. (3)-(4) both ways
 ])
-def test_retreat_entries_after_a_hold_in_a_descent(phase, travel, retreat_to, travel_in):
+def test_retreat_entries_after_a_hold_in_a_descent(phase, travel, pitch, retreat_to, travel_in):
     held = held_in(phase, Direction.DESCEND, travel, run=travel)
-    course, entry = recovery.plan_entry(held, ArmMode.RETREAT, KENAF, PLANS, held.distance_m)
+    course, entry = recovery.plan_entry(held, ArmMode.RETREAT, KENAF, PLANS, held.distance_m, pitch)
     assert course.plan.direction is Direction.ASCEND and entry.phase is retreat_to
     assert entry.travel_m == pytest.approx(travel_in)
     if phase is Phase.DESCEND_READY:  # completes once it has driven the run it backed, level
@@ -98,7 +105,7 @@ def test_retreat_needs_the_other_directions_plan():
         **{**PLANS[Direction.DESCEND].__dict__, "feasible": False, "reasons": ("no way down",)})
     held = held_in(Phase.NORMAL_CLIMBING_UP, Direction.ASCEND, 0.3)
     assert recovery.offered(held, refused) == [ArmMode.CONTINUE]
-    assert "no way down" in recovery.plan_entry(held, ArmMode.RETREAT, KENAF, refused, 0.3)
+    assert "no way down" in recovery.plan_entry(held, ArmMode.RETREAT, KENAF, refused, 0.3, ON_SLOPE)
 
 
 # ---------------------------------------------------------------- through the core

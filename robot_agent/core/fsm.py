@@ -199,6 +199,14 @@ def rear_dropped_past_top_edge(c: Course, s: Snapshot) -> bool:
     return phase_refs.descend_ready_complete(c.plan, s.pitch_rad, s.was_tilted)  # eq. (20)
 
 
+def rear_dropped_untilted(c: Course, s: Snapshot) -> bool:
+    """Not in the paper: the body pitched nose-up beyond e_p in descend-ready without the tilt of
+    eq. (20) — the rear went over the top edge before the rear flipper found the floor behind it.
+    Only a descend-ready entered with the rear near the edge (a retreat, docs/autonomy.md) can do
+    this: from a landing the tilt always comes first, and eq. (20)'s guard takes priority."""
+    return not s.was_tilted and s.pitch_rad > c.plan.e_p
+
+
 def cog_past_top_edge_on_slope(c: Course, s: Snapshot) -> bool:
     """Eqs. (25)–(26): the front flipper rose past θf* and θp > θs − e_p."""
     return phase_refs.pitch_up_descend_complete(c.plan, s.pitch_rad, s.flipper_front_rad)  # eqs. (25)-(26)
@@ -226,6 +234,8 @@ CLIMB_TRANSITIONS: tuple[Transition, ...] = (
                "past the top edge and level on the upper floor"),
     Transition(Phase.DESCEND_READY, Phase.PITCH_UP_DESCEND, rear_dropped_past_top_edge,
                "eq. (20): level again after the tilt: the rear is over the top edge"),
+    Transition(Phase.DESCEND_READY, Phase.PITCH_UP_DESCEND, rear_dropped_untilted,
+               "nose up without the tilt: the rear went over the top edge"),
     Transition(Phase.PITCH_UP_DESCEND, Phase.NORMAL_CLIMBING_DOWN, cog_past_top_edge_on_slope,
                "eqs. (25)-(26): centre of gravity past the top edge, pitch on the slope"),
     Transition(Phase.NORMAL_CLIMBING_DOWN, Phase.PITCH_DOWN_DESCEND, rear_on_lower_floor,

@@ -35,12 +35,13 @@ from shared.profiles import RobotProfile
 # (rad) and the robot still counts as where the held climb left it: it stood still, held.
 PLACE_TOLERANCE_M = 0.05
 PLACE_PITCH_TOLERANCE_RAD = math.radians(5.0)
-# Retreat from pitch-down ascend goes back through descend-ready (a whole descent) only
-# when the rear flipper, pushed down to θde, would stand on the upper floor this far (m)
-# past the top edge (its tip pulley, where it touches the floor): descend-ready needs it
-# there to tilt the body and find the edge. Odometry over the ~0.6 m of the phase is good
-# to a few %: 20 mm.
-DESCEND_READY_CLEARANCE_M = 0.02
+# Retreat from pitch-down ascend enters descend-ready (a whole descent) once the body has
+# driven this far (m) since it first read level on the upper floor, i.e. its rear main pulley
+# is surely on the floor (the simulator: 20-90 mm past the edge at the first level, so at
+# least 70 mm here); nearer the edge pitch-up descend takes the robot back over it. (Should
+# descend-ready start with its rear flipper already past the edge, the nose-up guard
+# fsm.rear_dropped_untilted hands over to pitch-up descend.)
+LEVEL_TRAVEL_FOR_DESCEND_READY_M = 0.05
 
 OPPOSITE = {Direction.ASCEND: Direction.DESCEND, Direction.DESCEND: Direction.ASCEND}
 
@@ -136,17 +137,22 @@ def _retreat_from_ascent(held: HeldClimb, robot: RobotProfile, down: Course, dis
     if travel < lead:  # the centre of gravity has not reached the top edge: still on the stair line
         return Entry(mode, Phase.NORMAL_CLIMBING_DOWN, sign,
                      why=f"centre of gravity {(lead - travel) * 1000:.0f} mm short of the top edge")
-    origin = held.fsm.run_m - fsm.switch_origin_behind_edge(robot, up)  # body origin past the top edge
-    g = robot.geometry
-    rear_at_de = origin - (g.l_m / 2.0 + g.l_r * math.cos(down.plan.descend.ready_rear))  # its tip pulley
-    if rear_at_de >= DESCEND_READY_CLEARANCE_M:  # on the upper floor: a whole descent
+    # Past the edge the body pivots on it until its rear main pulley rolls onto the upper floor:
+    # the body first reads level then (the simulator: the rear axle 20-90 mm past the edge). The
+    # horizontal run since the switch is no landmark here: it errs by up to ±0.1 m (slip before
+    # the switch, the pivoting body), the level is one.
+    level = held.fsm.level_travel0_m
+    since = travel - level if level is not None else None
+    if since is not None and since >= LEVEL_TRAVEL_FOR_DESCEND_READY_M:  # on the upper floor: a whole descent
         return Entry(mode, Phase.DESCEND_READY, sign,
-                     why=f"on the upper floor, rear flipper at θde {rear_at_de * 1000:.0f} mm past the top edge")
+                     why=f"on the upper floor, level for {since * 1000:.0f} mm")
+    where = "not yet level" if since is None else f"level {since * 1000:.0f} mm ago"
     return Entry(mode, Phase.PITCH_UP_DESCEND, sign, settle=False,
-                 why=f"centre of gravity past the top edge, body origin {origin * 1000:.0f} mm past it")
+                 why=f"centre of gravity past the top edge, rear main pulley on or near it ({where})")
 
 
-def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, distance_m: float) -> Entry:
+def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, distance_m: float,
+                          pitch_rad: float) -> Entry:
     """Back to the upper landing: an ascent from where the descent stopped."""
     a = up.plan.ascend
     down = held.course.plan
@@ -168,6 +174,9 @@ def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, dist
         return Entry(mode, Phase.PITCH_DOWN_ASCEND, sign, travel_m=landing, run_m=up.complete_m - need,
                      settle=False, why=f"centre of gravity over the upper floor, {need * 1000:.0f} mm of run to go")
     if held.phase is Phase.NORMAL_CLIMBING_DOWN:
+        if pitch_rad < a.pitch_up_exit_pitch:  # the rear on the lower floor already: eq. (9) is ahead
+            return Entry(mode, Phase.PITCH_UP_ASCEND, sign,
+                         why=f"rear on the lower floor (pitch {math.degrees(pitch_rad):+.1f}° below θs − e_p)")
         # the phase began with the centre of gravity at the top edge (eq. 25): it is `travel` below it
         if travel >= a.switch_lead:
             done = max(0.0, a.switch_distance - (travel - a.switch_lead))
@@ -180,7 +189,7 @@ def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, dist
 
 
 def plan_entry(held: HeldClimb, mode: ArmMode, robot: RobotProfile, plans: dict[Direction, Plan] | None,
-               distance_m: float, shock_mitigation: bool = True) -> tuple[Course, Entry] | str:
+               distance_m: float, pitch_rad: float, shock_mitigation: bool = True) -> tuple[Course, Entry] | str:
     """The course and entry of a continue or retreat from the held climb, or why not."""
     if mode is ArmMode.CONTINUE:
         return held.course, _continue(held, distance_m)
@@ -194,4 +203,4 @@ def plan_entry(held: HeldClimb, mode: ArmMode, robot: RobotProfile, plans: dict[
     course = fsm.course_for(robot, planned, shock_mitigation)
     if held.direction is Direction.ASCEND:
         return course, _retreat_from_ascent(held, robot, course, distance_m)
-    return course, _retreat_from_descent(held, robot, course, distance_m)
+    return course, _retreat_from_descent(held, robot, course, distance_m, pitch_rad)
