@@ -531,3 +531,16 @@ def test_the_edge_can_add_an_info_event_in_the_core_sequence():
     assert last.kind is m.EventKind.INFO and last.text == "agent stopping" and last.seq == max(seqs) + 1
     rig.tick()
     assert rig.core.events == []  # replaced at every step
+
+
+def test_a_pause_whose_reason_changes_still_goes_on_by_itself():
+    rig = Rig()
+    rig.climbing()
+    rig.ticks(5)
+    for _ in range(5):
+        rig.tick(overrun=True)  # five overruns: a loop_overrun pause
+    assert rig.phase is Phase.PAUSED and rig.core.state.fsm.paused_by is m.PauseReason.LOOP_OVERRUN
+    rig.ticks(5, frame_ok=False)  # then the frames stop too: the (worse) sensor gap
+    assert rig.core.state.supervisor.pause is m.PauseReason.SENSOR_GAP
+    rig.ticks(7)
+    assert rig.phase is Phase.PITCH_UP_ASCEND

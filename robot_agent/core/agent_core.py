@@ -213,7 +213,7 @@ class AgentCore:
                 st = replace(st, fsm=new)
         elif before.pausing and not sup.pausing:
             lasted = self.t_s - before.pause_t_s if before.pause_t_s is not None else 0.0
-            auto = f.phase is Phase.PAUSED and f.paused_by is before.pause
+            auto = f.phase is Phase.PAUSED and f.paused_by in fsm.AUTO_PAUSES  # not an operator's
             goes_on = f"; {f.climb_phase.value} goes on" if auto and f.climb_phase is not None else ""
             self._event(EventKind.PAUSE, f"pause over after {lasted:.3f} s ({before.pause.value}){goes_on}",
                         before.pause.value)

@@ -31,7 +31,7 @@ from robot_agent.core.supervisor import (
     reset_refusal,
 )
 from shared import messages as m
-from shared.messages import Ack, ArmMode, Direction, EventKind, PauseReason, Phase, PlanPreview, RefusalCode
+from shared.messages import Ack, ArmMode, Direction, EventKind, Phase, PlanPreview, RefusalCode
 from shared.profiles import ProfileError, RobotProfile, StairProfile, stairs_from_values
 
 
@@ -292,7 +292,7 @@ def _start(state: AgentState, cmd: m.Start, tick: Tick) -> Outcome:
 
 def _pause(state: AgentState, cmd: m.Pause, tick: Tick) -> Outcome:
     f = state.fsm
-    if f.phase is Phase.PAUSED and f.paused_by not in (PauseReason.NONE, PauseReason.OPERATOR):
+    if f.phase is Phase.PAUSED and f.paused_by in fsm.AUTO_PAUSES:
         new, note = _to(state, Trigger.PAUSE, tick, f"paused by {cmd.operator_id}")
         return accept(new, cmd, f"paused by {cmd.operator_id}: the supervisor's pause ({f.paused_by.value}) is now "
                       "the operator's; it will not go on by itself: resume to go on", [note])
@@ -308,7 +308,7 @@ def _resume(state: AgentState, cmd: m.Resume, tick: Tick) -> Outcome:
         return refuse(state, cmd, RefusalCode.NOT_PAUSED,
                       f"resume refused: the robot is in {state.fsm.phase.value}, not paused")
     sup = state.supervisor
-    if state.fsm.paused_by not in (PauseReason.NONE, PauseReason.OPERATOR):
+    if state.fsm.paused_by in fsm.AUTO_PAUSES:
         return refuse(state, cmd, RefusalCode.HOLD_ACTIVE,
                       f"resume refused: the supervisor paused the climb ({state.fsm.paused_by.value}); it goes on "
                       f"by itself once that is over, or holds after {tick.limits.sensor_grace_s:.2f} s")

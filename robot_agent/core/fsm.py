@@ -50,6 +50,8 @@ CLIMBING_PHASES = frozenset({
 # ``armed_or_moving`` is False only here.
 AT_REST_PHASES = frozenset({Phase.IDLE, Phase.COMPLETED})
 FIRST_PHASE = {Direction.ASCEND: Phase.PITCH_UP_ASCEND, Direction.DESCEND: Phase.DESCEND_READY}
+# Who may have paused a climb besides an operator: the supervisor, for a short interruption.
+AUTO_PAUSES = frozenset({PauseReason.SENSOR_GAP, PauseReason.LOOP_OVERRUN})
 
 
 # ---------------------------------------------------------------- what the guards see
