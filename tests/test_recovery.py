@@ -74,25 +74,25 @@ def held_in(phase: Phase, direction: Direction, travel: float = 0.0, run: float 
 ])
 def test_entries_after_a_hold_in_an_ascent(phase, travel, run, level, continue_to, retreat_to):
     held = held_in(phase, Direction.ASCEND, travel, run, level)
-    course, entry = recovery.plan_entry(held, ArmMode.CONTINUE, KENAF, PLANS, held.distance_m, ON_SLOPE)
+    course, entry = recovery.plan_entry(held, ArmMode.CONTINUE, KENAF, PLANS, held.distance_m)
     assert course is held.course and entry.phase is continue_to
     assert entry.travel_m == pytest.approx(travel) and entry.run_m == run  # its progress kept
-    course, entry = recovery.plan_entry(held, ArmMode.RETREAT, KENAF, PLANS, held.distance_m, ON_SLOPE)
+    course, entry = recovery.plan_entry(held, ArmMode.RETREAT, KENAF, PLANS, held.distance_m)
     assert course.plan.direction is Direction.DESCEND and entry.phase is retreat_to and entry.sign == -1.0
 
 
-@pytest.mark.parametrize("phase,travel,pitch,retreat_to,travel_in", [
+@pytest.mark.parametrize("phase,travel,pitch,retreat_to,travel_in", [  # (pitch: what the robot would read)
     (Phase.DESCEND_READY, 0.2, DEG(-10), Phase.PITCH_DOWN_ASCEND, LEAD + fsm.LANDING_PAST_EDGE_M),  # back to the arm spot
     (Phase.PITCH_UP_DESCEND, 0.1, DEG(15), Phase.PITCH_DOWN_ASCEND, LEAD + fsm.LANDING_PAST_EDGE_M),  # CoG over the floor
     (Phase.NORMAL_CLIMBING_DOWN, 0.05, ON_SLOPE, Phase.PITCH_DOWN_ASCEND, LEAD - 0.05),  # CoG 50 mm below the edge
     (Phase.NORMAL_CLIMBING_DOWN, 0.4, ON_SLOPE, Phase.NORMAL_CLIMBING_UP,
      PLANS[Direction.ASCEND].ascend.switch_distance - (0.4 - LEAD)),  # the switch of eq. (14) where it belongs
-    (Phase.NORMAL_CLIMBING_DOWN, 0.8, DEG(15), Phase.PITCH_UP_ASCEND, 0.0),  # the rear on the lower floor already
+    (Phase.NORMAL_CLIMBING_DOWN, 0.7, DEG(15), Phase.PITCH_UP_ASCEND, 0.0),  # below where normal-up begins
     (Phase.PITCH_DOWN_DESCEND, 0.1, DEG(10), Phase.PITCH_UP_ASCEND, 0.0),  # eqs. (3)-(4) both ways
 ])
 def test_retreat_entries_after_a_hold_in_a_descent(phase, travel, pitch, retreat_to, travel_in):
     held = held_in(phase, Direction.DESCEND, travel, run=travel)
-    course, entry = recovery.plan_entry(held, ArmMode.RETREAT, KENAF, PLANS, held.distance_m, pitch)
+    course, entry = recovery.plan_entry(held, ArmMode.RETREAT, KENAF, PLANS, held.distance_m)
     assert course.plan.direction is Direction.ASCEND and entry.phase is retreat_to
     assert entry.travel_m == pytest.approx(travel_in)
     if phase is Phase.DESCEND_READY:  # completes once it has driven the run it backed, level
@@ -105,7 +105,7 @@ def test_retreat_needs_the_other_directions_plan():
         **{**PLANS[Direction.DESCEND].__dict__, "feasible": False, "reasons": ("no way down",)})
     held = held_in(Phase.NORMAL_CLIMBING_UP, Direction.ASCEND, 0.3)
     assert recovery.offered(held, refused) == [ArmMode.CONTINUE]
-    assert "no way down" in recovery.plan_entry(held, ArmMode.RETREAT, KENAF, refused, 0.3, ON_SLOPE)
+    assert "no way down" in recovery.plan_entry(held, ArmMode.RETREAT, KENAF, refused, 0.3)
 
 
 # ---------------------------------------------------------------- through the core

@@ -252,8 +252,7 @@ def _arm_recovery(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
             problems.append((RefusalCode.NO_RECOVERY, place))
     planned = None
     if held is not None and not problems:
-        planned = recovery.plan_entry(held, mode, tick.robot, state.plans, tick.distance_m, tick.pitch_rad,
-                                      tick.shock_mitigation)
+        planned = recovery.plan_entry(held, mode, tick.robot, state.plans, tick.distance_m, tick.shock_mitigation)
         if isinstance(planned, str):
             problems.append((RefusalCode.INVALID_STAIRS, planned))
     if problems:

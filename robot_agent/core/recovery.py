@@ -151,8 +151,7 @@ def _retreat_from_ascent(held: HeldClimb, robot: RobotProfile, down: Course, dis
                  why=f"centre of gravity past the top edge, rear main pulley on or near it ({where})")
 
 
-def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, distance_m: float,
-                          pitch_rad: float) -> Entry:
+def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, distance_m: float) -> Entry:
     """Back to the upper landing: an ascent from where the descent stopped."""
     a = up.plan.ascend
     down = held.course.plan
@@ -174,10 +173,12 @@ def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, dist
         return Entry(mode, Phase.PITCH_DOWN_ASCEND, sign, travel_m=landing, run_m=up.complete_m - need,
                      settle=False, why=f"centre of gravity over the upper floor, {need * 1000:.0f} mm of run to go")
     if held.phase is Phase.NORMAL_CLIMBING_DOWN:
-        if pitch_rad < a.pitch_up_exit_pitch:  # the rear on the lower floor already: eq. (9) is ahead
+        # The phase began with the centre of gravity at the top edge (eqs. 25-26; the simulator:
+        # 35-42 mm above it): it is `travel` below it now. An ascent's normal climbing-up begins
+        # with it switch_distance + lead below the edge (the rear main pulley in the corner).
+        if travel - a.switch_lead >= a.switch_distance:  # down there already: eq. (9) is ahead
             return Entry(mode, Phase.PITCH_UP_ASCEND, sign,
-                         why=f"rear on the lower floor (pitch {math.degrees(pitch_rad):+.1f}° below θs − e_p)")
-        # the phase began with the centre of gravity at the top edge (eq. 25): it is `travel` below it
+                         why=f"centre of gravity {travel * 1000:.0f} mm below the top edge: the rear on the lower floor")
         if travel >= a.switch_lead:
             done = max(0.0, a.switch_distance - (travel - a.switch_lead))
             return Entry(mode, Phase.NORMAL_CLIMBING_UP, sign, travel_m=done,
@@ -189,7 +190,7 @@ def _retreat_from_descent(held: HeldClimb, robot: RobotProfile, up: Course, dist
 
 
 def plan_entry(held: HeldClimb, mode: ArmMode, robot: RobotProfile, plans: dict[Direction, Plan] | None,
-               distance_m: float, pitch_rad: float, shock_mitigation: bool = True) -> tuple[Course, Entry] | str:
+               distance_m: float, shock_mitigation: bool = True) -> tuple[Course, Entry] | str:
     """The course and entry of a continue or retreat from the held climb, or why not."""
     if mode is ArmMode.CONTINUE:
         return held.course, _continue(held, distance_m)
@@ -203,4 +204,4 @@ def plan_entry(held: HeldClimb, mode: ArmMode, robot: RobotProfile, plans: dict[
     course = fsm.course_for(robot, planned, shock_mitigation)
     if held.direction is Direction.ASCEND:
         return course, _retreat_from_ascent(held, robot, course, distance_m)
-    return course, _retreat_from_descent(held, robot, course, distance_m, pitch_rad)
+    return course, _retreat_from_descent(held, robot, course, distance_m)
