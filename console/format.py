@@ -149,6 +149,8 @@ def phase_suffix(tel: Telemetry | None) -> str:
         return ""
     if tel.phase is Phase.SAFE_HOLD:
         return hold_text(tel.hold_reason).upper()
+    if tel.pause_reason is PauseReason.OPERATOR:
+        return "BY AN OPERATOR: [r] resume"  # (the key stays lower case: R is reset)
     if tel.pause_reason is not PauseReason.NONE:
         return pause_text(tel.pause_reason).upper()
     return ""

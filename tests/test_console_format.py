@@ -113,6 +113,7 @@ def test_pause_and_hold_read_differently():
     assert fmt.phase_suffix(_tel(phase=Phase.PAUSED, pause_reason=PauseReason.LOOP_OVERRUN)) == \
         "LOOP OVERRUN: GOES ON BY ITSELF"
     assert fmt.phase_suffix(_tel(phase=Phase.SAFE_HOLD, hold_reason=HoldReason.IMU_STUCK)) == "IMU STUCK"
+    assert fmt.phase_suffix(_tel(phase=Phase.PAUSED, pause_reason=PauseReason.OPERATOR)) == "BY AN OPERATOR: [r] resume"
     assert fmt.phase_suffix(_tel()) == "" and fmt.phase_suffix(None) == ""
 
 
