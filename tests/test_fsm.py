@@ -203,6 +203,16 @@ def test_descend_ready_waits_for_the_tilt_and_then_the_level():
     assert up[k][0] >= -C.e_p > up[k - 1][0]  # eq. (20): θp ≥ −e_p, after the tilt
 
 
+def test_descend_ready_whose_rear_drops_over_the_edge_untilted_goes_on_to_pitch_up_descend():
+    # entered with the rear flipper already past the top edge (a retreat): no tilt, the nose rises
+    c = course(S30, Direction.DESCEND)
+    state = started(Direction.DESCEND)
+    up = [(DEG(0.1 * k), 0.0, -0.001 * k) for k in range(1, 60)]
+    state, phases = run(state, c, up)
+    k = first(phases, Phase.PITCH_UP_DESCEND)
+    assert up[k][0] > C.e_p >= up[k - 1][0]  # nose up beyond e_p without the tilt of eq. (20)
+
+
 def test_pitch_up_descend_needs_both_the_front_flipper_and_the_pitch():
     c = course(S30, Direction.DESCEND)
     threshold = c.plan.descend.normal_entry_front
@@ -260,13 +270,15 @@ def test_pitch_down_descend_completes_a_set_travel_after_the_body_first_reads_le
 
 
 def test_trigger_table_sources():
-    # arm only at rest; start only armed; pause only while climbing; resume only paused
+    # arm only at rest; start only armed; pause only while climbing (or paused: an automatic
+    # pause becomes the operator's); resume only paused
     assert fsm.may_fire(FsmState(), Trigger.ARM)
     assert fsm.may_fire(FsmState(phase=Phase.COMPLETED), Trigger.ARM)
     for phase in Phase:
         s = FsmState(phase=phase)
         assert fsm.may_fire(s, Trigger.START) == (phase is Phase.ARMED)
-        assert fsm.may_fire(s, Trigger.PAUSE) == (phase in fsm.CLIMBING_PHASES)
+        assert fsm.may_fire(s, Trigger.PAUSE) == (phase in fsm.CLIMBING_PHASES | {Phase.PAUSED})
+        assert fsm.may_fire(s, Trigger.AUTO_PAUSE) == (phase in fsm.CLIMBING_PHASES)
         assert fsm.may_fire(s, Trigger.RESUME) == (phase is Phase.PAUSED)
         assert fsm.may_fire(s, Trigger.HOLD) == (phase is not Phase.SAFE_HOLD)  # hold pre-empts all
         assert fsm.may_fire(s, Trigger.RESET) == (phase is Phase.SAFE_HOLD)

@@ -54,7 +54,7 @@ def test_the_snapshot_carries_the_hold_and_its_reason_the_stairs_and_the_control
     server.offer(core.t_s, core.state, events)
     snap = server.snapshot()
     assert snap.phase is m.Phase.SAFE_HOLD and snap.supervisor is m.SupervisorState.HOLD
-    assert snap.hold_reason is m.HoldReason.ABORT and snap.hold_text == "operator abort"  # the supervisor's words
+    assert snap.hold_reason is m.HoldReason.ABORT and snap.hold_text == "abort by 'op-a'"  # the supervisor's words, naming who aborted
     assert snap.phase_text.endswith("→ safe_hold: abort")  # the phase event that began the hold
     assert snap.stairs == m.StairsInUse(incline_rad=pytest.approx(math.radians(30)), pitch_m=pytest.approx(0.2),
                                         steps=4)
@@ -158,10 +158,10 @@ def test_a_monitor_started_after_a_hold_shows_it_and_its_reason_within_a_second(
     lines = out.getvalue().splitlines()
     state = [line for line in lines if f"{rid}  " in line and " STATE " in line]
     assert len(state) == 1, lines
-    assert "safe_hold" in state[0] and "sup HOLD abort (operator abort)" in state[0], state[0]
+    assert "safe_hold" in state[0] and "sup HOLD abort (abort by 'op-a')" in state[0], state[0]
     assert "stairs θs 30.0° p 200 mm n 4" in state[0] and "ctl op-a" in state[0]
     status = [line for line in lines if line.startswith(f"{rid}  link")]
-    assert status and "sup HOLD abort (operator abort)" in status[-1], lines  # the status line names the reason too
+    assert status and "sup HOLD abort (abort by 'op-a')" in status[-1], lines  # the status line names the reason too
 
 
 @pytest.mark.live
@@ -171,7 +171,7 @@ def test_discover_shows_each_robots_state(held_agent):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     (line,) = out.stdout.splitlines()
-    assert line.startswith(f"{rid}  safe_hold") and "HOLD abort (operator abort)" in line
+    assert line.startswith(f"{rid}  safe_hold") and "HOLD abort (abort by 'op-a')" in line
     assert "stairs θs 30.0° p 200 mm n 4" in line and line.endswith("ctl op-a")
 
 
@@ -203,5 +203,5 @@ async def test_a_second_console_opens_as_an_observer_with_the_stairs_and_the_hol
         bar = screen.query_one(LinkBar).shown_text
         assert f"zenoh 127.0.0.1:{port}" in bar  # the status line: where this robot is found
         log = "\n".join(screen.query_one(EventLog).lines_text)
-        assert f"{rid} when this console joined: safe_hold" in log and "HOLD abort (operator abort)" in log
+        assert f"{rid} when this console joined: safe_hold" in log and "HOLD abort (abort by 'op-a')" in log
         assert "controlled by 'op-a'" in log
