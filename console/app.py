@@ -59,8 +59,9 @@ class ConsoleApp(CommandActions, App[None]):
                  initial_form: dict[str, str] | None = None, stale_after_s: float = fmt.STALE_AFTER_S,
                  refresh_hz: float = REFRESH_HZ, command_timeout_s: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, wall_clock: Callable[[], float] = time.time,
-                 viewer: ViewerLauncher | None = None) -> None:
+                 viewer: ViewerLauncher | None = None, open_loopback: bool = False) -> None:
         super().__init__()
+        self.open_loopback = open_loopback  # no mTLS: anyone on this machine may command (shown)
         self.robot = robot or load_robot("kenaf")
         self.operator = operator
         self.observer = observer
@@ -137,7 +138,8 @@ class ConsoleApp(CommandActions, App[None]):
         return ConsoleView(
             robot_id=robot_id, alive=robot_id in self.link.robots() if robot_id else False,
             telemetry=sample.telemetry if sample else None, age_s=now - sample.received_s if sample else None,
-            operator_id=self.operator, observer=self.observer, form=self.form, form_errors=self.form_errors,
+            operator_id=self.operator, observer=self.observer, open_loopback=self.open_loopback,
+            form=self.form, form_errors=self.form_errors,
             sent=self.sent, level_tolerance_rad=self.robot.supervisor.level_tolerance,
             stale_after_s=self.stale_after_s, just_armed=self.just_armed_s is not None,
         )

@@ -144,6 +144,11 @@ def link_text(robot_id: str | None, age_s: float | None, alive: bool, stale_afte
     return "LINK OK <0.1 s" if age_s < 0.1 else f"LINK OK {age_s:.1f} s"
 
 
+# An open loopback set-up (the demo: no mutual TLS, no access control) binds no operator to
+# a certificate: any process on the machine may send in any operator's name.
+OPEN_LOOPBACK_TEXT = "open loopback: anyone on this machine may command"
+
+
 # ---------------------------------------------------------------- events
 
 

@@ -59,6 +59,7 @@ class ConsoleView:
     level_tolerance_rad: float = math.radians(5.0)
     stale_after_s: float = fmt.STALE_AFTER_S
     just_armed: bool = False  # this console's Arm was accepted and telemetry has not caught up yet
+    open_loopback: bool = False  # loopback without mutual TLS: anyone on this machine may command
 
     @property
     def link(self) -> Link:

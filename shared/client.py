@@ -13,6 +13,13 @@ caller opened (and closes). It
   client runs no thread of its own: a frozen console must stop beating, so the
   agent holds the robot (docs/zenoh.md, "Heartbeat").
 
+Everything it sends is in its own operator's name, **in the key**
+(``op/<name>/heartbeat``, ``op/<name>/manual``, ``cmd/<command>/<name>``: the
+name the router's access control binds to this operator's certificate), and
+carries this client's random ``session_id`` and the next value of one counter
+(``seq``), strictly increasing over the session's commands, heartbeats and
+setpoints, so the agent can refuse replays and duplicates (docs/security.md).
+
 Zenoh callbacks only decode and enqueue. Every method is thread-safe.
 """
 
@@ -29,15 +36,14 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import zenoh
+from msgspec.structs import replace
 
 from shared import keys
 from shared.command_result import CommandResult, Outcome, Verdict, judge_replies
-from shared.discovery import RobotChange, RobotWatcher, discover
+from shared.discovery import RobotChange, RobotWatcher, discover, wait_for_queryable
 from shared.errors import UserError
 from shared.messages import (
     GroundTruthFailure,
-    ID_PATTERN,
-    ID_RULE,
     Abort,
     Arm,
     Direction,
@@ -120,10 +126,14 @@ _COMMAND_QOS = (zenoh.Priority.INTERACTIVE_HIGH, False)
 class StairpilotClient:
     """One operator's link to one robot (see the module doc). Use as a context manager.
 
+    ``operator_id`` is this operator's name: it goes into every key the client
+    sends on, so it is one plain key chunk (``keys.check_name``: 1-64 letters,
+    digits, ``_``, ``-``) and, on a secured network, the certificate's name.
     ``clock`` (s, monotonic) stamps arrivals and heartbeats; ``on_update(channel)``
     ("telemetry" or "events"), if given, is called from a zenoh thread after a
     message is stored: it must only hand off (Textual: ``app.post_message``).
-    ``request_ids`` makes request ids (default: random, unique).
+    ``request_ids`` makes request ids (default: random, unique); ``session_id``
+    names this client's session (default: random, 128 bits).
     """
 
     def __init__(
@@ -137,13 +147,13 @@ class StairpilotClient:
         clock: Callable[[], float] = time.monotonic,
         on_update: Callable[[str], None] | None = None,
         request_ids: Callable[[], str] | None = None,
+        session_id: str | None = None,
     ) -> None:
         try:
             keys.check_robot_id(robot_id)
-        except keys.BadRobotId as exc:
+            keys.check_name(operator_id, "operator id")
+        except (keys.BadRobotId, keys.BadName) as exc:
             raise UserError(str(exc)) from None
-        if not isinstance(operator_id, str) or not ID_PATTERN.fullmatch(operator_id):
-            raise UserError(f"operator id {operator_id!r} is not allowed; use {ID_RULE}")
         if not (math.isfinite(command_timeout_s) and command_timeout_s > 0):
             raise ValueError(f"command timeout {command_timeout_s!r} s is not allowed; use a positive number")
         if event_capacity < 1:
@@ -155,15 +165,18 @@ class StairpilotClient:
         self._clock = clock
         self._on_update = on_update
         self._request_ids = request_ids or (lambda: uuid.uuid4().hex)
+        self.session_id = session_id or uuid.uuid4().hex
         self._lock = threading.Lock()  # guards the state the zenoh callbacks write
+        # held while a seq is taken and its message sent: within one zenoh priority the
+        # agent sees this session's seqs in the order they were taken
+        self._send_lock = threading.Lock()
+        self._seq = 0  # the next seq of this session (commands, heartbeats, setpoints)
         self._life_lock = threading.Lock()  # serialises open() and close()
         self._latest: TelemetrySample | None = None
         self._events: deque[Event] = deque(maxlen=event_capacity)
         self._failures: deque[GroundTruthFailure] = deque(maxlen=event_capacity)
         self._counts = dict.fromkeys(ClientStats.__dataclass_fields__, 0)
         self._last_event_seq: int | None = None
-        self._heartbeat_seq = 0
-        self._manual_seq = 0
         self._declared: list[Any] = []
         self._heartbeat_pub: zenoh.Publisher | None = None
         self._manual_pub: zenoh.Publisher | None = None
@@ -175,11 +188,11 @@ class StairpilotClient:
         with self._life_lock:
             if self._declared:
                 return self
-            s, rid = self.session, self.robot_id
+            s, rid, me = self.session, self.robot_id, self.operator_id
             # heartbeats and setpoints: the next one supersedes a late one, so never block the caller
             pub = dict(congestion_control=_DROP, priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
-            self._heartbeat_pub = s.declare_publisher(keys.heartbeat(rid), **pub)
-            self._manual_pub = s.declare_publisher(keys.manual(rid), **pub)
+            self._heartbeat_pub = s.declare_publisher(keys.operator_heartbeat(rid, me), **pub)
+            self._manual_pub = s.declare_publisher(keys.operator_manual(rid, me), **pub)
             self._declared = [
                 s.declare_subscriber(keys.telemetry(rid), self._on_telemetry),
                 s.declare_subscriber(keys.events(rid), self._on_event),
@@ -294,28 +307,49 @@ class StairpilotClient:
 
     # ------------------------------------------------------------ commands
 
+    def _take_seq(self) -> int:
+        """The next seq of this session (call with ``_send_lock`` held)."""
+        seq, self._seq = self._seq, self._seq + 1
+        return seq
+
+    def command_key(self, tag: str) -> str:
+        """``stairpilot/<robot>/cmd/<tag>/<this operator>``: where this client's commands go."""
+        return keys.operator_command(self.robot_id, tag, self.operator_id)
+
+    def wait_until_served(self, timeout_s: float) -> bool:
+        """True once an agent serves this client's abort key (a query now would reach it), within
+        ``timeout_s`` (s). Sends nothing: it watches the queryable declarations."""
+        return wait_for_queryable(self.session, self.command_key("abort"), timeout_s)
+
     def send(self, command: Any, *, timeout_s: float | None = None) -> CommandResult:
         """Send one command as a zenoh query and wait (at most ``timeout_s``, s) for its Ack.
 
-        Blocks the calling thread (use :meth:`send_async` from asyncio). Abort
-        goes at REAL_TIME priority, express, and is retried once on NO_REPLY.
+        The command goes on this operator's key, stamped with this client's
+        ``session_id`` and the session's next ``seq`` (whatever it carried); its
+        ``operator_id`` is sent as given (the agent refuses one that is not the
+        name in the key). Blocks the calling thread (use :meth:`send_async` from
+        asyncio). Abort goes at REAL_TIME priority, express, and is retried once on
+        NO_REPLY, as a new request (a fresh request id and seq: the agent refuses a
+        repeated one as ``replayed``; NO_REPLY means nothing was delivered).
         """
         tag = type(command).__struct_config__.tag
         timeout_s = self.command_timeout_s if timeout_s is None else timeout_s
         is_abort = isinstance(command, Abort)
         priority, express = _ABORT_QOS if is_abort else _COMMAND_QOS
+        key = self.command_key(tag)
         t0 = self._clock()
         attempts = 0
-        try:
-            payload = encode(command)
-        except WireError as exc:
-            verdict = Verdict(Outcome.NOT_SENT, text=str(exc))
-        else:
-            while True:
-                attempts += 1
-                try:
+        payload = b""
+        while True:
+            attempts += 1
+            if attempts > 1:
+                command = replace(command, request_id=self._request_ids())
+            try:
+                with self._send_lock:  # seq order = send order
+                    stamped = replace(command, session_id=self.session_id, seq=self._take_seq())
+                    payload = encode(stamped)
                     replies = self.session.get(
-                        keys.command(self.robot_id, tag),
+                        key,
                         payload=payload,
                         timeout=timeout_s,
                         congestion_control=_BLOCK,
@@ -323,15 +357,19 @@ class StairpilotClient:
                         express=express,
                         consolidation=zenoh.ConsolidationMode.NONE,
                     )
-                    verdict = judge_replies(replies, command.request_id, tag)
-                except zenoh.ZError as exc:
-                    verdict = Verdict(Outcome.NOT_SENT, text=f"zenoh: {exc}")
-                if not (is_abort and attempts == 1 and verdict.outcome is Outcome.NO_REPLY):
-                    break
-                time.sleep(ABORT_RETRY_DELAY_S)
+                verdict = judge_replies(replies, command.request_id, tag)
+            except WireError as exc:  # would not encode: nothing sent (the seq taken is skipped)
+                attempts -= 1
+                verdict = Verdict(Outcome.NOT_SENT, text=str(exc))
+                break
+            except zenoh.ZError as exc:
+                verdict = Verdict(Outcome.NOT_SENT, text=f"zenoh: {exc}")
+            if not (is_abort and attempts == 1 and verdict.outcome is Outcome.NO_REPLY):
+                break
+            time.sleep(ABORT_RETRY_DELAY_S)
         return CommandResult(
             tag, command.request_id, verdict.outcome, verdict.code, verdict.text,
-            verdict.ack, self._clock() - t0, attempts,
+            verdict.ack, self._clock() - t0, attempts, payload,
         )
 
     async def send_async(self, command: Any, *, timeout_s: float | None = None) -> CommandResult:
@@ -339,7 +377,9 @@ class StairpilotClient:
         return await asyncio.to_thread(self.send, command, timeout_s=timeout_s)
 
     def _new(self, cls: type, **fields: Any) -> Any:
-        return cls(request_id=self._request_ids(), operator_id=self.operator_id, **fields)
+        """A command in this operator's name; :meth:`send` stamps its session and seq."""
+        return cls(request_id=self._request_ids(), operator_id=self.operator_id, session_id=self.session_id,
+                   seq=0, **fields)
 
     def set_stairs(self, incline_rad: float, pitch_m: float, steps: int, **kw: Any) -> CommandResult:
         """The stairs to climb: inclination θs (rad), step pitch p (m), number of steps n."""
@@ -382,14 +422,18 @@ class StairpilotClient:
 
     def beat(self) -> Heartbeat:
         """Put one heartbeat now. Call it from the loop that must stay alive (HeartbeatPacer)."""
-        with self._lock:
-            seq, self._heartbeat_seq = self._heartbeat_seq, self._heartbeat_seq + 1
-        hb = Heartbeat(operator_id=self.operator_id, seq=seq, stamp_s=self._clock())
-        self._put(self._heartbeat_pub, hb)
+        pub = self._heartbeat_pub
+        if pub is None:
+            raise RuntimeError("StairpilotClient is not open: call open() or use it as a context manager")
+        with self._send_lock:
+            hb = Heartbeat(operator_id=self.operator_id, session_id=self.session_id, seq=self._take_seq(),
+                           stamp_s=self._clock())
+            self._put(pub, hb)
         return hb
 
     def send_manual(self, setpoint: ManualSetpoint) -> None:
-        """Put a manual setpoint as given (its seq and operator id are the caller's)."""
+        """Put a manual setpoint as given (its session, seq and operator id are the caller's),
+        on this operator's key."""
         self._put(self._manual_pub, setpoint)
 
     def drive(
@@ -401,13 +445,15 @@ class StairpilotClient:
         flipper_front_rate_radps: float = 0.0,
         flipper_rear_rate_radps: float = 0.0,
     ) -> ManualSetpoint:
-        """Build a manual setpoint with this operator's id and the next seq, and put it."""
-        with self._lock:
-            seq, self._manual_seq = self._manual_seq, self._manual_seq + 1
-        sp = ManualSetpoint(
-            operator_id=self.operator_id, seq=seq, deadman=bool(deadman), speed_mps=speed_mps,
-            yaw_rate_radps=yaw_rate_radps, flipper_front_rate_radps=flipper_front_rate_radps,
-            flipper_rear_rate_radps=flipper_rear_rate_radps,
-        )
-        self.send_manual(sp)
+        """Build a manual setpoint with this operator's id, session and next seq, and put it."""
+        pub = self._manual_pub
+        if pub is None:
+            raise RuntimeError("StairpilotClient is not open: call open() or use it as a context manager")
+        with self._send_lock:
+            sp = ManualSetpoint(
+                operator_id=self.operator_id, session_id=self.session_id, seq=self._take_seq(),
+                deadman=bool(deadman), speed_mps=speed_mps, yaw_rate_radps=yaw_rate_radps,
+                flipper_front_rate_radps=flipper_front_rate_radps, flipper_rear_rate_radps=flipper_rear_rate_radps,
+            )
+            self._put(pub, sp)
         return sp

@@ -55,6 +55,7 @@ class CommandResult:
     ack: Ack | None = None
     elapsed_s: float = 0.0
     attempts: int = 1  # queries sent (0: not sent; 2: an abort retried after NO_REPLY)
+    payload: bytes = b""  # the last query's payload as sent (stamped with the session and seq)
 
     @property
     def accepted(self) -> bool:

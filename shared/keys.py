@@ -9,7 +9,7 @@ command carries the operator's (or observer's) name in its key, so the
 router's access control can allow operator alice's certificate only the keys
 with ``<name>`` = alice: ``op/<name>/heartbeat``, ``op/<name>/manual``,
 ``cmd/<command>/<name>``. The agent subscribes and serves them with the
-``any_operator_*`` wildcards.
+``any_operator_*`` wildcards and acts for the name in the key (:func:`operator_of`).
 """
 
 from __future__ import annotations
@@ -95,19 +95,28 @@ def events(robot_id: str) -> str:
     return key(robot_id, EVENTS)
 
 
+# The unbound keys of schema 1 (no name in the key). Nothing serves or subscribes them any more:
+# the client and the agent use the operator-bound keys below, and the router's access control
+# allows them to no one. Kept so that tests can show both (tests/test_router_acl.py).
+
+
 def command(robot_id: str, name: str) -> str:
+    """Legacy ``cmd/<name>`` (unbound): nobody serves it; use :func:`operator_command`."""
     return key(robot_id, f"{COMMAND}/{name}")
 
 
 def all_commands(robot_id: str) -> str:
+    """Legacy ``cmd/*`` (unbound); the agent serves :func:`any_operator_command`."""
     return key(robot_id, f"{COMMAND}/*")
 
 
 def heartbeat(robot_id: str) -> str:
+    """Legacy ``operator/heartbeat`` (unbound): nobody subscribes; use :func:`operator_heartbeat`."""
     return key(robot_id, HEARTBEAT)
 
 
 def manual(robot_id: str) -> str:
+    """Legacy ``operator/manual`` (unbound): nobody subscribes; use :func:`operator_manual`."""
     return key(robot_id, MANUAL)
 
 

@@ -61,7 +61,7 @@ __all__ = [
     "MESSAGE_TYPES",
 ]  # and encode, decode, ... from shared.wire, loaded on first use (__getattr__ at the end)
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: session_id and seq on commands, session_id on heartbeats and setpoints
 MAX_PAYLOAD_BYTES = 8192  # msgpack on zenoh; the largest real message (an Ack with a plan) is < 2 kB
 MAX_JSON_BYTES = 4 * MAX_PAYLOAD_BYTES  # one JSON line in a file: floats and escapes grow in text
 
@@ -131,6 +131,7 @@ class HoldReason(str, enum.Enum):
 
     NONE = "none"
     ABORT = "abort"
+    UNTRUSTED_SENSOR_STREAM = "untrusted_sensor_stream"  # frames whose stamps go back or run ahead
     SENSOR_NONFINITE = "sensor_nonfinite"
     SENSOR_STALE = "sensor_stale"
     ATTITUDE_LIMIT = "attitude_limit"
@@ -165,6 +166,8 @@ class RefusalCode(str, enum.Enum):
     HOLD_ACTIVE = "hold_active"
     NO_DEADMAN = "no_deadman"
     UNKNOWN_COMMAND = "unknown_command"
+    REPLAYED = "replayed"  # this session's seq did not advance, or the request id was seen before
+    IDENTITY_MISMATCH = "identity_mismatch"  # the body's operator_id is not the name in the key
 
 
 # Event.code: a HoldReason or RefusalCode value where one applies, else "".
@@ -275,11 +278,20 @@ class GroundTruthFailure(_Wire, kw_only=True):
 
 
 class _Command(_Wire, kw_only=True, tag_field="command"):
-    """Operator -> agent, as the payload of a zenoh query; the ``command`` field is the tag."""
+    """Operator -> agent, as the payload of a zenoh query; the ``command`` field is the tag.
+
+    ``operator_id`` must be the name in the query's key (``cmd/<command>/<name>``, the
+    name the router's access control binds to a certificate); ``session_id`` and ``seq``
+    are the sending client's session and its counter, strictly increasing within the
+    session: the agent refuses a command that does not advance it, or whose
+    ``request_id`` it has seen, as ``replayed`` (docs/security.md).
+    """
 
     schema: int = SCHEMA_VERSION
     request_id: str
     operator_id: str
+    session_id: str  # the client session's random id
+    seq: Seq  # the session's counter: strictly increasing over its commands, heartbeats, setpoints
 
 
 class SetStairs(_Command, tag="set_stairs"):
@@ -360,8 +372,9 @@ class Heartbeat(_Wire, kw_only=True):
     """Operator -> agent: this console is alive (its loss holds the robot)."""
 
     schema: int = SCHEMA_VERSION
-    operator_id: str
-    seq: Seq
+    operator_id: str  # must be the name in the key (op/<name>/heartbeat)
+    session_id: str  # the client session's random id
+    seq: Seq  # strictly increasing within the session; a beat that does not advance is ignored
     stamp_s: float  # the client's monotonic clock; the agent judges age on arrival
 
 
@@ -369,8 +382,9 @@ class ManualSetpoint(_Wire, kw_only=True):
     """Manual drive, valid only while ``deadman`` is held and the setpoint is fresh."""
 
     schema: int = SCHEMA_VERSION
-    operator_id: str
-    seq: Seq
+    operator_id: str  # must be the name in the key (op/<name>/manual)
+    session_id: str  # the client session's random id
+    seq: Seq  # strictly increasing within the session
     deadman: bool
     speed_mps: float  # main track speed, + = forward
     yaw_rate_radps: float  # + = turn left

@@ -44,7 +44,7 @@ __all__ = ["WireError", "encode", "decode", "decode_command", "encode_json", "de
 
 T = TypeVar("T")
 
-_ID_FIELDS = ("robot_id", "operator_id", "request_id")
+_ID_FIELDS = ("robot_id", "operator_id", "request_id", "session_id")
 # (message type, field) whose id may also be "": nobody holds control; an unreadable command.
 _EMPTY_ID_ALLOWED = frozenset({(Telemetry, "controller"), (Ack, "request_id")})
 _MSGPACK_ENCODER = msgspec.msgpack.Encoder()

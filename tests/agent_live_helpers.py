@@ -89,7 +89,8 @@ class Live:
     def record(self) -> None:
         s, rid = self.session, self.robot_id
         for rec, key in ((self.telemetry, keys.telemetry(rid)), (self.events, keys.events(rid)),
-                         (self.actuators, keys.actuators(rid)), (self.heartbeats, keys.heartbeat(rid))):
+                         (self.actuators, keys.actuators(rid)),
+                         (self.heartbeats, keys.any_operator_heartbeat(rid))):
             self.declared.append(s.declare_subscriber(key, rec.on_sample))
         self.declared.append(s.declare_subscriber(keys.truth(rid), self._on_truth))
 
@@ -139,7 +140,8 @@ def start_live(start_child: Callable[..., ChildProcess], open_session: Callable[
     agent = start_child(realtime_prefix() + stairpilot_argv("agent", *flags, *agent_args), name=f"agent-{robot_id}")
     for child in (c for c in (sim, agent) if c is not None):
         child.wait_for_line(r"ready", READY_TIMEOUT_S)
-    assert wait_for_queryable(session, keys.command(robot_id, "abort"), 10.0)
+    # any operator's name: the agent serves cmd/*/* (a querier's declaration sends nothing)
+    assert wait_for_queryable(session, keys.operator_command(robot_id, "abort", "helper"), 10.0)
     live = Live(port, robot_id, session, agent, sim)
     if sim is None:  # a level robot at rest that follows its flipper targets (robot_agent.bench.latency)
         live.driver = start_child(realtime_prefix() + [sys.executable, "-m", "robot_agent.bench.latency", "standin", str(port),

@@ -273,18 +273,20 @@ def test_malformed_payloads_are_refused_or_dropped_and_counted(agent_with_stand_
     s, rid = live.session, live.robot_id
     seq0 = latest(live.telemetry).seq
     for name in m.COMMANDS:  # garbage on every command key: a refusal Ack each, naming the problem
-        replies = list(s.get(keys.command(rid, name), payload=b"\xc1 not msgpack", timeout=2.0))
+        replies = list(s.get(keys.operator_command(rid, name, "mallory"), payload=b"\xc1 not msgpack", timeout=2.0))
         acks = [m.decode(r.ok.payload.to_bytes(), m.Ack) for r in replies if r.ok is not None]
         assert len(acks) == 1, name
         assert (acks[0].accepted, acks[0].code, acks[0].request_id) == (False, RefusalCode.MALFORMED, "")
         assert "not msgpack" in acks[0].text
-    empty = [m.decode(r.ok.payload.to_bytes(), m.Ack) for r in s.get(keys.command(rid, "abort"), timeout=2.0)]
+    empty = [m.decode(r.ok.payload.to_bytes(), m.Ack)
+             for r in s.get(keys.operator_command(rid, "abort", "mallory"), timeout=2.0)]
     assert empty[0].code is RefusalCode.MALFORMED and "no payload" in empty[0].text
-    wrong = m.Start(request_id="w1", operator_id="mallory")
+    wrong = m.Start(request_id="w1", operator_id="mallory", session_id="s-mallory", seq=0)
     acks = [m.decode(r.ok.payload.to_bytes(), m.Ack)
-            for r in s.get(keys.command(rid, "arm"), payload=m.encode(wrong), timeout=2.0)]
+            for r in s.get(keys.operator_command(rid, "arm", "mallory"), payload=m.encode(wrong), timeout=2.0)]
     assert acks[0].code is RefusalCode.MALFORMED and acks[0].request_id == "w1"
-    for key, n in ((keys.heartbeat(rid), 3), (keys.manual(rid), 2), (keys.sensors(rid), 4)):
+    for key, n in ((keys.operator_heartbeat(rid, "mallory"), 3), (keys.operator_manual(rid, "mallory"), 2),
+                   (keys.sensors(rid), 4)):
         for i in range(n):
             s.put(key, b"\x93garbage" + bytes([i]))
     # dropped and counted: the agent says so in an info event (at most one per 5 s)

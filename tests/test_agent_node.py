@@ -13,9 +13,11 @@ import msgspec
 import pytest
 
 from robot_agent.node.inbox import (
+    IdentityRefused,
     newest_manual,
     read_command,
     read_heartbeat,
+    read_manual,
     read_sensor_frame,
     split_frames,
 )
@@ -41,6 +43,22 @@ def raw(msg: msgspec.Struct) -> bytes:
     return msgspec.msgpack.encode(msg)
 
 
+SESSION = "s-test"
+
+
+def command(cls, operator_id: str = "op", request_id: str = "r1", seq: int = 0, **kw):
+    return cls(request_id=request_id, operator_id=operator_id, session_id=SESSION, seq=seq, **kw)
+
+
+def beat(operator_id: str = "op", seq: int = 0) -> m.Heartbeat:
+    return m.Heartbeat(operator_id=operator_id, session_id=SESSION, seq=seq, stamp_s=0.0)
+
+
+def setpoint(operator_id: str, seq: int, deadman: bool = True) -> m.ManualSetpoint:
+    return m.ManualSetpoint(operator_id=operator_id, session_id=SESSION, seq=seq, deadman=deadman, speed_mps=0.0,
+                            yaw_rate_radps=0.0, flipper_front_rate_radps=0.0, flipper_rear_rate_radps=0.0)
+
+
 # ---------------------------------------------------------------- sensor frames
 
 
@@ -56,8 +74,8 @@ def test_a_nonfinite_frame_is_passed_on_as_it_is():
 @pytest.mark.parametrize("payload, kind", [
     (b"\xc1garbage", "malformed"),
     (b"", "empty"),
-    (raw(m.Heartbeat(operator_id="op", seq=1, stamp_s=0.0)), "invalid"),  # another message
-    (msgspec.msgpack.encode({**msgspec.structs.asdict(frame(1, 0.0)), "schema": 2}), "version"),
+    (raw(beat(seq=1)), "invalid"),  # another message
+    (msgspec.msgpack.encode({**msgspec.structs.asdict(frame(1, 0.0)), "schema": 1}), "version"),
 ])
 def test_other_bad_frames_are_refused(payload, kind):
     with pytest.raises(WireError) as refused:
@@ -83,14 +101,13 @@ def test_a_nonfinite_frame_in_a_batch_is_the_one_stepped():
 
 
 def test_a_command_on_its_own_key_is_read():
-    cmd = m.Arm(request_id="r1", operator_id="op", direction=m.Direction.ASCEND)
-    assert read_command(keys.command("k1", "arm"), encode(cmd)) == cmd
+    cmd = command(m.Arm, direction=m.Direction.ASCEND)
+    assert read_command(keys.operator_command("k1", "arm", "op"), encode(cmd)) == cmd
 
 
-@pytest.mark.parametrize("payload", [None, b"", b"\x92\x01", b"not msgpack at all \xc1",
-                                     raw(m.Heartbeat(operator_id="op", seq=0, stamp_s=0.0))])
+@pytest.mark.parametrize("payload", [None, b"", b"\x92\x01", b"not msgpack at all \xc1", raw(beat())])
 def test_an_unreadable_command_is_refused_malformed_with_no_request_id(payload):
-    ack = read_command(keys.command("k1", "start"), payload)
+    ack = read_command(keys.operator_command("k1", "start", "op"), payload)
     assert isinstance(ack, m.Ack)
     assert (ack.accepted, ack.code, ack.request_id, ack.command) == (False, RefusalCode.MALFORMED, "", "start")
     assert ack.text.startswith("bad Command message")
@@ -98,32 +115,70 @@ def test_an_unreadable_command_is_refused_malformed_with_no_request_id(payload):
 
 
 def test_a_command_on_another_commands_key_is_refused():
-    cmd = m.Start(request_id="r9", operator_id="op")
-    ack = read_command(keys.command("k1", "abort"), encode(cmd))
+    cmd = command(m.Start, request_id="r9")
+    ack = read_command(keys.operator_command("k1", "abort", "op"), encode(cmd))
     assert isinstance(ack, m.Ack)
     assert (ack.accepted, ack.code, ack.request_id, ack.command) == (False, RefusalCode.MALFORMED, "r9", "start")
     assert "'abort'" in ack.text and "'start'" in ack.text
 
 
 def test_a_key_that_names_no_command_is_refused_unknown():
-    cmd = m.Start(request_id="r9", operator_id="op")
-    ack = read_command("stairpilot/k1/cmd/fly", encode(cmd))
+    cmd = command(m.Start, request_id="r9")
+    ack = read_command("stairpilot/k1/cmd/fly/op", encode(cmd))
     assert isinstance(ack, m.Ack) and ack.code is RefusalCode.UNKNOWN_COMMAND and "arm" in ack.text
-    long = read_command("stairpilot/k1/cmd/" + "x" * 100, None)
+    long = read_command("stairpilot/k1/cmd/" + "x" * 100 + "/op", None)
     assert isinstance(long, m.Ack) and len(long.command) == 64  # the wire's limit
     m.decode(encode(long), m.Ack)
 
 
+# ---------------------------------------------------------------- identity: the name in the key
+
+
+def test_a_command_in_another_operators_name_is_refused_identity_mismatch():
+    # alice's key (the router grants it only to alice's certificate), bob's name in the body
+    cmd = command(m.TakeControl, operator_id="bob", request_id="r5")
+    ack = read_command(keys.operator_command("k1", "take_control", "alice"), encode(cmd))
+    assert isinstance(ack, m.Ack)
+    assert (ack.accepted, ack.code, ack.request_id) == (False, RefusalCode.IDENTITY_MISMATCH, "r5")
+    assert "'bob'" in ack.text and "'alice'" in ack.text
+
+
+@pytest.mark.parametrize("key_expr", [
+    "stairpilot/k1/cmd/start/*", "stairpilot/k1/cmd/start/**", "stairpilot/k1/cmd/start/$*",
+])
+def test_a_command_key_without_a_concrete_name_is_refused_malformed(key_expr):
+    ack = read_command(key_expr, encode(command(m.Start, request_id="r6")))
+    assert isinstance(ack, m.Ack) and ack.code is RefusalCode.MALFORMED and "names no single operator" in ack.text
+
+
+def test_a_command_on_a_wildcard_command_chunk_is_refused():
+    ack = read_command("stairpilot/k1/cmd/*/op", encode(command(m.Start)))
+    assert isinstance(ack, m.Ack) and not ack.accepted and ack.code is RefusalCode.UNKNOWN_COMMAND
+
+
+def test_heartbeats_and_setpoints_act_only_for_the_name_in_their_key():
+    assert read_heartbeat(keys.operator_heartbeat("k1", "op"), encode(beat("op"))) == beat("op")
+    with pytest.raises(IdentityRefused) as refused:
+        read_heartbeat(keys.operator_heartbeat("k1", "alice"), encode(beat("bob")))
+    assert refused.value.code is RefusalCode.IDENTITY_MISMATCH
+    with pytest.raises(IdentityRefused) as refused:
+        read_heartbeat("stairpilot/k1/op/*/heartbeat", encode(beat("bob")))
+    assert refused.value.code is RefusalCode.MALFORMED
+    sp = setpoint("op", 1)
+    assert read_manual(keys.operator_manual("k1", "op"), encode(sp)) == sp
+    with pytest.raises(IdentityRefused):
+        read_manual(keys.operator_manual("k1", "alice"), encode(setpoint("bob", 1)))
+
+
 def test_heartbeats_are_strict():
+    bad = m.Heartbeat(operator_id="bad id!", session_id=SESSION, seq=0, stamp_s=0.0)
     with pytest.raises(WireError):
-        read_heartbeat(raw(m.Heartbeat(operator_id="bad id!", seq=0, stamp_s=0.0)))
+        read_heartbeat(keys.operator_heartbeat("k1", "op"), raw(bad))
 
 
 def test_the_holders_setpoint_wins_over_a_newer_one_from_an_observer():
-    mine = m.ManualSetpoint(operator_id="holder", seq=1, deadman=True, speed_mps=0.1, yaw_rate_radps=0.0,
-                            flipper_front_rate_radps=0.0, flipper_rear_rate_radps=0.0)
-    theirs = m.ManualSetpoint(operator_id="other", seq=7, deadman=False, speed_mps=0.0, yaw_rate_radps=0.0,
-                              flipper_front_rate_radps=0.0, flipper_rear_rate_radps=0.0)
+    mine = setpoint("holder", 1)
+    theirs = setpoint("other", 7, deadman=False)
     assert newest_manual([mine, theirs], "holder") is mine
     assert newest_manual([mine, theirs], None) is theirs
     assert newest_manual([], "holder") is None

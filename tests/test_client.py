@@ -47,7 +47,7 @@ WAIT_S = 5.0  # bound on every wait; on loopback things take milliseconds
 
 
 class Responder:
-    """A queryable on every command key of ROBOT; ``answer(command)`` decides the reply.
+    """A queryable on every operator's command keys of ROBOT; ``answer(command)`` decides the reply.
 
     answer returns an Ack, raw bytes, ("err", bytes) for reply_err, or None to
     never reply (the query is held until close, so zenoh times it out).
@@ -56,12 +56,15 @@ class Responder:
     def __init__(self, session: zenoh.Session, answer: Callable[[object], object]) -> None:
         self.answer = answer
         self.received: list[object] = []
+        self.keys: list[str] = []
         self._held: list[zenoh.Query] = []
-        self._queryable = session.declare_queryable(keys.all_commands(ROBOT), self._on_query, complete=True)
+        self._queryable = session.declare_queryable(keys.any_operator_command(ROBOT), self._on_query,
+                                                    complete=True)
 
     def _on_query(self, query: zenoh.Query) -> None:
         command = decode_command(query.payload)
         self.received.append(command)
+        self.keys.append(str(query.key_expr))
         reply = self.answer(command)
         if reply is None:
             self._held.append(query)
@@ -105,7 +108,7 @@ def responder(robot, client):
     def make(answer) -> Responder:
         r = Responder(robot, answer)
         made.append(r)
-        assert wait_for_queryable(client.session, keys.command(ROBOT, "start"), WAIT_S)
+        assert client.wait_until_served(WAIT_S)
         return r
 
     yield make
@@ -125,6 +128,8 @@ def test_accepted_only_for_an_accepting_ack_of_this_request(responder, client):
     (sent,) = r.received
     assert (sent.incline_rad, sent.pitch_m, sent.steps) == (math.radians(30), 0.2, 10)
     assert sent.operator_id == OPERATOR and sent.request_id == result.request_id == result.ack.request_id
+    assert r.keys == [keys.operator_command(ROBOT, "set_stairs", OPERATOR)]  # the name in the key, too
+    assert sent.session_id == client.session_id and decode_command(result.payload) == sent
 
 
 def test_refusal_is_reported_with_the_agents_code_and_text(responder, client):
@@ -147,6 +152,38 @@ def test_every_helper_sends_its_own_command_on_its_own_key(responder, client):
                     "release_control", "manual_override"]
     assert r.received[0].direction is Direction.DESCEND and r.received[-1].enable is True
     assert len({c.request_id for c in r.received}) == len(results)  # a fresh id per request
+    assert r.keys == [keys.operator_command(ROBOT, t, OPERATOR) for t in tags]
+    assert {c.session_id for c in r.received} == {client.session_id}
+    seqs = [c.seq for c in r.received]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)  # strictly increasing
+
+
+def test_send_stamps_this_sessions_next_seq_on_a_command_built_elsewhere(responder, client):
+    r = responder(lambda cmd: ack_for(cmd))
+    client.beat()  # heartbeats and commands share the session's counter
+    built = Pause(request_id="r-x", operator_id=OPERATOR, session_id="someone-elses", seq=999)
+    assert client.send(built).accepted and client.send(built).accepted
+    first, second = r.received
+    assert (first.session_id, first.seq, second.seq) == (client.session_id, 1, 2)
+    assert first.request_id == second.request_id == "r-x"  # as given (the agent refuses the second)
+
+
+def test_the_sessions_seq_is_strictly_increasing_across_threads(responder, client):
+    r = responder(lambda cmd: ack_for(cmd))
+    threads = [threading.Thread(target=client.pause) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for _ in range(8):
+        client.beat()
+    for t in threads:
+        t.join(WAIT_S)
+    seqs = [c.seq for c in r.received]
+    assert len(seqs) == 8 and seqs == sorted(seqs)  # arrival order is seq order, within one priority
+
+
+def test_two_clients_have_two_sessions(zenoh_pair):
+    a, b = (StairpilotClient(zenoh_pair[1], ROBOT, OPERATOR) for _ in range(2))
+    assert a.session_id != b.session_id and len(a.session_id) == 32
 
 
 @pytest.mark.parametrize(
@@ -187,6 +224,9 @@ def test_abort_is_retried_once_on_no_reply_and_stays_fast(client):
     result = client.abort(timeout_s=2.0)
     assert result.outcome is Outcome.NO_REPLY and result.attempts == 2
     assert time.monotonic() - t0 < 0.5
+    # the retry is a new request (a repeated one would be refused as a replay, had the first arrived)
+    retried = decode_command(result.payload)
+    assert retried.request_id == result.request_id and retried.seq == 1
 
 
 def test_timeout_when_the_responder_never_replies(responder, client):
@@ -209,7 +249,8 @@ def test_a_command_that_would_not_encode_is_not_sent(responder, client):
 
 async def test_send_async_leaves_the_event_loop_running(responder, client):
     responder(lambda cmd: None)  # the Ack never comes: send waits out its 0.3 s timeout
-    task = asyncio.create_task(client.send_async(Pause(request_id="r-1", operator_id=OPERATOR), timeout_s=0.3))
+    pause = Pause(request_id="r-1", operator_id=OPERATOR, session_id=client.session_id, seq=0)
+    task = asyncio.create_task(client.send_async(pause, timeout_s=0.3))
     ticks = 0
     while not task.done() and ticks < 1000:
         await asyncio.sleep(0.01)
@@ -301,7 +342,7 @@ def test_malformed_telemetry_is_counted_and_dropped(watched):
     pub.put(encode(telemetry(1)))
     pub.put(b"\xc1 not msgpack")  # undecodable
     pub.put(encode(telemetry(2, robot_id="other-robot")))  # valid, but not this robot's
-    pub.put(encode(Heartbeat(operator_id="x", seq=0, stamp_s=0.0)))  # another message type
+    pub.put(encode(Heartbeat(operator_id="x", session_id="s", seq=0, stamp_s=0.0)))  # another message type
     assert until(lambda: c.stats().telemetry_malformed == 3, updated)
     s = c.stats()
     assert s.telemetry_received == 1
@@ -376,10 +417,10 @@ def received_on(session: zenoh.Session, key: str, type_) -> tuple[list, threadin
 
 def test_beat_puts_numbered_heartbeats_stamped_by_the_clients_clock(zenoh_pair):
     robot, operator = zenoh_pair
-    got, arrived = received_on(robot, keys.heartbeat(ROBOT), Heartbeat)
+    got, arrived = received_on(robot, keys.operator_heartbeat(ROBOT, OPERATOR), Heartbeat)
     clock = FakeClock(7.0)
     with StairpilotClient(operator, ROBOT, OPERATOR, clock=clock) as c:
-        assert wait_for_subscriber(operator, keys.heartbeat(ROBOT), WAIT_S)
+        assert wait_for_subscriber(operator, keys.operator_heartbeat(ROBOT, OPERATOR), WAIT_S)
         pacer = HeartbeatPacer(0.2)
         for tick in range(10):  # the caller's loop at 20 Hz: beats on ticks 0, 4, 8
             clock.t = 7.0 + tick * 0.05
@@ -389,14 +430,15 @@ def test_beat_puts_numbered_heartbeats_stamped_by_the_clients_clock(zenoh_pair):
         while len(got) < 3 and time.monotonic() < deadline:
             arrived.wait(0.05)
     assert [(h.seq, h.operator_id) for h in got] == [(0, OPERATOR), (1, OPERATOR), (2, OPERATOR)]
+    assert {h.session_id for h in got} == {c.session_id}
     assert [h.stamp_s for h in got] == pytest.approx([7.0, 7.2, 7.4])
 
 
 def test_drive_puts_a_manual_setpoint_with_this_operator_and_the_next_seq(zenoh_pair):
     robot, operator = zenoh_pair
-    got, arrived = received_on(robot, keys.manual(ROBOT), ManualSetpoint)
+    got, arrived = received_on(robot, keys.operator_manual(ROBOT, OPERATOR), ManualSetpoint)
     with StairpilotClient(operator, ROBOT, OPERATOR) as c:
-        assert wait_for_subscriber(operator, keys.manual(ROBOT), WAIT_S)
+        assert wait_for_subscriber(operator, keys.operator_manual(ROBOT, OPERATOR), WAIT_S)
         c.drive(deadman=True, speed_mps=0.1, flipper_front_rate_radps=-0.3)
         c.drive(deadman=False)
         deadline = time.monotonic() + WAIT_S
@@ -405,7 +447,7 @@ def test_drive_puts_a_manual_setpoint_with_this_operator_and_the_next_seq(zenoh_
     first, second = got
     assert (first.seq, first.deadman, first.speed_mps, first.flipper_front_rate_radps) == (0, True, 0.1, -0.3)
     assert (second.seq, second.deadman, second.speed_mps) == (1, False, 0.0)
-    assert first.operator_id == OPERATOR
+    assert first.operator_id == OPERATOR and first.session_id == second.session_id == c.session_id
 
 
 def test_puts_need_an_open_client_and_close_is_idempotent(zenoh_pair):
@@ -422,7 +464,9 @@ def test_puts_need_an_open_client_and_close_is_idempotent(zenoh_pair):
 
 @pytest.mark.parametrize(("robot_id", "operator_id", "what"),
                          [("bad/id", OPERATOR, "robot id"), (ROBOT, "", "operator id"),
-                          (ROBOT, "has space", "operator id")])
+                          (ROBOT, "has space", "operator id"),
+                          (ROBOT, "me@host", "operator id"),  # a name goes into the keys: no '@' or '.'
+                          (ROBOT, "*", "operator id")])
 def test_bad_ids_are_user_errors(zenoh_pair, robot_id, operator_id, what):
     with pytest.raises(UserError, match=f"{what} .* is not allowed"):
         StairpilotClient(zenoh_pair[1], robot_id, operator_id)

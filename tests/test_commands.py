@@ -30,7 +30,8 @@ _n = iter(range(10**6))
 
 
 def cmd(cls, operator_id=OP, **kw):
-    return cls(request_id=f"r{next(_n)}", operator_id=operator_id, **kw)
+    n = next(_n)
+    return cls(request_id=f"r{n}", operator_id=operator_id, session_id="s1", seq=n, **kw)
 
 
 def tick(t=1.0, pitch=0.0, roll=0.0, problem="", abort=False, heartbeat=1.0, armed_or_moving=False):

@@ -18,6 +18,7 @@ import zenoh
 
 from console.app import make_app
 from console.manual import Deadman, ManualDrive, ManualRates
+from console import format as fmt
 from shared import keys
 from shared.messages import (
     Abort,
@@ -68,14 +69,15 @@ class FakeRobot:
 
     def __post_init__(self) -> None:
         s = self.session
-        self._queryable = s.declare_queryable(keys.all_commands(ROBOT), self._on_query, complete=True)
+        self._queryable = s.declare_queryable(keys.any_operator_command(ROBOT), self._on_query, complete=True)
         self._token = s.liveliness().declare_token(keys.alive(ROBOT))
         self._pub = s.declare_publisher(keys.telemetry(ROBOT))
         self.beats: list[Heartbeat] = []
         self.setpoints: list[ManualSetpoint] = []
         self._subs = [
-            s.declare_subscriber(keys.heartbeat(ROBOT), lambda x: self.beats.append(decode(x.payload, Heartbeat))),
-            s.declare_subscriber(keys.manual(ROBOT),
+            s.declare_subscriber(keys.any_operator_heartbeat(ROBOT),
+                                 lambda x: self.beats.append(decode(x.payload, Heartbeat))),
+            s.declare_subscriber(keys.any_operator_manual(ROBOT),
                                  lambda x: self.setpoints.append(decode(x.payload, ManualSetpoint))),
         ]
         self._stop = threading.Event()
@@ -154,6 +156,14 @@ async def test_the_only_robot_alive_is_selected_and_its_link_shown(zenoh_pair, r
         await until(pilot, lambda: "LINK OK" in text_of(app, "#link"), "link OK")
         assert ROBOT in text_of(app, "#link") and "you (op-a)" in text_of(app, "#link")
         assert text_of(app, "#banner") == "IDLE"
+        assert fmt.OPEN_LOOPBACK_TEXT not in text_of(app, "#link")  # a secured link says nothing
+
+
+async def test_an_open_loopback_link_says_anyone_on_this_machine_may_command(zenoh_pair, robot):
+    app = app_on(zenoh_pair, open_loopback=True)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: "LINK OK" in text_of(app, "#link"), "link OK")
+        assert "open loopback: anyone on this machine may command" in text_of(app, "#link")
 
 
 async def test_abort_key_works_while_the_pitch_field_has_focus(zenoh_pair, robot):

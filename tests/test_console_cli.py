@@ -6,7 +6,9 @@ import pytest
 
 from console.cli import default_operator, initial_form
 from shared.cli import main
-from shared.messages import ID_PATTERN
+from shared import keys
+from shared.security import policy
+from shared.zenoh_config import load_config_file, make_config
 
 
 def test_help_names_the_flags(capsys):
@@ -20,6 +22,7 @@ def test_help_names_the_flags(capsys):
 
 @pytest.mark.parametrize("args, words", [
     (["--operator", "bad id!"], "--operator 'bad id!' is not allowed"),
+    (["--operator", "me@host"], "--operator 'me@host' is not allowed"),  # no '@' in a key chunk
     (["--robot-id", "a/b"], "--robot-id"),
     (["--stairs", "no-such-stairs"], "no-such-stairs"),
     (["--robot", "no-such-robot"], "no-such-robot"),
@@ -30,9 +33,22 @@ def test_bad_input_is_one_line_and_exit_2(capsys, args, words):
     assert len(err.splitlines()) == 1 and words in err and "Traceback" not in err
 
 
-def test_the_default_operator_id_is_a_valid_id_and_an_observer_gets_its_own():
+def test_the_default_operator_is_a_valid_key_name_and_an_observer_gets_its_own():
     me, watcher = default_operator(), default_operator(observer=True)
-    assert ID_PATTERN.fullmatch(me) and ID_PATTERN.fullmatch(watcher) and me != watcher
+    assert keys.check_name(me) and keys.check_name(watcher) and me != watcher  # it goes into the keys
+
+
+def test_with_a_certificate_the_default_operator_is_its_name(tmp_path):
+    assert main(["keys", "init", str(tmp_path / "k"), "--robot", "r1", "--operator", "alice"]) == 0
+    config = load_config_file(tmp_path / "k" / "alice.json5")
+    assert default_operator(False, config) == "alice"  # the only name the router lets it use
+
+
+def test_open_loopback_is_what_the_console_warns_of(tmp_path):
+    assert main(["keys", "init", str(tmp_path / "k"), "--robot", "r1", "--operator", "alice"]) == 0
+    assert policy.open_loopback(None)  # this machine's loopback defaults
+    assert policy.open_loopback(make_config(connect_ports=[7448]))
+    assert not policy.open_loopback(load_config_file(tmp_path / "k" / "alice.json5"))  # tls, mTLS
 
 
 def test_a_stair_profile_fills_the_form_in_degrees_and_millimetres():

@@ -56,7 +56,7 @@ class LiveRobot:
         self.agent.wait_for_line(r"ready", READY_S)
         self.check = self.session()  # the test's own view of the robot
         assert wait_for_token(self.check, keys.alive(robot_id), WAIT_S)
-        assert wait_for_queryable(self.check, keys.command(robot_id, "abort"), WAIT_S)
+        assert wait_for_queryable(self.check, keys.operator_command(robot_id, "abort", "op-check"), WAIT_S)
 
     def _start(self, what: str, *args: str, log_dir) -> ChildProcess:
         argv = realtime_prefix() + stairpilot_argv(what, "--robot-id", self.robot_id, "--zenoh-port", str(self.port), *args)

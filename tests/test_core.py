@@ -70,12 +70,12 @@ class Rig:
 
     def cmd(self, cls, **kw):
         self.n += 1
-        return cls(request_id=f"r{self.n}", operator_id=kw.pop("operator_id", OP), **kw)
+        return cls(request_id=f"r{self.n}", operator_id=kw.pop("operator_id", OP), session_id="s1", seq=self.n, **kw)
 
     def tick(self, *commands, frame_ok=True, nan=False, manual=None, overrun=False) -> m.ActuatorCommand:
         self.k += 1
         t = self.t
-        beats = (m.Heartbeat(operator_id=OP, seq=self.k, stamp_s=t),) if self.beating and self.k % 20 == 0 else ()
+        beats = (m.Heartbeat(operator_id=OP, session_id="s1", seq=self.k, stamp_s=t),) if self.beating and self.k % 20 == 0 else ()
         f = frame(t, nan) if frame_ok else None
         out = self.core.step(f, OperatorInputs(tuple(commands), beats, manual, "rig"), t, loop_overrun=overrun)
         if self.follow and math.isfinite(out.flipper_front_rad) and math.isfinite(out.flipper_rear_rad):
@@ -337,7 +337,7 @@ def test_armed_but_not_started_disarms_after_the_auto_disarm_time():
 
 
 def sp(deadman=True, speed=0.2, yaw=0.0, front=0.5, rear=0.0, operator_id=OP):
-    return m.ManualSetpoint(operator_id=operator_id, seq=0, deadman=deadman, speed_mps=speed, yaw_rate_radps=yaw,
+    return m.ManualSetpoint(operator_id=operator_id, session_id="s1", seq=0, deadman=deadman, speed_mps=speed, yaw_rate_radps=yaw,
                             flipper_front_rate_radps=front, flipper_rear_rate_radps=rear)
 
 

@@ -12,6 +12,8 @@ import zenoh
 from shared import messages as m
 from shared.wire import WireError, decode, decode_command, decode_json, encode, encode_json
 
+SESSION = "9f3c2a7e5b1d4c8fa0e6b2d4c6a8e0f1"  # a client session id (shared.client: uuid4 hex)
+
 SAMPLES: dict[type, msgspec.Struct] = {
     m.SensorFrame: m.SensorFrame(
         seq=7, stamp_s=1.25, accel_mps2=(0.1, -0.2, 9.81), gyro_radps=(0.0, 0.01, -0.02),
@@ -34,17 +36,18 @@ SAMPLES: dict[type, msgspec.Struct] = {
         text="operator abort", code="abort",
     ),
     m.SetStairs: m.SetStairs(
-        request_id="r-1", operator_id="alice", incline_rad=0.52, pitch_m=0.2, steps=4
+        request_id="r-1", operator_id="alice", session_id=SESSION, seq=1, incline_rad=0.52, pitch_m=0.2, steps=4
     ),
-    m.Arm: m.Arm(request_id="r-2", operator_id="alice", direction=m.Direction.DESCEND),
-    m.ManualOverride: m.ManualOverride(request_id="r-3", operator_id="alice", enable=True),
+    m.Arm: m.Arm(request_id="r-2", operator_id="alice", session_id=SESSION, seq=2, direction=m.Direction.DESCEND),
+    m.ManualOverride: m.ManualOverride(request_id="r-3", operator_id="alice", session_id=SESSION, seq=3,
+                                       enable=True),
     m.Ack: m.Ack(
         request_id="r-1", command="set_stairs", accepted=True, code=m.RefusalCode.NONE, text="ok",
         plan=m.PlanPreview(feasible=True, reasons=[], values={"theta_f_rad": 0.4, "h_m": 0.05}),
     ),
-    m.Heartbeat: m.Heartbeat(operator_id="alice", seq=9, stamp_s=12.5),
+    m.Heartbeat: m.Heartbeat(operator_id="alice", session_id=SESSION, seq=9, stamp_s=12.5),
     m.ManualSetpoint: m.ManualSetpoint(
-        operator_id="alice", seq=1, deadman=True, speed_mps=0.1, yaw_rate_radps=0.0,
+        operator_id="alice", session_id=SESSION, seq=10, deadman=True, speed_mps=0.1, yaw_rate_radps=0.0,
         flipper_front_rate_radps=0.2, flipper_rear_rate_radps=-0.2,
     ),
 }
@@ -87,7 +90,7 @@ def test_commands_decode_to_their_own_class_through_the_union():
     for type_ in (m.SetStairs, m.Arm, m.ManualOverride):
         back = decode_command(encode(SAMPLES[type_]))
         assert type(back) is type_ and back == SAMPLES[type_]
-    start = m.Start(request_id="r-9", operator_id="bob")
+    start = m.Start(request_id="r-9", operator_id="bob", session_id=SESSION, seq=0)
     assert decode_command(encode(start)) == start
     assert msgspec.msgpack.decode(encode(SAMPLES[m.Arm]))["command"] == "arm"  # the tag is on the wire
 
@@ -320,10 +323,10 @@ def test_steps_passed_may_not_be_negative():
     assert "`$.steps_passed`" in refused(with_field(m.Telemetry, steps_passed=-1), m.Telemetry, "invalid")
 
 
-@pytest.mark.parametrize("schema", [0, 2, 99])
+@pytest.mark.parametrize("schema", [0, 1, 3, 99])  # 1: before session ids and command seqs
 def test_another_schema_version_is_refused(schema):
     text = refused(with_field(m.SensorFrame, schema=schema), m.SensorFrame, "version")
-    assert f"schema version {schema} is not supported; this build speaks version 1" in text
+    assert f"schema version {schema} is not supported; this build speaks version {m.SCHEMA_VERSION}" in text
 
 
 def test_schema_of_the_wrong_type_is_refused():

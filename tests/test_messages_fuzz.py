@@ -23,7 +23,8 @@ from shared.wire import WireError, decode, decode_command, decode_json, encode, 
 # so that a decoder that accepts something the document forbids fails a test.
 ID_RE = re.compile(r"[A-Za-z0-9_.@-]{1,64}")
 INT64_MAX = 2**63 - 1
-ID_FIELDS = {"robot_id", "operator_id", "request_id", "controller"}
+SCHEMA = 2  # the wire schema version docs/messages.md names
+ID_FIELDS = {"robot_id", "operator_id", "request_id", "session_id", "controller"}
 EMPTY_ID_OK = {("Telemetry", "controller"), ("Ack", "request_id")}
 
 ids = st.from_regex(r"[A-Za-z0-9_.@-]{1,64}", fullmatch=True)
@@ -111,7 +112,7 @@ def assert_obeys_the_rules(msg: Any) -> None:
     """What docs/messages.md promises of every message a decoder returns."""
     cls = type(msg)
     assert cls in CONCRETE_TYPES
-    assert msg.schema == 1
+    assert msg.schema == SCHEMA
     for name in msgspec.structs.asdict(msg):
         value = getattr(msg, name)
         if name in ID_FIELDS:

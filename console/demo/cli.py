@@ -171,7 +171,7 @@ def _console(session, nodes: DemoNodes, gate: SignalGate, robot: profiles.RobotP
 
     _start(nodes, session, "ascend")
     app = make_app(session, nodes.robot_id, default_operator(), False, robot=robot,
-                   initial_form=initial_form(stairs_name))
+                   initial_form=initial_form(stairs_name), open_loopback=True)  # the demo: loopback, no TLS
     gate.app = app
     try:
         app.run()

@@ -28,6 +28,7 @@ from shared.zenoh_config import PORT_ENV
 
 READY_TIMEOUT_S = 60.0  # a cold start (imports, profile load, zenoh) takes 1-3 s; CI machines are slower
 STOP_TIMEOUT_S = 5.0  # SIGTERM grace per child before SIGKILL
+READINESS_NAME = "launcher"  # the operator name in the abort key whose queryable says the agent is up
 AT_REST = frozenset({Phase.IDLE, Phase.COMPLETED})
 
 
@@ -77,7 +78,8 @@ class DemoNodes:
             "agent", "--robot", self.robot, "--robot-id", self.robot_id, "--zenoh-port", str(self.port))])
         self.agent.wait_until(lambda: wait_for_token(session, keys.alive(self.robot_id), 0.2), READY_TIMEOUT_S,
                               what="discoverable")
-        self.agent.wait_until(lambda: wait_for_queryable(session, keys.command(self.robot_id, "abort"), 0.2),
+        abort_key = keys.operator_command(self.robot_id, "abort", READINESS_NAME)  # any name: the agent serves all
+        self.agent.wait_until(lambda: wait_for_queryable(session, abort_key, 0.2),
                               READY_TIMEOUT_S, what="answering commands")
         return self.agent
 

@@ -47,5 +47,7 @@ class LinkBar(Panel):
             t.append(f" OBSERVER {v.operator_id} ", "bold black on yellow")
         else:
             t.append(f"operator {v.operator_id}")
+        if v.open_loopback:
+            t.append(f"  │ {fmt.OPEN_LOOPBACK_TEXT}", "yellow")
         self.set_class(v.link is Link.STALE, "-stale")
         self.put(t)

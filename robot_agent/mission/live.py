@@ -47,7 +47,6 @@ from robot_agent.mission.judge import FailureSeen, MissionJudge
 from shared.rerun_target import RERUN_CHOICES, parse_rerun
 from shared import keys
 from shared.client import HeartbeatPacer, StairpilotClient
-from shared.discovery import wait_for_queryable
 from shared.errors import UserError
 from shared.messages import Direction, EventKind, GroundTruthFailure, Phase, SupervisorState, WireError
 from shared.proc import ChildProcess, stairpilot_argv
@@ -253,7 +252,7 @@ def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfi
 
 def wait_for_link(session: zenoh.Session, client: StairpilotClient, robot_id: str) -> None:
     """Until the agent serves commands and its telemetry shows fresh sensor frames; UserError if not."""
-    if not wait_for_queryable(session, keys.command(robot_id, "abort"), LINK_TIMEOUT_S):
+    if not client.wait_until_served(LINK_TIMEOUT_S):
         raise UserError(f"no agent serves robot {robot_id!r} (nothing answers on its command keys)")
     deadline = time.monotonic() + LINK_TIMEOUT_S
     while time.monotonic() < deadline:

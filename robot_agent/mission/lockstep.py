@@ -41,6 +41,7 @@ HEARTBEAT_PERIOD_S = 0.1
 # Initial heading error, uniform within ± this (deg) per noise preset.
 HEADING_SPREAD_DEG = {"none": 0.0, "default": 5.0, "harsh": 8.0}
 OPERATOR_ID = "operator"
+SCRIPT_SESSION = "lockstep-script"  # the session id of the scripted operator's messages
 ROBOT_ID = "sim"
 TRUTH_EVERY = 4  # sample roll and heading truth every 4 ticks (50 Hz): they change slowly
 
@@ -93,14 +94,22 @@ class ScriptStep:
 
 def default_script(stairs: StairProfile, direction: Direction, operator_id: str = OPERATOR_ID,
                    start_s: float = 1.0) -> tuple[ScriptStep, ...]:
-    """Take control and set the stairs at 0 s, arm at half ``start_s``, start at ``start_s``."""
-    rid = iter(f"{operator_id}-{i}" for i in range(1000))
+    """Take control and set the stairs at 0 s, arm at half ``start_s``, start at ``start_s``.
+
+    The commands carry the session :data:`SCRIPT_SESSION` and seqs 0, 1, ...; a live
+    run's client stamps its own session and seq on each (shared.client)."""
+    n = iter(range(1000))
+
+    def ids() -> dict[str, object]:
+        i = next(n)
+        return {"request_id": f"{operator_id}-{i}", "operator_id": operator_id, "session_id": SCRIPT_SESSION,
+                "seq": i}
+
     return (
-        ScriptStep(0.0, m.TakeControl(request_id=next(rid), operator_id=operator_id)),
-        ScriptStep(0.0, m.SetStairs(request_id=next(rid), operator_id=operator_id, incline_rad=stairs.incline,
-                                    pitch_m=stairs.pitch, steps=stairs.steps)),
-        ScriptStep(start_s / 2.0, m.Arm(request_id=next(rid), operator_id=operator_id, direction=direction)),
-        ScriptStep(start_s, m.Start(request_id=next(rid), operator_id=operator_id)),
+        ScriptStep(0.0, m.TakeControl(**ids())),
+        ScriptStep(0.0, m.SetStairs(**ids(), incline_rad=stairs.incline, pitch_m=stairs.pitch, steps=stairs.steps)),
+        ScriptStep(start_s / 2.0, m.Arm(**ids(), direction=direction)),
+        ScriptStep(start_s, m.Start(**ids())),
     )
 
 
@@ -109,7 +118,8 @@ class ScriptedOperator:
 
     def __init__(self, script: Sequence[ScriptStep], faults: Sequence[Fault], operator_id: str,
                  robot_id: str) -> None:
-        steps = list(script) + [ScriptStep(f.t_s, m.Abort(request_id=f"abort-{i}", operator_id=operator_id))
+        steps = list(script) + [ScriptStep(f.t_s, m.Abort(request_id=f"abort-{i}", operator_id=operator_id,
+                                                          session_id=SCRIPT_SESSION, seq=1000 + i))
                                 for i, f in enumerate(faults) if isinstance(f, AbortAt)]
         self.pending = sorted(steps, key=lambda s: s.t_s)
         stops = [f.t_s for f in faults if isinstance(f, HeartbeatStop)]
@@ -125,7 +135,8 @@ class ScriptedOperator:
             due.append(self.pending.pop(0).command)
         beats: tuple[m.Heartbeat, ...] = ()
         if t + eps >= self.next_beat and t < self.heartbeat_stop - eps:
-            beats = (m.Heartbeat(operator_id=self.operator_id, seq=self.beats, stamp_s=t),)
+            beats = (m.Heartbeat(operator_id=self.operator_id, session_id=SCRIPT_SESSION, seq=self.beats,
+                                 stamp_s=t),)
             self.beats += 1
             self.next_beat += HEARTBEAT_PERIOD_S
         if not due and not beats:

@@ -31,7 +31,9 @@ from typing import TYPE_CHECKING, Any
 import zenoh
 
 from robot_agent.node.inbox import (
+    IdentityRefused,
     InputCounts,
+    command_name_of,
     newest_manual,
     read_command,
     read_heartbeat,
@@ -129,9 +131,12 @@ class AgentNode:
         self._declared = [
             self._pub_actuators, self._pub_telemetry, self._pub_events,
             s.declare_subscriber(keys.sensors(rid), self._on_frame),
-            s.declare_subscriber(keys.heartbeat(rid), lambda smp: self._beats.put(smp.payload.to_bytes())),
-            s.declare_subscriber(keys.manual(rid), lambda smp: self._manual.put(smp.payload.to_bytes())),
-            s.declare_queryable(keys.all_commands(rid), self._on_query, complete=True),
+            # operator-bound keys: the operator is the name in the key (robot_agent.node.inbox)
+            s.declare_subscriber(keys.any_operator_heartbeat(rid),
+                                 lambda smp: self._beats.put((str(smp.key_expr), smp.payload.to_bytes()))),
+            s.declare_subscriber(keys.any_operator_manual(rid),
+                                 lambda smp: self._manual.put((str(smp.key_expr), smp.payload.to_bytes()))),
+            s.declare_queryable(keys.any_operator_command(rid), self._on_query, complete=True),
         ]
         # declared last: a client that sees the token finds every key served
         self._token = s.liveliness().declare_token(keys.alive(rid))
@@ -143,7 +148,7 @@ class AgentNode:
 
     def _on_query(self, query: zenoh.Query) -> None:  # zenoh thread: enqueue only (kept until replied)
         self._queries.put(query)
-        if str(query.key_expr).endswith("/abort"):
+        if command_name_of(str(query.key_expr)) == "abort":
             self._urgent.set()
 
     def close(self) -> None:
@@ -191,17 +196,27 @@ class AgentNode:
                 self._align_to_s = arrived_s  # the first frame after a silence sets the tick phase
             self._last_arrival_s = arrived_s
         beats: list[m.Heartbeat] = []
-        for payload in self._beats.drain():
+        for key_expr, payload in self._beats.drain():
             try:
-                beats.append(read_heartbeat(payload))
+                hb = read_heartbeat(key_expr, payload)
             except WireError:
                 c.heartbeats_dropped += 1
+                continue
+            except IdentityRefused:
+                c.heartbeats_refused += 1
+                continue
+            beats.append(hb)
         setpoints: list[m.ManualSetpoint] = []
-        for payload in self._manual.drain():
+        for key_expr, payload in self._manual.drain():
             try:
-                setpoints.append(read_manual(payload))
+                sp = read_manual(key_expr, payload)
             except WireError:
                 c.manual_dropped += 1
+                continue
+            except IdentityRefused:
+                c.manual_refused += 1
+                continue
+            setpoints.append(sp)
         c.sensor_frames += len(frames)
         c.heartbeats += len(beats)
         c.manual += len(setpoints)
@@ -300,7 +315,9 @@ class AgentNode:
         text = (f"inputs dropped since the agent started: {c.sensor_dropped} undecodable sensor frames, "
                 f"{self._sensors.dropped} frames overflowed, {c.heartbeats_dropped} heartbeats, "
                 f"{c.manual_dropped} manual setpoints, {c.commands_refused} commands refused unread, "
-                f"{self._queries.dropped} command queries overflowed; {self.missed_deadlines} missed deadlines")
+                f"{self._queries.dropped} command queries overflowed; in another operator's name or on a "
+                f"wildcard key: {c.heartbeats_refused} heartbeats, {c.manual_refused} setpoints; "
+                f"{self.missed_deadlines} missed deadlines")
         self.core.info(text)  # the core's event seq: clients see no gap
         self.say(text)
 
@@ -363,8 +380,9 @@ class AgentNode:
             "frame_age_p50_s": self.frame_age.quantile(0.5), "frame_age_p99_s": self.frame_age.quantile(0.99),
             "frames": c["sensor_frames"], "frames_non_finite": c["sensor_nonfinite"],
             "frames_dropped": c["sensor_dropped"], "heartbeats": c["heartbeats"],
-            "heartbeats_dropped": c["heartbeats_dropped"], "manual": c["manual"],
-            "manual_dropped": c["manual_dropped"], "commands": c["commands"],
+            "heartbeats_dropped": c["heartbeats_dropped"], "heartbeats_refused": c["heartbeats_refused"],
+            "manual": c["manual"], "manual_dropped": c["manual_dropped"], "manual_refused": c["manual_refused"],
+            "commands": c["commands"],
             "commands_refused_unread": c["commands_refused"], "queries_dropped": self._queries.dropped,
             "actuator_commands_not_sent": self.actuator_unsent,
             "rerun_records_dropped": self.logger.dropped if self.logger is not None else 0,
@@ -409,7 +427,7 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
                              actuator_congestion=actuator_congestion, logger=logger).open()
             where = f"; rerun recording {recording_id} ({rerun.kind} {rerun.where})".rstrip() if logger else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} at {robot.supervisor.control_rate:g} Hz; "
-                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.all_commands(robot_id)}{where}")
+                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.any_operator_command(robot_id)}{where}")
             try:
                 report = node.run(stop, on_ready=lambda: _say(ready))
             finally:

@@ -142,6 +142,31 @@ def problems(config: zenoh.Config | Mapping[str, Any]) -> list[str]:
     return found
 
 
+def open_loopback(config: zenoh.Config | Mapping[str, Any] | None) -> bool:
+    """True when ``config`` (None: this machine's loopback defaults) is an open loopback set-up:
+    every endpoint on loopback and no mutual TLS, so any process on this machine can connect
+    and send in any name. What the console's status line warns about (the demo)."""
+    if config is None:
+        return True
+    get = _getter(config)
+    mode = get("mode") or "peer"
+    endpoints = (_flatten(_for_mode(get("listen/endpoints"), mode, DEFAULT_LISTEN.get(mode, [])))
+                 + _flatten(_for_mode(get("connect/endpoints"), mode, [])))
+    if not all(is_loopback(e) for e in endpoints):
+        return False
+    tls = get("transport/link/tls") or {}
+    mutual = tls.get("enable_mtls") is True and bool(tls.get("root_ca_certificate"))
+    return not (mutual and endpoints and all(split_endpoint(e)[0] == TLS for e in endpoints))
+
+
+def certificate_path(config: zenoh.Config | Mapping[str, Any] | None) -> str | None:
+    """The client certificate ``config`` connects with (``transport/link/tls/connect_certificate``)."""
+    if config is None:
+        return None
+    value = _getter(config)("transport/link/tls/connect_certificate")
+    return str(value) if value else None
+
+
 def check_endpoints(config: zenoh.Config | Mapping[str, Any], insecure: bool = False) -> str | None:
     """None when ``config`` is safe to open; otherwise raise InsecureConfig (one line saying
     what is missing), or with ``insecure`` return that line as a warning."""
