@@ -42,6 +42,7 @@ from robot_agent.node.inbox import (
     refusal,
     split_frames,
 )
+from robot_agent.node.replay import ReplayGuard, Stream
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
 from robot_agent.estimation.estimator import frame_is_finite
 from shared.rerun_target import RerunTarget
@@ -95,6 +96,7 @@ class AgentNode:
         self.telemetry_every = max(1, round(robot.supervisor.control_rate / telemetry_rate_hz))
         self._actuator_congestion = CONGESTION[actuator_congestion]
         self.counts = InputCounts()
+        self.replays = ReplayGuard()  # operator inputs a client session already sent are refused
         self._sensors, self._beats, self._manual = (HandoverQueue(SENSOR_QUEUE_LENGTH),
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH),
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH))
@@ -205,7 +207,8 @@ class AgentNode:
             except IdentityRefused:
                 c.heartbeats_refused += 1
                 continue
-            beats.append(hb)
+            if self.replays.admit_beat(hb) is None:  # one that does not advance refreshes nothing
+                beats.append(hb)
         setpoints: list[m.ManualSetpoint] = []
         for key_expr, payload in self._manual.drain():
             try:
@@ -216,7 +219,8 @@ class AgentNode:
             except IdentityRefused:
                 c.manual_refused += 1
                 continue
-            setpoints.append(sp)
+            if self.replays.admit_manual(sp) is None:
+                setpoints.append(sp)
         c.sensor_frames += len(frames)
         c.heartbeats += len(beats)
         c.manual += len(setpoints)
@@ -227,6 +231,8 @@ class AgentNode:
         for query in self._queries.drain():
             payload = query.payload
             read = read_command(str(query.key_expr), payload.to_bytes() if payload is not None else None)
+            if not isinstance(read, m.Ack) and (replayed := self.replays.admit_command(read)) is not None:
+                read = refusal(read.request_id, type(read).__struct_config__.tag, *replayed)
             if isinstance(read, m.Ack):
                 self.counts.commands_refused += 1
                 self._reply(query, read)
@@ -307,7 +313,9 @@ class AgentNode:
     def _maybe_info(self, now: float) -> None:
         """A periodic info event when inputs were dropped since the last one (there is no
         telemetry field for it); the same line on stderr."""
-        dropped = self.counts.dropped_total() + self._queries.dropped + self._sensors.dropped
+        replays = self.replays.refused
+        dropped = (self.counts.dropped_total() + self._queries.dropped + self._sensors.dropped
+                   + self.replays.refused_total)
         if now < self._info_next_s or dropped == self._info_reported:
             return
         self._info_next_s, self._info_reported = now + INFO_PERIOD_S, dropped
@@ -316,7 +324,9 @@ class AgentNode:
                 f"{self._sensors.dropped} frames overflowed, {c.heartbeats_dropped} heartbeats, "
                 f"{c.manual_dropped} manual setpoints, {c.commands_refused} commands refused unread, "
                 f"{self._queries.dropped} command queries overflowed; in another operator's name or on a "
-                f"wildcard key: {c.heartbeats_refused} heartbeats, {c.manual_refused} setpoints; "
+                f"wildcard key: {c.heartbeats_refused} heartbeats, {c.manual_refused} setpoints; replayed: "
+                f"{replays[Stream.HEARTBEAT]} heartbeats, {replays[Stream.MANUAL]} setpoints, "
+                f"{replays[Stream.COMMAND] + replays[Stream.ABORT]} commands; "
                 f"{self.missed_deadlines} missed deadlines")
         self.core.info(text)  # the core's event seq: clients see no gap
         self.say(text)
@@ -382,7 +392,7 @@ class AgentNode:
             "frames_dropped": c["sensor_dropped"], "heartbeats": c["heartbeats"],
             "heartbeats_dropped": c["heartbeats_dropped"], "heartbeats_refused": c["heartbeats_refused"],
             "manual": c["manual"], "manual_dropped": c["manual_dropped"], "manual_refused": c["manual_refused"],
-            "commands": c["commands"],
+            "replays_refused": self.replays.refused_total, "commands": c["commands"],
             "commands_refused_unread": c["commands_refused"], "queries_dropped": self._queries.dropped,
             "actuator_commands_not_sent": self.actuator_unsent,
             "rerun_records_dropped": self.logger.dropped if self.logger is not None else 0,
