@@ -93,7 +93,9 @@ class AgentCore:
     # ------------------------------------------------------------ the tick
 
     def step(self, frame: m.SensorFrame | None, inputs: OperatorInputs = NO_INPUTS, t: float = 0.0,
-             *, loop_overrun: bool = False) -> ActuatorCommand:
+             *, loop_overrun: bool = False, untrusted_sensor: str = "") -> ActuatorCommand:
+        """One tick (the module doc). ``untrusted_sensor``: "" or why the edge just refused
+        sensor frames as not the driver's stream (the supervisor holds, untrusted_sensor_stream)."""
         self.acks, self.events = [], []
         self.t_s = t
         if inputs.robot_id is not None:
@@ -118,7 +120,7 @@ class AgentCore:
         abort = False
         for c in inputs.commands:
             abort = abort or isinstance(c, m.Abort)
-        sup_in = self._supervisor_inputs(st.fsm, a, est, t, abort, loop_overrun)
+        sup_in = self._supervisor_inputs(st.fsm, a, est, t, abort, loop_overrun, untrusted_sensor)
         before = st.supervisor
         sup = supervise(before, sup_in, self.limits)
         st = commands.AgentState(st.fsm, sup, a, st.stairs, st.course, st.plans)
@@ -148,7 +150,7 @@ class AgentCore:
         return self._output(st, est, t)
 
     def _supervisor_inputs(self, f: fsm.FsmState, a: auth.Authority, est: Estimate, t: float, abort: bool,
-                           overrun: bool) -> SupervisorInputs:
+                           overrun: bool, untrusted_sensor: str = "") -> SupervisorInputs:
         refs = self.refs
         return SupervisorInputs(
             t_s=t,
@@ -165,6 +167,7 @@ class AgentCore:
             armed_or_moving=f.phase not in fsm.AT_REST_PHASES,
             abort_requested=abort,
             loop_overrun=overrun,
+            untrusted_sensor=untrusted_sensor,
         )
 
     def _on_hold(self, before, st: commands.AgentState, est: Estimate) -> commands.AgentState:

@@ -97,6 +97,9 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     A flipper reference of None means no target is commanded (not checked).
     ``estimate_valid`` is the estimator's own flag; an invalid estimate while
     armed or moving is missing data (held as sensor_nonfinite).
+    ``untrusted_sensor`` is "" or why the edge refused sensor frames as not the
+    driver's stream just now (robot_agent.node.sensor_guard): held at once as
+    untrusted_sensor_stream, and a reset is refused while it is set.
     """
 
     t_s: float
@@ -113,6 +116,7 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     armed_or_moving: bool = False
     abort_requested: bool = False
     loop_overrun: bool = False
+    untrusted_sensor: str = ""
 
 
 class HoldCommand(msgspec.Struct, frozen=True):
@@ -188,6 +192,8 @@ def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits) -> d
     i, t = inputs, inputs.t_s
     if i.abort_requested:
         out[HoldReason.ABORT] = "operator abort"
+    if i.untrusted_sensor:
+        out[HoldReason.UNTRUSTED_SENSOR_STREAM] = i.untrusted_sensor
     if not i.frame_finite:
         out[HoldReason.SENSOR_NONFINITE] = "the newest sensor frame holds a NaN or infinite value"
     elif not _finite(i.pitch_rad, i.roll_rad, i.flipper_front_meas_rad, i.flipper_rear_meas_rad,
@@ -335,7 +341,7 @@ def reset_refusal(state: SupervisorState, inputs: SupervisorInputs,
     text = "reset refused while a cause persists: " + "; ".join(
         f"{r.value} ({causes[r]})" for r in ordered)
     top = ordered[0]
-    if top in (HoldReason.SENSOR_STALE, HoldReason.SENSOR_NONFINITE):
+    if top in (HoldReason.UNTRUSTED_SENSOR_STREAM, HoldReason.SENSOR_STALE, HoldReason.SENSOR_NONFINITE):
         return code.SENSORS_STALE, text
     if top is HoldReason.ATTITUDE_LIMIT:
         return code.NOT_LEVEL, text

@@ -43,6 +43,7 @@ from robot_agent.node.inbox import (
     split_frames,
 )
 from robot_agent.node.replay import ReplayGuard, Stream
+from robot_agent.node.sensor_guard import SensorStreamGuard
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
 from robot_agent.estimation.estimator import frame_is_finite
 from shared.rerun_target import RerunTarget
@@ -97,6 +98,8 @@ class AgentNode:
         self._actuator_congestion = CONGESTION[actuator_congestion]
         self.counts = InputCounts()
         self.replays = ReplayGuard()  # operator inputs a client session already sent are refused
+        self.sensor_guard = SensorStreamGuard(robot.imu.rate)  # frames that go back or run ahead are refused
+        self._log_untrusted = RateLimiter(LOG_INTERVAL_S)
         self._sensors, self._beats, self._manual = (HandoverQueue(SENSOR_QUEUE_LENGTH),
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH),
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH))
@@ -190,10 +193,22 @@ class AgentNode:
         frames: list[m.SensorFrame] = []
         for arrived_s, payload in self._sensors.drain():
             try:
-                frames.append(read_sensor_frame(payload))
+                frame = read_sensor_frame(payload)
             except WireError:
                 c.sensor_dropped += 1
                 continue
+            verdict = self.sensor_guard.admit(frame, arrived_s)
+            if not verdict.trusted:  # never reaches the estimator; the supervisor holds
+                c.sensor_untrusted += 1
+                if (held := self._log_untrusted.admit(arrived_s)) is not None:
+                    more = f" ({held} more since the last line)" if held else ""
+                    self.say(f"sensor frame refused as not the driver's stream: {verdict.why}{more}")
+                continue
+            if verdict.new_stream:  # a restarted driver: its stamps start again below the old ones
+                self.core.estimator.reset()
+                self.say("sensor frames resumed as a new stream (no trusted frame for "
+                         f"{self.sensor_guard.reanchor_s:g} s): the estimator starts afresh")
+            frames.append(frame)
             if self._last_arrival_s is None or arrived_s - self._last_arrival_s > SILENCE_PERIODS * self.period_s:
                 self._align_to_s = arrived_s  # the first frame after a silence sets the tick phase
             self._last_arrival_s = arrived_s
@@ -260,7 +275,8 @@ class AgentNode:
         holder = core.state.authority.holder
         inputs = OperatorInputs(commands=tuple(cmd for _q, cmd in pending), heartbeats=beats,
                                 manual=newest_manual(setpoints, holder), robot_id=self.robot_id)
-        command = core.step(frame, inputs, now, loop_overrun=overrun)
+        command = core.step(frame, inputs, now, loop_overrun=overrun,
+                            untrusted_sensor=self.sensor_guard.untrusted(now))
         self._put_actuator(command)
         for (query, cmd), ack in zip(pending, core.acks):
             self._reply(query, ack if ack.request_id == cmd.request_id else _mismatch(cmd, ack))
@@ -321,6 +337,7 @@ class AgentNode:
         self._info_next_s, self._info_reported = now + INFO_PERIOD_S, dropped
         c = self.counts
         text = (f"inputs dropped since the agent started: {c.sensor_dropped} undecodable sensor frames, "
+                f"{c.sensor_untrusted} refused as not the driver's stream, "
                 f"{self._sensors.dropped} frames overflowed, {c.heartbeats_dropped} heartbeats, "
                 f"{c.manual_dropped} manual setpoints, {c.commands_refused} commands refused unread, "
                 f"{self._queries.dropped} command queries overflowed; in another operator's name or on a "
@@ -389,7 +406,8 @@ class AgentNode:
             "abort_steps": self.urgent_steps,
             "frame_age_p50_s": self.frame_age.quantile(0.5), "frame_age_p99_s": self.frame_age.quantile(0.99),
             "frames": c["sensor_frames"], "frames_non_finite": c["sensor_nonfinite"],
-            "frames_dropped": c["sensor_dropped"], "heartbeats": c["heartbeats"],
+            "frames_dropped": c["sensor_dropped"], "frames_untrusted": c["sensor_untrusted"],
+            "heartbeats": c["heartbeats"],
             "heartbeats_dropped": c["heartbeats_dropped"], "heartbeats_refused": c["heartbeats_refused"],
             "manual": c["manual"], "manual_dropped": c["manual_dropped"], "manual_refused": c["manual_refused"],
             "replays_refused": self.replays.refused_total, "commands": c["commands"],

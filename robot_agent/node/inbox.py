@@ -56,6 +56,7 @@ class InputCounts:
     sensor_frames: int = 0  # decoded and handed to the core
     sensor_nonfinite: int = 0  # of those, with a NaN or infinite reading (the supervisor holds)
     sensor_dropped: int = 0  # undecodable: dropped
+    sensor_untrusted: int = 0  # refused as not the driver's stream (robot_agent.node.sensor_guard)
     heartbeats: int = 0
     heartbeats_dropped: int = 0  # undecodable
     heartbeats_refused: int = 0  # another operator's name, or a wildcard key
@@ -66,7 +67,7 @@ class InputCounts:
     commands_refused: int = 0  # refused here: malformed, wrong key, unknown command, identity mismatch
 
     def dropped_total(self) -> int:
-        return (self.sensor_dropped + self.heartbeats_dropped + self.heartbeats_refused + self.manual_dropped
+        return (self.sensor_dropped + self.sensor_untrusted + self.heartbeats_dropped + self.heartbeats_refused + self.manual_dropped
                 + self.manual_refused + self.commands_refused)
 
     def as_dict(self) -> dict[str, int]:
