@@ -157,6 +157,32 @@ def any_operator_command(robot_id: str) -> str:
     return key(robot_id, f"{COMMAND}/*/*")
 
 
+AGENT_PAIRING = "hw/agent"  # liveliness: stairpilot/<id>/hw/agent/<key id>, the agent's signing key
+KEY_ID_PATTERN = re.compile(r"^[0-9a-f]{64}$")  # an Ed25519 public key, hex
+
+
+def agent_pairing(robot_id: str, key_id: str) -> str:
+    """``stairpilot/<id>/hw/agent/<key id>``: the liveliness token by which an agent offers its
+    drivers the public key its actuator commands are signed with (shared.security.hwlink).
+    Under ``hw/``: robot-local, denied at the router."""
+    if not isinstance(key_id, str) or not KEY_ID_PATTERN.match(key_id):
+        raise ValueError(f"key id {key_id!r} is not allowed; use 64 lowercase hex digits")
+    return key(robot_id, f"{AGENT_PAIRING}/{key_id}")
+
+
+def any_agent_pairing(robot_id: str) -> str:
+    """What a driver watches (liveliness, with history): every agent's pairing token for its robot."""
+    return key(robot_id, f"{AGENT_PAIRING}/*")
+
+
+def pairing_key_id_of(key_expr: str) -> str | None:
+    """The key id in a pairing token's key, or None when the key is not one (or not concrete)."""
+    parts = str(key_expr).split("/")
+    if len(parts) != 5 or robot_id_of(key_expr) is None or "/".join(parts[2:4]) != AGENT_PAIRING:
+        return None
+    return parts[4] if KEY_ID_PATTERN.match(parts[4]) else None
+
+
 def hardware(robot_id: str) -> str:
     """``stairpilot/<id>/hw/**``: every hardware-boundary key of this robot."""
     return key(robot_id, f"{HARDWARE}/**")

@@ -19,7 +19,9 @@ from robot_agent.drivers.gate import (
     CommandLimits,
     check_command,
 )
+from robot_agent.drivers.pairing import AgentPairing
 from shared import keys
+from shared.security.hwlink import ActuatorSigner
 from shared.messages import ActuatorCommand, WireError
 from shared.proc import stairpilot_argv
 from shared.profiles import load_robot
@@ -45,6 +47,26 @@ def command(left: float = 0.0, right: float | None = None, front: float = 0.0, r
 def raw(cmd: ActuatorCommand) -> bytes:
     """msgpack without shared.wire's checks: how a buggy agent could send a NaN."""
     return msgspec.msgpack.encode(cmd)
+
+
+def paired_gate(robot_id: str = "r1") -> tuple[CommandGate, ActuatorSigner]:
+    """A gate paired with a fresh agent key (its token seen live), and that key."""
+    signer = ActuatorSigner(robot_id)
+    gate = CommandGate(LIMITS, timeout_ticks=100, pairing=AgentPairing(robot_id))
+    assert "paired with" in gate.token(signer.token_key, True)
+    return gate, signer
+
+
+class FakeAgent:
+    """What the agent does towards its driver: a pairing token, and signed actuator commands."""
+
+    def __init__(self, session, robot_id: str) -> None:
+        self.signer = ActuatorSigner(robot_id)
+        self.token = session.liveliness().declare_token(self.signer.token_key)
+        self.pub = session.declare_publisher(keys.actuators(robot_id))
+
+    def put(self, payload: bytes) -> None:
+        self.pub.put(payload, attachment=self.signer.sign(payload))
 
 
 # ---------------------------------------------------------------- command judging
@@ -84,7 +106,7 @@ def test_garbage_payloads_are_refused_with_one_line(payload):
 
 
 def test_before_any_command_the_motors_are_stopped_and_the_flippers_held_where_measured():
-    gate = CommandGate(LIMITS, timeout_ticks=100)
+    gate, _signer = paired_gate()
     out = gate.command_for(1, 0.005, (FOLDED, FOLDED - 0.1))
     assert gate.stopped(1)
     assert (out.track_left_mps, out.track_right_mps) == (0.0, 0.0)
@@ -92,10 +114,14 @@ def test_before_any_command_the_motors_are_stopped_and_the_flippers_held_where_m
 
 
 def test_the_newest_valid_command_drives_until_the_timeout_then_tracks_stop_and_flippers_hold():
-    gate = CommandGate(LIMITS, timeout_ticks=100)
+    gate, signer = paired_gate()
+
+    def offer(payload: bytes, tick: int) -> str | None:
+        return gate.offer(payload, tick, signer.sign(payload))
+
     drive = command(0.1, front=0.5, rear=0.4)
-    assert gate.offer(raw(drive), tick=10) is None
-    assert gate.offer(raw(command(float("nan"))), tick=11) is not None  # refused: the drive stays
+    assert offer(raw(drive), tick=10) is None
+    assert offer(raw(command(float("nan"), seq=2)), tick=11) is not None  # refused: the drive stays
     assert gate.command_for(109, 0.0, (0.3, 0.2)) == drive  # 99 ticks after: still fresh
     stop = gate.command_for(110, 0.55, (0.3, 0.2))  # 100 ticks (0.5 s at 200 Hz) without a command
     assert gate.stopped(110)
@@ -104,11 +130,61 @@ def test_the_newest_valid_command_drives_until_the_timeout_then_tracks_stop_and_
     assert (stop.flipper_front_rad, stop.flipper_rear_rad) == (0.3, 0.2)
     later = gate.command_for(300, 1.5, (0.1, 0.0))
     assert (later.flipper_front_rad, later.flipper_rear_rad) == (0.3, 0.2)
-    resumed = command(0.2, front=0.0, rear=0.0, seq=2)
-    assert gate.offer(raw(resumed), tick=301) is None
+    resumed = command(0.2, front=0.0, rear=0.0, seq=3)
+    assert offer(raw(resumed), tick=301) is None
     assert gate.command_for(302, 0.0, (0.1, 0.0)) == resumed
     assert (gate.valid, gate.refused) == (2, 1)
     assert "finite" in gate.last_refusal
+
+
+# ---------------------------------------------------------------- obeying only the paired agent, by ticks
+
+
+def test_only_commands_the_paired_agent_signed_count():
+    gate, signer = paired_gate()
+    drive = encode(command(0.1, seq=5))
+    assert "not signed" in gate.offer(drive, 1, None)  # no attachment
+    assert "not signed" in gate.offer(drive, 1, b"\x00" * 64)  # a made-up signature
+    other = ActuatorSigner("r1")  # another agent, unpaired: its own key signs nothing for this driver
+    assert "not signed" in gate.offer(drive, 1, other.sign(drive))
+    assert "not signed" in gate.offer(drive, 1, ActuatorSigner("r2").sign(drive))  # nor r2's for r1
+    assert gate.stopped(2) and gate.unpaired == 4
+    assert gate.offer(drive, 2, signer.sign(drive)) is None and not gate.stopped(3)
+
+
+def test_a_replayed_or_older_command_of_the_paired_agent_does_nothing():
+    gate, signer = paired_gate()
+    first, older = encode(command(0.1, seq=7)), encode(command(0.3, seq=6))
+    assert gate.offer(first, 1, signer.sign(first)) is None
+    assert "not above 7" in gate.offer(first, 2, signer.sign(first))  # the very same, again
+    assert "not above 7" in gate.offer(older, 2, signer.sign(older))
+    assert gate.command_for(3, 0.0, (0.0, 0.0)).track_left_mps == 0.1
+
+
+def test_the_first_agent_to_appear_is_the_one_obeyed_and_its_going_stops_the_motors():
+    gate, first = paired_gate()
+    second = ActuatorSigner("r1")
+    assert gate.token(second.token_key, True) == ""  # a later agent is only a candidate
+    drive = encode(command(0.2, seq=1))
+    assert gate.offer(drive, 1, second.sign(drive)) is not None
+    assert gate.offer(drive, 1, first.sign(drive)) is None
+    assert gate.command_for(2, 0.0, (0.4, 0.3)).track_left_mps == 0.2
+    note = gate.token(first.token_key, False)  # the paired agent's token goes (killed)
+    assert "gone" in note and "paired with agent " + second.key_id[:12] in note
+    assert gate.stopped(3)  # at once, not after the command timeout
+    stop = gate.command_for(3, 0.0, (0.4, 0.3))
+    assert (stop.track_left_mps, stop.flipper_front_rad, stop.flipper_rear_rad) == (0.0, 0.4, 0.3)
+    assert gate.offer(drive, 4, first.sign(drive)) is not None  # the old agent's commands no longer count
+    assert gate.offer(drive, 4, second.sign(drive)) is None  # the next one's, from a fresh seq, do
+    assert gate.pairing.lost == 1
+
+
+def test_tokens_of_another_robot_or_not_a_key_id_are_ignored():
+    gate = CommandGate(LIMITS, timeout_ticks=100, pairing=AgentPairing("r1"))
+    assert gate.token(ActuatorSigner("r2").token_key, True) == ""
+    assert gate.token("stairpilot/r1/hw/agent/nothex", True) == ""
+    assert gate.token("stairpilot/r1/hw/agent/*", True) == ""
+    assert gate.pairing.key_id is None
 
 
 def test_sim_status_round_trips_and_refuses_what_is_not_one():
@@ -213,7 +289,7 @@ class Collector:
 def test_a_valid_command_drives_the_robot_silence_stops_the_motors_and_sigterm_exits_0(sim_node):
     child, session = sim_node("--seed", "3", "--noise", "none", robot_id="sim-watchdog")
     seen = Collector(session, "sim-watchdog")
-    pub = session.declare_publisher(keys.actuators("sim-watchdog"))
+    pub = FakeAgent(session, "sim-watchdog")
     assert seen.wait(lambda: seen.truth is not None, 5.0)
     x0 = seen.truth.x_m
     speed, drive_s = 0.1, 1.5
@@ -244,7 +320,7 @@ def test_a_failure_the_simulator_judges_is_published_on_its_failure_key(sim_node
     child, session = sim_node("--seed", "1", "--noise", "none", robot_id="sim-fails")
     watch = FailureWatch()
     sub = session.declare_subscriber(keys.sim_failures("sim-fails"), watch.on_sample)
-    pub = session.declare_publisher(keys.actuators("sim-fails"))
+    pub = FakeAgent(session, "sim-fails")
     seen = Collector(session, "sim-fails")
     assert seen.wait(lambda: seen.truth is not None, 5.0)
     deadline = time.monotonic() + 5.0
@@ -268,7 +344,7 @@ def test_acceptance_60_s_real_time_at_200_hz_and_bad_commands_are_refused_and_co
     rid = "sim-accept"
     child, session = sim_node("--seed", "1", robot_id=rid)
     seen = Collector(session, rid)
-    pub = session.declare_publisher(keys.actuators(rid))
+    pub = FakeAgent(session, rid)
     assert seen.wait(lambda: len(seen.frames) > 10 and seen.truth is not None, 5.0)
     run_s, rate_hz = 60.0, KENAF.imu.rate
     bad = {10.0: raw(command(float("nan"))), 12.0: encode(command(5.0)), 14.0: b"\x00garbage"}

@@ -1,6 +1,10 @@
 """What every driver does with actuator commands, whatever robot is behind it: judge each
 payload (the command gate) and stop the motors when commands stop (the motor watchdog).
 
+The gate obeys only the agent it is paired with (robot_agent.drivers.pairing): a
+command counts only when the paired agent signed it and its seq is above the last
+one taken; when that agent's pairing token goes, the motors stop at once.
+
 The simulator's driver node and the ROS 2 driver both build on it; it imports no
 simulator, so a real robot's driver never loads the mock robot. No zenoh, no clock,
 no I/O: every function takes the time or the tick it needs, so tests count ticks.
@@ -12,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from robot_agent.drivers.pairing import AgentPairing
 from shared.messages import ActuatorCommand
 from shared.profiles import RobotProfile
 from shared.wire import WireError, decode
@@ -70,17 +75,22 @@ def check_command(payload: bytes, limits: CommandLimits) -> ActuatorCommand | st
 class CommandGate:
     """Judges every actuator payload and says what the motors do at each tick.
 
+    A payload counts only when ``pairing`` admits it (signed by the paired agent)
+    and its seq advances; then it must be a valid command (:func:`check_command`).
     The newest valid command drives the motors until ``timeout_ticks`` ticks pass
-    without another; then the motors stop: tracks 0, flippers held at the angles
-    measured when the timeout began (a real driver holds its encoder position).
-    Before the first valid command the motors are stopped the same way.
+    without another, or the paired agent's token goes (:meth:`token`); then the
+    motors stop: tracks 0, flippers held at the angles measured when the stop began
+    (a real driver holds its encoder position). Before the first valid command the
+    motors are stopped the same way.
     """
 
-    def __init__(self, limits: CommandLimits, timeout_ticks: int) -> None:
+    def __init__(self, limits: CommandLimits, timeout_ticks: int, pairing: AgentPairing) -> None:
         if timeout_ticks < 1:
             raise ValueError(f"timeout_ticks = {timeout_ticks} must be ≥ 1")
         self.limits = limits
         self.timeout_ticks = timeout_ticks
+        self.pairing = pairing
+        self.unpaired = 0  # refused: not from the paired agent, or not newer (part of ``refused``)
         self.valid = 0
         self.refused = 0
         self.last_refusal = ""
@@ -88,16 +98,29 @@ class CommandGate:
         self._last_tick = 0
         self._held: tuple[float, float] | None = None
 
-    def offer(self, payload: bytes, tick: int) -> str | None:
-        """Judge one payload received before ``tick``; None if accepted, else the reason."""
-        result = check_command(payload, self.limits)
+    def offer(self, payload: bytes, tick: int, attachment: bytes | None = None) -> str | None:
+        """Judge one payload (and its zenoh attachment, the agent's signature) received before
+        ``tick``; None if accepted, else the reason."""
+        unpaired = self.pairing.admit(payload, attachment)
+        result: ActuatorCommand | str = unpaired if unpaired is not None else check_command(payload, self.limits)
+        if not isinstance(result, str) and (stale := self.pairing.advance(result.seq)) is not None:
+            unpaired = result = stale
         if isinstance(result, str):
             self.refused += 1
+            self.unpaired += unpaired is not None
             self.last_refusal = result
             return result
         self.valid += 1
         self._last, self._last_tick, self._held = result, tick, None
         return None
+
+    def token(self, key_expr: str, alive: bool) -> str:
+        """A pairing token came or went (liveliness PUT/DELETE); the paired agent's going stops
+        the motors at once. Returns what a log should say ("" for nothing)."""
+        lost, note = self.pairing.token(key_expr, alive)
+        if lost:
+            self._last, self._held = None, None
+        return note
 
     def stopped(self, tick: int) -> bool:
         """True when no valid command is fresh at ``tick`` (the motors are stopped)."""

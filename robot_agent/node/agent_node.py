@@ -55,6 +55,7 @@ from shared.logs import node_logger
 from shared.messages import RefusalCode
 from shared.profiles import RobotProfile
 from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
+from shared.security.hwlink import ActuatorSigner
 from shared.wire import WireError, encode
 from shared.zenoh_config import open_local_session, open_session
 
@@ -97,6 +98,8 @@ class AgentNode:
         self.telemetry_every = max(1, round(robot.supervisor.control_rate / telemetry_rate_hz))
         self._actuator_congestion = CONGESTION[actuator_congestion]
         self.counts = InputCounts()
+        # the drivers obey only commands signed with this run's key (shared.security.hwlink)
+        self.signer = ActuatorSigner(self.robot_id)
         self.replays = ReplayGuard()  # operator inputs a client session already sent are refused
         self.sensor_guard = SensorStreamGuard(robot.imu.rate)  # frames that go back or run ahead are refused
         self._log_untrusted = RateLimiter(LOG_INTERVAL_S)
@@ -143,6 +146,8 @@ class AgentNode:
                                  lambda smp: self._manual.put((str(smp.key_expr), smp.payload.to_bytes()))),
             s.declare_queryable(keys.any_operator_command(rid), self._on_query, complete=True),
         ]
+        # the driver pairs with this token's key and obeys only what it signs (robot-local: under hw/)
+        self._pairing_token = s.liveliness().declare_token(self.signer.token_key)
         # declared last: a client that sees the token finds every key served
         self._token = s.liveliness().declare_token(keys.alive(rid))
         return self
@@ -167,7 +172,7 @@ class AgentNode:
             self._reply_err(query, b"the agent is stopping")
         self._pending = []
         declared, self._declared = self._declared, []
-        for entity in [self._token, *declared]:
+        for entity in [self._token, *declared, self._pairing_token]:
             try:
                 entity.undeclare()
             except zenoh.ZError:
@@ -301,7 +306,7 @@ class AgentNode:
             if self.actuator_unsent == 1:  # normal until the first frame: said once, counted at exit
                 self.say(f"no actuator command sent until the flippers are measured ({exc})")
             return
-        self._pub_actuators.put(payload)
+        self._pub_actuators.put(payload, attachment=self.signer.sign(payload))
         self._last_seq = command.seq
 
     def _put_event(self, ev: m.Event) -> None:

@@ -1,8 +1,11 @@
 """The simulated robot as a zenoh driver node, in real time (``stairpilot sim``).
 
-One loop on the monotonic clock at the IMU rate. Each tick: judge the actuator
-payloads that arrived (the zenoh callback only queues bytes), pick the command
-(the newest valid one, or stop after COMMAND_TIMEOUT_S without one), step the
+One loop on the monotonic clock at the IMU rate. Each tick: take the agents'
+pairing tokens that came or went (robot_agent.drivers.pairing: the driver obeys
+only the first agent to appear, and stops when its token goes), judge the
+actuator payloads that arrived with their attachments (the zenoh callbacks only
+queue bytes), pick the command (the newest valid one from the paired agent, or
+stop after COMMAND_TIMEOUT_S without one), step the
 simulator one IMU period, publish the sensor frame; at lower rates publish the
 ground truth and a status, and log the world to rerun. Ticks are scheduled by
 absolute deadlines (``start + k·dt``), so the rate never drifts; a late tick
@@ -37,6 +40,7 @@ from robot_agent.drivers.gate import (
     CommandGate,
     CommandLimits,
 )
+from robot_agent.drivers.pairing import AgentPairing
 from shared import keys
 from shared.errors import UserError
 from shared.logs import node_logger
@@ -133,7 +137,8 @@ def run_node(
     """The real-time loop on an open session, after ``sim.reset`` returned ``first``."""
     robot, dt = sim.robot, sim.dt
     queue = HandoverQueue()
-    gate = CommandGate(CommandLimits.of(robot), _every(COMMAND_TIMEOUT_S, dt))
+    tokens = HandoverQueue()  # (key, alive) of agents' pairing tokens, in the order zenoh gave them
+    gate = CommandGate(CommandLimits.of(robot), _every(COMMAND_TIMEOUT_S, dt), AgentPairing(robot_id))
     refusals = RateLimiter(REFUSAL_LOG_INTERVAL_S)
     ticks, late = Histogram(), Histogram()
     truth_every, world_every = _every(1.0 / TRUTH_RATE_HZ, dt), _every(1.0 / RERUN_WORLD_RATE_HZ, dt)
@@ -152,8 +157,12 @@ def run_node(
     pub_failures = session.declare_publisher(keys.sim_failures(robot_id),
                                              congestion_control=zenoh.CongestionControl.BLOCK,
                                              reliability=zenoh.Reliability.RELIABLE)
-    # the callback only queues the bytes: decoding and judging happen in the loop
-    commands = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(s.payload.to_bytes()))
+    # the callbacks only queue the bytes: decoding, verifying and judging happen in the loop
+    commands = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(
+        (s.payload.to_bytes(), s.attachment.to_bytes() if s.attachment is not None else None)))
+    pairing = session.liveliness().declare_subscriber(
+        keys.any_agent_pairing(robot_id),
+        lambda s: tokens.put((str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
     if logger is not None:
         logger.log_static()
 
@@ -198,15 +207,24 @@ def run_node(
         t0 = clock()
         late.add(max(0.0, sched.start_tick(t0).late_s))
         k += 1
-        for payload in queue.drain():
-            reason = gate.offer(payload, k)
+        # tokens that came first, then the commands, then tokens that went: an agent's last command
+        # (its stop on shutdown) arrives about when its token goes, and counts
+        changes = tokens.drain()
+        for key_expr, alive in changes:
+            if alive and (note := gate.token(key_expr, alive)):
+                _say(note)
+        for payload, attachment in queue.drain():
+            reason = gate.offer(payload, k, attachment)
             if reason is not None and (held := refusals.admit(sim.t)) is not None:
                 more = f" ({held} more refused since the last line)" if held else ""
                 _say(f"refused actuator command: {reason}{more}")
+        for key_expr, alive in changes:
+            if not alive and (note := gate.token(key_expr, alive)):
+                _say(note)
         stopped = gate.stopped(k)
         if stopped != was_stopped and gate.valid:
-            _say(f"no valid actuator command for {COMMAND_TIMEOUT_S:g} s: tracks stopped, flippers held"
-                 if stopped else "actuator commands resumed")
+            _say(f"tracks stopped, flippers held: no valid actuator command for {COMMAND_TIMEOUT_S:g} s, "
+                 "or the paired agent went" if stopped else "actuator commands resumed")
         was_stopped = stopped
         cmd = gate.command_for(k, sim.t, (last.flipper_front_rad, last.flipper_rear_rad))
         frame = sim.step(cmd)
@@ -240,8 +258,10 @@ def run_node(
     final = status(clock() - start)
     pub_status.put(encode_status(final))
     commands.undeclare()
+    pairing.undeclare()
     token.undeclare()
     counts = {"frames_published": frames, "commands_valid": gate.valid, "commands_refused": gate.refused,
+              "commands_not_from_the_paired_agent": gate.unpaired, "pairings_lost": gate.pairing.lost,
               "commands_dropped": queue.dropped, "failures": reported_failures,
               "rerun_log_calls": logger.calls if logger is not None else 0}
     return NodeReport(
