@@ -84,7 +84,14 @@ def test_what_is_missing_is_one_line(config, says):
     assert isinstance(caught.value, UserError)
 
 
-def test_a_peer_does_not_need_access_control():
+def test_a_peer_listening_off_loopback_needs_access_control_too():
+    # with mTLS alone, any certificate of the CA could connect to it past the router's rules
+    with pytest.raises(InsecureConfig, match='access_control is not enabled with default_permission "deny"'):
+        check_endpoints(cfg("peer", listen=[f"tls/{OFF}:7447"], tls=TLS))
+    assert check_endpoints(cfg("peer", listen=[f"tls/{OFF}:7447"], tls=TLS, acl=ACL)) is None
+
+
+def test_a_peer_that_only_connects_does_not_need_access_control():
     client_tls = {k: v for k, v in TLS.items() if not k.startswith("listen")}
     assert check_endpoints(cfg("peer", listen=[], connect=[f"tls/{OFF}:7447"], tls=client_tls)) is None
 

@@ -69,6 +69,7 @@ QUERY_QUEUE_LENGTH = 256  # command queries waiting for a tick; beyond it the ol
 SILENCE_PERIODS = 3  # frames resuming after this many periods of silence re-align the ticks
 ALIGN_OFFSET = 0.5  # ticks this many periods after the frames' arrival
 INFO_PERIOD_S = 5.0  # at most one "inputs dropped" info event per this long, only when counts changed
+INSECURE_NOTE_PERIOD_S = 10.0  # an --insecure agent says so this often (a console that joins later sees it)
 LOG_INTERVAL_S = 1.0  # at most one line of each kind on stderr per second
 CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}
 SHUTDOWN_TEXT = "agent stopping: tracks stopped, flippers held; the robot is unattended"
@@ -87,7 +88,8 @@ class AgentNode:
     def __init__(self, session: zenoh.Session, robot: RobotProfile, robot_id: str, *,
                  shock_mitigation: bool = True, clock: Callable[[], float] = time.monotonic,
                  telemetry_rate_hz: float = TELEMETRY_RATE_HZ, actuator_congestion: str = "drop",
-                 logger: AgentLogger | None = None, say: Callable[[str], None] = _say) -> None:
+                 logger: AgentLogger | None = None, say: Callable[[str], None] = _say,
+                 security_note: str | None = None) -> None:
         if actuator_congestion not in CONGESTION:
             raise UserError(f"actuator congestion {actuator_congestion!r} is not allowed; use drop or block")
         self.session, self.robot, self.robot_id = session, robot, keys.check_robot_id(robot_id)
@@ -123,6 +125,8 @@ class AgentNode:
         self._last_seq = 0
         self._info_reported = 0
         self._log_late = RateLimiter(LOG_INTERVAL_S)
+        self.security_note = security_note  # e.g. "insecure zenoh config allowed by --insecure: ..."
+        self._security_next_s = -float("inf")
 
     # ------------------------------------------------------------ zenoh edge
 
@@ -286,6 +290,7 @@ class AgentNode:
         for (query, cmd), ack in zip(pending, core.acks):
             self._reply(query, ack if ack.request_id == cmd.request_id else _mismatch(cmd, ack))
         self._maybe_info(now)
+        self._maybe_security_note(now)
         for ev in core.events:
             self._put_event(ev)
         robot_time = core.estimate.t_s
@@ -352,6 +357,13 @@ class AgentNode:
                 f"{self.missed_deadlines} missed deadlines")
         self.core.info(text)  # the core's event seq: clients see no gap
         self.say(text)
+
+    def _maybe_security_note(self, now: float) -> None:
+        """An --insecure agent's info event at its first step and every INSECURE_NOTE_PERIOD_S."""
+        if self.security_note is None or now < self._security_next_s:
+            return
+        self._security_next_s = now + INSECURE_NOTE_PERIOD_S
+        self.core.info(f"INSECURE: {self.security_note}")
 
     @property
     def missed_deadlines(self) -> int:
@@ -438,7 +450,8 @@ RERUN_OFF = RerunTarget("off")
 
 def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun: RerunTarget = RERUN_OFF,
          *, zenoh_port: int | None = None, recording_id: str | None = None, shock_mitigation: bool = True,
-         actuator_congestion: str = "drop", stop: threading.Event | None = None) -> int:
+         actuator_congestion: str = "drop", stop: threading.Event | None = None,
+         security_note: str | None = None) -> int:
     """Run the agent until ``stop`` is set. ``config``: a zenoh configuration (a
     ``--zenoh-config`` file), or None to join this machine's loopback peers through the
     rendezvous ``zenoh_port``. Bad arguments raise UserError. Returns the exit status."""
@@ -457,10 +470,12 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
             node = AgentNode(session, robot, robot_id, shock_mitigation=shock_mitigation,
-                             actuator_congestion=actuator_congestion, logger=logger).open()
+                             actuator_congestion=actuator_congestion, logger=logger,
+                             security_note=security_note).open()
             where = f"; rerun recording {recording_id} ({rerun.kind} {rerun.where})".rstrip() if logger else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} at {robot.supervisor.control_rate:g} Hz; "
-                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.any_operator_command(robot_id)}{where}")
+                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.any_operator_command(robot_id)}{where}"
+                     + ("; INSECURE (--insecure)" if security_note else ""))
             try:
                 report = node.run(stop, on_ready=lambda: _say(ready))
             finally:

@@ -4,6 +4,13 @@ Argument parsing only; the node is :func:`robot_agent.node.agent_node.main`. SIG
 and SIGINT stop it cleanly (one last stop command to the driver, session
 closed, rerun flushed), exit 0. Bad input (the robot profile, the robot id, the
 zenoh config, a flag) is one line on stderr, exit 2.
+
+Secure unless told otherwise: a ``--zenoh-config`` with an endpoint off loopback
+must have TLS with mTLS (and, to listen there, access control), checked by
+:func:`shared.security.policy.check_endpoints` before anything is opened; else
+exit 2 with one line saying what is missing. ``--insecure`` starts anyway: a
+warning on stderr at every start, and the agent says so in an info event at
+start and every ``INSECURE_NOTE_PERIOD_S`` (docs/security.md).
 """
 
 from __future__ import annotations
@@ -13,7 +20,9 @@ import argparse
 from shared.rerun_target import RERUN_CHOICES, parse_rerun
 from shared import keys, profiles
 from shared.errors import UserError
+from shared.logs import node_logger
 from shared.proc import stop_on_signals
+from shared.security.policy import check_endpoints
 from shared.zenoh_config import add_zenoh_arguments, zenoh_target
 
 ACTUATOR_QOS = ("drop", "block")
@@ -29,7 +38,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="keep eq. (5)'s flipper angles through the pitch-down phases (the paper's baseline)")
     p.add_argument("--actuator-qos", default="drop", metavar="|".join(ACTUATOR_QOS),
                    help="congestion control of the actuator commands (default drop: the newest wins)")
+    p.add_argument("--insecure", action="store_true",
+                   help="start even when a --zenoh-config endpoint off loopback lacks TLS, mTLS or access "
+                        "control (a warning at every start, and an info event consoles show)")
     add_zenoh_arguments(p)
+
+
+def security_warning(config, insecure: bool) -> str | None:
+    """None when the zenoh config may be opened (the loopback defaults always may: ``config``
+    None), the warning when only ``insecure`` lets it; InsecureConfig (exit 2) otherwise."""
+    if config is None:
+        return None
+    return check_endpoints(config, insecure=insecure)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,7 +65,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--actuator-qos must be one of {', '.join(ACTUATOR_QOS)}, got {args.actuator_qos!r}")
     target = parse_rerun(args.rerun)
     config, port = zenoh_target(args)
+    warning = security_warning(config, args.insecure)  # before anything is opened
+    if warning:
+        node_logger("agent").warning("warning: %s", warning)
     with stop_on_signals() as stop:
         return main(config, robot, robot_id, target, zenoh_port=port, recording_id=args.recording_id,
                     shock_mitigation=not args.no_shock_mitigation, actuator_congestion=args.actuator_qos,
-                    stop=stop)
+                    stop=stop, security_note=warning)

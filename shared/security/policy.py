@@ -10,7 +10,8 @@ socket) needs nothing. One that listens on or connects to anything else needs
 * ``transport/link/tls``: ``root_ca_certificate`` (else any public CA would
   do), ``enable_mtls: true``, and the certificate and key of its side
   (``listen_*`` to listen, ``connect_*`` to connect),
-* for a router: ``access_control`` enabled with ``default_permission: "deny"``.
+* for a router, or a peer that listens off loopback (it is what others connect
+  to): ``access_control`` enabled with ``default_permission: "deny"``.
 
 Multicast scouting is refused whatever the endpoints (it reaches the whole
 LAN, and peers found that way talk past the router). Zenoh's defaults count:
@@ -135,7 +136,9 @@ def problems(config: zenoh.Config | Mapping[str, Any]) -> list[str]:
         missing += [k for k in ("connect_certificate", "connect_private_key") if not tls.get(k)]
     if missing:
         found.append(f"transport/link/tls lacks {', '.join(missing)}")
-    if mode == "router":
+    if mode == "router" or listen:
+        # what others connect to decides what they may do: a router, or a peer listening off
+        # loopback (mTLS alone would let any certificate of the CA past the router's rules)
         acl = get("access_control") or {}
         if acl.get("enabled") is not True or acl.get("default_permission", "deny") != "deny":
             found.append('access_control is not enabled with default_permission "deny"')
