@@ -106,7 +106,9 @@ class AgentCore:
             a = auth.on_heartbeat(a, hb.operator_id, t)
         a, lost = auth.expire(a, t, self.limits.heartbeat_timeout_s)
         if lost:
-            self._event(EventKind.CONTROL, f"'{st.authority.holder}' lost control: heartbeat older than "
+            beat = st.authority.heartbeat_t_s
+            age = f"{t - beat:.3f} s old" if beat is not None else "missing"
+            self._event(EventKind.CONTROL, f"'{st.authority.holder}' lost control: heartbeat {age}, older than "
                         f"{self.limits.heartbeat_timeout_s:.3f} s")
         if inputs.manual is not None:
             self._manual, self._manual_t = inputs.manual, t
