@@ -95,6 +95,7 @@ def test_alice_cannot_act_as_bob(net):
     # and from when bob sent it: that plus the trip through the router and a late tick on a busy machine;
     # a forged beat taken would have kept bob in control for the whole 1.5 s of the flood
     after = lost[0].stamp_s - last.stamp_s
+    print(f"\nbob lost control: heartbeat {age:.3f} s old at the agent, {after:.3f} s after he sent it")
     assert TIMEOUT_S < after <= TIMEOUT_S + 2 * TICK_S + SLACK_S, after
     assert telemetry(alice).controller == ""
     assert alice.take_control().accepted and alice.release_control().accepted  # the control: alice's own name works
@@ -183,6 +184,7 @@ def test_replayed_heartbeats_keep_no_one_in_control_and_a_replayed_command_is_re
     age = float(re.search(r"heartbeat (\d+\.\d+) s old", lost.text).group(1))
     assert TIMEOUT_S <= age <= TIMEOUT_S + 2 * TICK_S + 1e-3, lost.text
     after = held[0].stamp_s - last.stamp_s
+    print(f"\nheartbeat_lost after 30 replays: beat {age:.3f} s old at the agent, {after:.3f} s after it was sent")
     assert TIMEOUT_S < after <= TIMEOUT_S + 2 * TICK_S + SLACK_S, after
     settle(alice)
 
@@ -219,6 +221,7 @@ def test_nothing_from_the_network_moves_the_belt_or_reaches_the_agent_as_a_frame
     time.sleep(0.2)
     moved = abs(truths[-1].belt_travel_m - belt0)
     sub.undeclare()
+    print(f"\n{k} forged actuator commands and frames from alice's console: belt moved {moved * 1e3:.3f} mm")
     assert moved < 0.001, moved
     tel = telemetry(alice)
     reasons.add(tel.hold_reason)
