@@ -306,3 +306,18 @@ def decode_json_line(line: str) -> m.Event:
 
     return decode_json(line, m.Event)
 
+
+
+# ---------------------------------------------------------------- the abort's latency as deployed
+
+
+def test_bench_latency_through_the_tls_router(capsys):
+    import json
+
+    from shared.cli import main as cli_main
+
+    assert cli_main(["bench", "latency", "--via-router", "--aborts", "30", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["via_router"] is True and result["timed"] == 30 and result["failed"] == 0, result
+    # the figure for the README is a quiet machine's p99 over 200 aborts; here only that it works and is fast
+    assert result["abort_to_actuator"]["p50_ms"] < 5.0, result

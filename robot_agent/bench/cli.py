@@ -11,7 +11,8 @@ and the shock figures (peak 20 ms acceleration, free fall) per condition.
 Target ``latency``: abort latency from the client's ``abort()`` call to the
 stop command a stand-in driver receives, through a real ``stairpilot agent``
 child, p50/p99 over ``--aborts``, beside zenoh's one-way latency measured in
-the same run (robot_agent.bench.latency).
+the same run (robot_agent.bench.latency); ``--via-router``: the operator's
+client goes through a TLS router with access control, as deployed.
 
 Target ``lockstep``: real-time factor of a lockstep mission (simulator + agent
 core, one thread, robot_agent.mission.lockstep) of at least ``--duration`` simulated
@@ -270,6 +271,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--aborts", type=int, default=200, help="latency: aborts to time (default 200)")
     parser.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
                         help="latency: the agent's actuator congestion control (default drop)")
+    parser.add_argument("--via-router", action="store_true",
+                        help="latency: as deployed: the operator reaches the agent through a `stairpilot router` "
+                             "with TLS, mTLS and access control (a key set made in a temporary directory); the "
+                             "driver stays on the robot's loopback")
     parser.add_argument("--seeds", default="0-19", help="missions: seeds, e.g. 0-19 or 0,3,5-7 (default 0-19)")
     parser.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
                         help="missions: sensor noise preset (default: default)")

@@ -15,6 +15,14 @@ trip is reported beside it.
 Next to it, zenoh's own one-way latency in the same run: ping-pong with an
 echo child process (``python -m robot_agent.bench.latency echo``), one way =
 round trip / 2, same payload size as a sensor frame.
+
+``--via-router``: as deployed (docs/zenoh.md, "Deployed"). A key set is made in a
+temporary directory (``stairpilot keys init``: the robot, operator ``bench``, the
+router on a free TLS port of 127.0.0.1), a ``stairpilot router`` child serves it
+(TLS, mTLS, default-deny access control), the agent runs from the robot's
+generated config (a peer: to the router over TLS, to the stand-in driver on
+loopback) and the operator's client is a client of the router from ``bench.json5``.
+The driver and the echo stay on the robot's loopback.
 """
 
 from __future__ import annotations
@@ -173,9 +181,13 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
     robot, stairs = load_robot(args.robot), load_stairs(args.stairs)
     port, robot_id = free_port(), f"bench-{os.getpid()}"
     qos = getattr(args, "actuator_qos", "drop")
+    via_router = bool(getattr(args, "via_router", False))
     zenoh_flags = ["--zenoh-port", str(port)]
     with ExitStack() as stack:
         session = stack.enter_context(open_session(make_config(listen_port=port)))
+        operator_session = session
+        if via_router:
+            zenoh_flags, operator_session = _deploy_router(stack, robot_id, port)
         echo = stack.enter_context(ChildProcess(
             [sys.executable, "-m", "robot_agent.bench.latency", "echo", str(port), f"bench/{robot_id}"], name="echo"))
         agent = stack.enter_context(ChildProcess(stairpilot_argv(
@@ -184,8 +196,8 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         agent.wait_for_line("ready", READY_TIMEOUT_S)
         driver = StandInDriver(session, robot, robot_id).start()
         stack.callback(driver.close)
-        client = stack.enter_context(StairpilotClient(session, robot_id, "bench"))
-        wait_for_link(session, client, robot_id)
+        client = stack.enter_context(StairpilotClient(operator_session, robot_id, "bench"))
+        wait_for_link(operator_session, client, robot_id)
         wait_for_subscriber(session, f"bench/{robot_id}/ping", 5.0)
         pacer = HeartbeatPacer()
 
@@ -229,6 +241,7 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         "failed": len(failed),
         "failures": failed[:5],
         "actuator_qos": qos,
+        "via_router": via_router,  # the operator through a TLS router with access control
         "control_rate_hz": robot.supervisor.control_rate,
         "abort_to_actuator": stop_q,
         "abort_ack_round_trip": _quantiles(acks),
@@ -237,6 +250,43 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         "meets_target": stop_q["p99_ms"] <= LATENCY_TARGET_P99_S * 1e3,
         "zenoh_version": importlib.metadata.version("eclipse-zenoh"),
     }
+
+
+def _deploy_router(stack: ExitStack, robot_id: str, local_port: int) -> tuple[list[str], Any]:
+    """--via-router: a key set in a temporary directory, a router child serving it, and the
+    operator's session from it. Returns (the agent's zenoh flags, the operator's session)."""
+    import tempfile
+    from pathlib import Path
+
+    from shared.cli import main as cli_main
+    from shared.errors import UserError
+    from shared.proc import ChildProcess, free_port, stairpilot_argv
+    from shared.zenoh_config import load_config_file, open_session
+
+    directory = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="stairpilot-bench-"))) / "keys"
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    with open(os.devnull, "w") as quiet, _redirect_stdout(quiet), _redirect_stderr(quiet):
+        status = cli_main(["keys", "init", str(directory), "--robot", robot_id, "--operator", "bench",
+                           "--router-endpoint", endpoint, "--robot-local-port", str(local_port)])
+    if status != 0:
+        raise UserError("bench latency --via-router: keys init failed")
+    router = stack.enter_context(ChildProcess(
+        stairpilot_argv("router", "--zenoh-config", str(directory / "router.json5")), name="router"))
+    router.wait_for_line("router: ready", READY_TIMEOUT_S)
+    operator = stack.enter_context(open_session(load_config_file(directory / "bench.json5")))
+    return ["--zenoh-config", str(directory / f"{robot_id}.json5")], operator
+
+
+def _redirect_stdout(stream: Any) -> Any:
+    import contextlib
+
+    return contextlib.redirect_stdout(stream)
+
+
+def _redirect_stderr(stream: Any) -> Any:
+    import contextlib
+
+    return contextlib.redirect_stderr(stream)
 
 
 def echo_main(port: int, key: str) -> int:
