@@ -135,7 +135,9 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
           failures: Callable[[], list[FailureSeen]] = list, clock: Callable[[], float] = time.monotonic,
           sleep: Callable[[float], None] = time.sleep) -> MissionResult:
     """Run the scripted operator through ``client`` until the mission ends; see the module doc."""
-    script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction, OPERATOR_ID))
+    # the script speaks in the client's name (the agent acts only for the name in the key)
+    script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction,
+                                                                           client.operator_id))
     script.sort(key=lambda s: s.t_s)
     pacer = HeartbeatPacer(HEARTBEAT_PERIOD_S)
     run = _Run()
@@ -264,6 +266,22 @@ def wait_for_link(session: zenoh.Session, client: StairpilotClient, robot_id: st
                     f"within {LINK_TIMEOUT_S:g} s (is its driver running?)")
 
 
+def operator_name(config: zenoh.Config | None) -> str:
+    """The operator this run speaks as: the common name of the certificate a ``--zenoh-config``
+    connects with (a secured router lets it use no other), else OPERATOR_ID."""
+    from shared.security.policy import certificate_path
+
+    cert = certificate_path(config)
+    if cert:
+        try:
+            from shared.security.certs import common_name_of, load_certificate
+
+            return keys.check_name(common_name_of(load_certificate(cert)))
+        except (OSError, ValueError, IndexError):
+            pass
+    return OPERATOR_ID
+
+
 def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
     """The live mission for ``stairpilot mission --live`` (children started unless --robot-id)."""
     if args.robot_id is not None:
@@ -283,7 +301,7 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
         stack.callback(session.declare_subscriber(keys.truth(robot_id), truth.on_sample).undeclare)
         failures = FailureWatch()
         stack.callback(session.declare_subscriber(keys.sim_failures(robot_id), failures.on_sample).undeclare)
-        client = stack.enter_context(StairpilotClient(session, robot_id, OPERATOR_ID))
+        client = stack.enter_context(StairpilotClient(session, robot_id, operator_name(config)))
         if args.robot_id is None:
             log_dir = Path(tempfile.mkdtemp(prefix="stairpilot-mission-"))
             start_children(stack, args, cfg, robot_id, zenoh_flags, log_dir)
