@@ -255,11 +255,11 @@ class AgentNode:
         for query in self._queries.drain():
             payload = query.payload
             read = read_command(str(query.key_expr), payload.to_bytes() if payload is not None else None)
-            if not isinstance(read, m.Ack) and (replayed := self.replays.admit_command(read)) is not None:
-                read = refusal(read.request_id, type(read).__struct_config__.tag, *replayed)
             if isinstance(read, m.Ack):
                 self.counts.commands_refused += 1
                 self._reply(query, read)
+            elif (replayed := self.replays.admit_command(read)) is not None:  # counted by the guard
+                self._reply(query, refusal(read.request_id, type(read).__struct_config__.tag, *replayed))
             else:
                 self._pending.append((query, read))
 
