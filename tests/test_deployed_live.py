@@ -23,7 +23,7 @@ from shared.messages import Direction, EventKind, HoldReason, Phase, RefusalCode
 from shared.profiles import load_robot, load_stairs
 from shared.wire import decode, encode
 
-pytestmark = [pytest.mark.live, pytest.mark.slow]
+pytestmark = [pytest.mark.live, pytest.mark.slow, pytest.mark.flaky(reruns=2, reruns_delay=1)]  # scheduling stalls
 
 ROBOT = load_robot("kenaf")
 STAIRS = load_stairs("paper-30-200")

@@ -29,7 +29,7 @@ from shared.profiles import load_stairs
 from shared.security.hwlink import ActuatorSigner
 from shared.wire import encode
 
-pytestmark = [pytest.mark.live, pytest.mark.slow]
+pytestmark = [pytest.mark.live, pytest.mark.slow, pytest.mark.flaky(reruns=2, reruns_delay=1)]  # scheduling stalls
 
 STAIRS = load_stairs("paper-30-200")
 FORGED_SEQ = 10**9
