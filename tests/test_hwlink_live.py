@@ -100,9 +100,14 @@ def test_on_the_loopback_only_the_paired_agents_commands_move_the_belt(child_pro
     assert moved < 0.001, moved
     assert live.sim.stop() == 0
     report = live.sim.stderr_text()
-    refused = int(report.split("commands not from the paired agent ")[1].split(",")[0])
-    assert refused >= 0.9 * k, (refused, k)  # (a few may overflow the driver's queue: dropped, counted)
-    assert "not signed by the paired agent" in report and "not above" in report
+    def count(what: str) -> int:
+        return int(report.split(f"{what} ")[1].split(",")[0])
+
+    # (a few may overflow the driver's queue: dropped, counted)
+    assert count("commands not from the paired agent") >= 0.9 * k, report[-600:]
+    assert count("commands unsigned") >= 0.9 * 2 * k / 3  # no signature, or another agent's key
+    assert count("commands not newer") >= 0.9 * k / 3  # the agent's own, replayed
+    assert "refused actuator command" in report  # said, at most once a second
     live.stop()
 
 

@@ -261,7 +261,8 @@ def run_node(
     pairing.undeclare()
     token.undeclare()
     counts = {"frames_published": frames, "commands_valid": gate.valid, "commands_refused": gate.refused,
-              "commands_not_from_the_paired_agent": gate.unpaired, "pairings_lost": gate.pairing.lost,
+              "commands_not_from_the_paired_agent": gate.unpaired, "commands_unsigned": gate.pairing.unsigned,
+              "commands_not_newer": gate.pairing.stale, "pairings_lost": gate.pairing.lost,
               "commands_dropped": queue.dropped, "failures": reported_failures,
               "rerun_log_calls": logger.calls if logger is not None else 0}
     return NodeReport(
