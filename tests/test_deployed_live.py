@@ -254,6 +254,9 @@ def test_two_robots_ascend_behind_one_router_with_one_operator_and_a_monitor(tmp
             assert wait_until(lambda: all(r in open_text(monitor.stdout_path) for r in (R1, R2)), 20.0, 0.1), \
                 monitor.stderr_text()  # its status lines name both robots
             clients = {r: net.client("alice", r) for r in (R1, R2)}
+            for c in clients.values():  # a robot may come up in safe hold (its first frames late): reset it
+                settle(c)
+                c.events()
             results: dict[str, object] = {}
 
             def run(robot: str) -> None:

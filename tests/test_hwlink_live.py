@@ -164,8 +164,7 @@ def test_a_future_stamped_frame_holds_keeps_the_flippers_and_a_reset_follows_wit
         try:
             climb(op, live)
             op.idle(0.8)  # pitch-up ascend: tracks running, flippers on their way
-            genuine = [f for f in frames.values() if f.seq < FORGED_SEQ]
-            last = genuine[-1]
+            last = frames.values()[-1]  # (nothing forged yet)
             forged = m.SensorFrame(seq=last.seq + 2, stamp_s=last.stamp_s + 10.0, accel_mps2=(6.0, 0.0, 7.0),
                                    gyro_radps=(0.0, 2.0, 0.0), track_left_m=5.0, track_right_m=5.0,
                                    flipper_front_rad=last.flipper_front_rad + 1.5,
@@ -189,7 +188,7 @@ def test_a_future_stamped_frame_holds_keeps_the_flippers_and_a_reset_follows_wit
         assert accepted_at is not None, live.diagnose()
         assert accepted_at - t_forged <= 1.0
         # every flipper target from the hold on: within 1° of the newest real measurement before it
-        real = [(t, f) for t, f in frames.items if f.seq < FORGED_SEQ]
+        real = [(t, f) for t, f in frames.items if f.stamp_s != forged.stamp_s]  # the driver's frames
         after = [(t, c) for t, c in live.actuators.items if c.stamp_s >= hold[0].stamp_s]
         assert len(after) > 20
         worst = 0.0
