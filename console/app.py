@@ -61,10 +61,11 @@ class ConsoleApp(CommandActions, App[None]):
                  refresh_hz: float = REFRESH_HZ, command_timeout_s: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, wall_clock: Callable[[], float] = time.time,
                  viewer: ViewerLauncher | None = None, status_note: str = "",
-                 start_lines: list[str] | None = None) -> None:
+                 start_lines: list[str] | None = None, open_loopback: bool = False) -> None:
         super().__init__()
         self.status_note = status_note  # where to find this robot: zenoh port, rerun viewer URL (the link bar)
         self.start_lines = list(start_lines or [])  # the robot's state when this console joined (console.cli)
+        self.open_loopback = open_loopback  # no mTLS: anyone on this machine may command (shown)
         self.robot = robot or load_robot("kenaf")
         self.operator = operator
         self.observer = observer
@@ -144,7 +145,8 @@ class ConsoleApp(CommandActions, App[None]):
         return ConsoleView(
             robot_id=robot_id, alive=robot_id in self.link.robots() if robot_id else False,
             telemetry=sample.telemetry if sample else None, age_s=now - sample.received_s if sample else None,
-            operator_id=self.operator, observer=self.observer, form=self.form, form_errors=self.form_errors,
+            operator_id=self.operator, observer=self.observer, open_loopback=self.open_loopback,
+            form=self.form, form_errors=self.form_errors,
             sent=self.sent, level_tolerance_rad=self.robot.supervisor.level_tolerance,
             stale_after_s=self.stale_after_s, just_armed=self.just_armed_s is not None,
         )

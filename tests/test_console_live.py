@@ -63,7 +63,7 @@ class LiveRobot:
         self._stack.callback(self.check.declare_subscriber(keys.events(robot_id), self.events.on_sample).undeclare)
         self.settled = 0  # events before this index happened before the robot was last brought to rest
         assert wait_for_token(self.check, keys.alive(robot_id), WAIT_S)
-        assert wait_for_queryable(self.check, keys.command(robot_id, "abort"), WAIT_S)
+        assert wait_for_queryable(self.check, keys.operator_command(robot_id, "abort", "op-check"), WAIT_S)
 
     def _start(self, what: str, *args: str, log_dir) -> ChildProcess:
         argv = realtime_prefix() + stairpilot_argv(what, "--robot-id", self.robot_id, "--zenoh-port", str(self.port), *args)

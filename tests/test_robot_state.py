@@ -32,12 +32,12 @@ OP = "op-a"
 def held_core() -> AgentCore:
     """A core that took control for OP, accepted 30°/200 mm/4 steps and was aborted (no sensor frame)."""
     core = AgentCore(KENAF, robot_id="r-1")
-    beat = m.Heartbeat(operator_id=OP, seq=1, stamp_s=0.0)
-    core.step(None, OperatorInputs(commands=(m.TakeControl(request_id="1", operator_id=OP),), heartbeats=(beat,)),
+    beat = m.Heartbeat(operator_id=OP, session_id="s1", seq=1, stamp_s=0.0)
+    core.step(None, OperatorInputs(commands=(m.TakeControl(request_id="1", operator_id=OP, session_id="s1", seq=1),), heartbeats=(beat,)),
               0.0)
-    core.step(None, OperatorInputs(commands=(m.SetStairs(request_id="2", operator_id=OP, incline_rad=math.radians(30),
+    core.step(None, OperatorInputs(commands=(m.SetStairs(request_id="2", operator_id=OP, session_id="s1", seq=2, incline_rad=math.radians(30),
                                                          pitch_m=0.2, steps=4),), heartbeats=(beat,)), 0.005)
-    core.step(None, OperatorInputs(commands=(m.Abort(request_id="3", operator_id=OP),), heartbeats=(beat,)), 0.01)
+    core.step(None, OperatorInputs(commands=(m.Abort(request_id="3", operator_id=OP, session_id="s1", seq=3),), heartbeats=(beat,)), 0.01)
     return core
 
 
@@ -191,7 +191,7 @@ async def test_a_second_console_opens_as_an_observer_with_the_stairs_and_the_hol
     robot_id, state = _joined_robot(second, None)  # no --robot-id: the only robot alive
     assert robot_id == rid and state is not None
     join = join_plan(robot_id, state, observer=False, form=None, stairs_flag=None)
-    app = make_app(second, None, "me.observer", join.observer, initial_form=join.form,
+    app = make_app(second, None, "me-observer", join.observer, initial_form=join.form,
                    status_note=f"zenoh 127.0.0.1:{port}", start_lines=join.lines)
     async with app.run_test(size=(120, 40)) as pilot:
         deadline = time.monotonic() + 10.0

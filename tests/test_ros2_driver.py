@@ -18,6 +18,7 @@ import pytest
 from robot_agent.drivers.gate import CommandGate, CommandLimits
 from robot_agent.drivers.ros2 import mapping as M
 from robot_agent.drivers.ros2.node import STOP_BURST_S, Bridge, SequenceWatch, StopBurst, frame_payload, run_driver
+from robot_agent.drivers.pairing import AgentPairing
 from robot_agent.drivers.ros2.rmw import RmwNode
 from shared import keys
 from shared.messages import ActuatorCommand, SensorFrame, WireError
@@ -25,6 +26,7 @@ from shared.proc import stairpilot_argv
 from shared.profiles import load_robot, profiles_root
 from shared.ros2 import types as T
 from shared.ros2.rmw_zenoh import Attachment, Gid
+from shared.security.hwlink import ActuatorSigner
 from shared.wire import decode, encode
 
 KENAF = load_robot("kenaf")
@@ -33,6 +35,36 @@ T0 = 1_700_000_000 * 1_000_000_000  # an epoch-like ROS stamp, ns
 MS = 1_000_000
 JOINTS = ["left_sprocket_joint", "right_sprocket_joint", "front_flipper_joint", "rear_flipper_joint"]
 TIMEOUT_TICKS = 500  # 0.5 s of 1 ms ticks, as the node
+RID = "drv-unit"
+AGENT = ActuatorSigner(RID)  # the agent this driver is paired with: it signs what it sends
+
+
+class FakeAgent:
+    """What the agent does towards its driver: a pairing token, and signed actuator commands."""
+
+    def __init__(self, session, robot_id: str) -> None:
+        self.signer = ActuatorSigner(robot_id)
+        self.token = session.liveliness().declare_token(self.signer.token_key)
+        self.pub = session.declare_publisher(keys.actuators(robot_id))
+
+    def put(self, payload: bytes) -> None:
+        self.pub.put(payload, attachment=self.signer.sign(payload))
+
+    def undeclare(self) -> None:
+        self.pub.undeclare()
+        self.token.undeclare()
+
+
+def paired_bridge(robot=KENAF, mapping=MAP) -> Bridge:
+    """A bridge whose gate has seen AGENT's pairing token (as a live driver would)."""
+    b = Bridge(robot, mapping, TIMEOUT_TICKS, RID)
+    assert "paired with" in b.gate.token(AGENT.token_key, True)
+    return b
+
+
+def offer(b: Bridge, payload: bytes, tick: int) -> str | None:
+    """``payload`` as the paired agent sends it: signed, in the attachment."""
+    return b.on_command(payload, tick, AGENT.sign(payload))
 
 
 def rosbags_store():
@@ -62,7 +94,7 @@ def command(left=0.0, right=None, front=0.3, rear=-0.2, seq=1) -> ActuatorComman
 
 
 def test_the_gate_judges_a_built_command_by_its_values_as_it_judges_a_payload():
-    gate = CommandGate(CommandLimits.of(KENAF), 10)
+    gate = CommandGate(CommandLimits.of(KENAF), 10, AgentPairing(RID))  # built commands: no agent signs them
     assert gate.offer_command(command(0.05), 1) is None and not gate.stopped(1)
     reason = gate.offer_command(command(math.nan), 2)
     assert reason is not None and "track_left_mps" in reason and "finite" in reason
@@ -77,7 +109,7 @@ def test_the_gate_judges_a_built_command_by_its_values_as_it_judges_a_payload():
 
 
 def test_an_imu_sample_and_the_joint_state_of_its_instant_become_one_frame():
-    b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
+    b = paired_bridge()
     b.on_joint_state(js_bytes(T0), attachment(1))
     frame = b.on_imu(imu_bytes(T0), attachment(1))
     assert frame is not None and frame.seq == 0
@@ -92,7 +124,7 @@ def test_an_imu_sample_and_the_joint_state_of_its_instant_become_one_frame():
 
 
 def test_undecodable_messages_are_counted_and_make_no_frame():
-    b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
+    b = paired_bridge()
     assert b.on_imu(b"\x00\x01\x00\x00\x01", attachment(1)) is None
     b.on_joint_state(b"garbage", attachment(1))
     assert (b.counts.imu_decode_errors, b.counts.joint_state_decode_errors, b.counts.frames) == (1, 1, 0)
@@ -100,7 +132,7 @@ def test_undecodable_messages_are_counted_and_make_no_frame():
 
 
 def test_frames_wait_for_the_first_joint_state_then_a_missing_one_is_nan_never_guessed():
-    b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
+    b = paired_bridge()
     # at the start the IMU often comes first: nothing is sent (a NaN would latch a hold at once)
     assert b.on_imu(imu_bytes(T0), None) is None and b.on_imu(imu_bytes(T0 + 5 * MS), None) is None
     assert b.counts.frames_held_back == 2 and not b.started
@@ -132,7 +164,7 @@ def test_gaps_in_the_attachment_sequence_count_as_lost_samples_per_publisher():
     watch.see(Attachment.decode(attachment(1, b"\x08" * 16)))  # another publisher: its own count
     watch.see(Attachment.decode(attachment(1)))  # the first one restarted: no gap
     assert watch.lost == 2
-    b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
+    b = paired_bridge()
     for i, seq in enumerate((1, 2, 4)):
         b.on_joint_state(js_bytes(T0 + i * 5 * MS), attachment(seq))
         b.on_imu(imu_bytes(T0 + i * 5 * MS), attachment(seq))
@@ -148,8 +180,8 @@ def decoded(cdr: bytes, typename: str):
 
 
 def test_a_valid_command_becomes_a_twist_and_a_flipper_array():
-    b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
-    assert b.on_command(encode(command(0.04, 0.06, 0.3, -0.2)), 10) is None
+    b = paired_bridge()
+    assert offer(b, encode(command(0.04, 0.06, 0.3, -0.2)), 10) is None
     msgs = dict(b.messages_for(b.command_for(10), 0))
     tw = decoded(msgs["cmd_vel"], "geometry_msgs/msg/Twist")
     assert tw.linear.x == pytest.approx(0.05) and tw.angular.z == pytest.approx(0.02 / 0.33)
@@ -158,21 +190,21 @@ def test_a_valid_command_becomes_a_twist_and_a_flipper_array():
 
 
 def test_a_refused_command_changes_nothing():
-    b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
-    assert b.on_command(encode(command(0.05)), 1) is None
-    assert "out of range" in b.on_command(msgspec.msgpack.encode(command(2.0)), 2)
-    assert "ActuatorCommand" in b.on_command(b"\x00junk", 3)
+    b = paired_bridge()
+    assert offer(b, encode(command(0.05)), 1) is None
+    assert "out of range" in offer(b, msgspec.msgpack.encode(command(2.0, seq=2)), 2)
+    assert "ActuatorCommand" in offer(b, b"\x00junk", 3)
     assert b.command_for(4) == command(0.05) and b.gate.refused == 2
 
 
 def test_when_commands_stop_the_tracks_stop_and_the_flippers_hold_where_measured():
-    b = Bridge(KENAF, MAP, TIMEOUT_TICKS)
+    b = paired_bridge()
     # before any frame: a zero Twist only (no angle to hold the flippers at)
     stop = b.command_for(0)
     assert stop.track_left_mps == 0.0 and [w for w, _ in b.messages_for(stop, 0)] == ["cmd_vel"]
     b.on_joint_state(js_bytes(T0), None)
     b.on_imu(imu_bytes(T0), None)  # flippers measured at 0.5, -0.25 rad
-    assert b.on_command(encode(command(0.05)), 100) is None
+    assert offer(b, encode(command(0.05)), 100) is None
     assert b.command_for(100 + TIMEOUT_TICKS - 1) == command(0.05)  # still fresh
     stop = b.command_for(100 + TIMEOUT_TICKS)
     assert (stop.track_left_mps, stop.track_right_mps) == (0.0, 0.0)
@@ -197,8 +229,8 @@ def test_twist_stamped_and_joint_trajectory_profiles(tmp_path):
     path = tmp_path / "stamped.toml"
     path.write_text(text, encoding="utf-8")
     robot = load_robot(path)
-    b = Bridge(robot, M.require_mapping(robot), TIMEOUT_TICKS)
-    b.on_command(encode(command(0.05)), 1)
+    b = paired_bridge(robot, M.require_mapping(robot))
+    offer(b, encode(command(0.05)), 1)
     msgs = dict(b.messages_for(b.command_for(1), T0))
     tws = decoded(msgs["cmd_vel"], "geometry_msgs/msg/TwistStamped")
     assert tws.twist.linear.x == pytest.approx(0.05) and tws.header.frame_id == "base_link"
@@ -334,7 +366,8 @@ def test_the_node_announces_itself_and_bridges_both_ways(driver_in_process):
     # a command: at once a Twist and a flipper array, each with rmw_zenoh's attachment
     time.sleep(STOP_BURST_S + 0.1)  # the driver's start-up stop burst (zero Twists) is over
     startup_stops = len(robot.samples["cmd_vel"])
-    pub = agent_side.declare_publisher(keys.actuators("drv-test"))
+    pub = FakeAgent(agent_side, "drv-test")
+    time.sleep(0.1)  # its pairing token reaches the driver
     t_sent = time.monotonic()
     pub.put(encode(command(0.04, 0.06, 0.3, -0.2)))
     assert wait_for(lambda: len(robot.samples["flipper"]) > 0 and len(robot.samples["cmd_vel"]) > startup_stops)
@@ -450,7 +483,9 @@ def test_through_a_router_as_rmw_zenohd_with_the_documented_config(zenoh_port, t
         assert wait_for(lambda: len(frames) >= 9), len(frames)
         time.sleep(STOP_BURST_S)  # the start-up stops are over
         n = len(robot.samples["cmd_vel"])
-        agent_s.declare_publisher(keys.actuators("via-router")).put(encode(command(0.1)))
+        agent = FakeAgent(agent_s, "via-router")
+        time.sleep(0.3)  # its pairing token reaches the driver (through the router)
+        agent.put(encode(command(0.1)))
         assert wait_for(lambda: len(robot.samples["cmd_vel"]) > n)
         assert decoded(robot.samples["cmd_vel"][n][0], "geometry_msgs/msg/Twist").linear.x == pytest.approx(0.1)
         robot.node.close()
@@ -480,7 +515,7 @@ def test_the_driver_sends_a_last_stop_when_it_exits(driver_in_process):
     for i in range(5):
         robot.send(T0 + i * 5 * MS, (0.0, 0.0, 0.4, -0.1))
         time.sleep(0.005)
-    pub = agent_side.declare_publisher(keys.actuators("drv-test"))
+    pub = FakeAgent(agent_side, "drv-test")
     time.sleep(STOP_BURST_S + 0.1)
     pub.put(encode(command(0.1)))
     assert wait_for(lambda: robot.samples["cmd_vel"] and decoded(robot.samples["cmd_vel"][-1][0],

@@ -102,7 +102,10 @@ class AgentCore:
     # ------------------------------------------------------------ the tick
 
     def step(self, frame: m.SensorFrame | None, inputs: OperatorInputs = NO_INPUTS, t: float = 0.0,
-             *, loop_overrun: bool = False, loop_late_s: float = 0.0) -> ActuatorCommand:
+             *, loop_overrun: bool = False, loop_late_s: float = 0.0,
+             untrusted_sensor: str = "") -> ActuatorCommand:
+        """One tick (the module doc). ``untrusted_sensor``: "" or why the edge just refused
+        sensor frames as not the driver's stream (the supervisor holds, untrusted_sensor_stream)."""
         self.acks, self.events = [], []
         self.t_s = t
         if inputs.robot_id is not None:
@@ -113,7 +116,9 @@ class AgentCore:
             a = auth.on_heartbeat(a, hb.operator_id, t)
         a, lost = auth.expire(a, t, self.limits.heartbeat_timeout_s)
         if lost:
-            self._event(EventKind.CONTROL, f"'{st.authority.holder}' lost control: heartbeat older than "
+            beat = st.authority.heartbeat_t_s
+            age = f"{t - beat:.3f} s old" if beat is not None else "missing"
+            self._event(EventKind.CONTROL, f"'{st.authority.holder}' lost control: heartbeat {age}, older than "
                         f"{self.limits.heartbeat_timeout_s:.3f} s")
         if inputs.manual is not None:
             self._manual, self._manual_t = inputs.manual, t
@@ -129,7 +134,8 @@ class AgentCore:
         abort_by = ""
         if inputs.commands:
             abort_by = ", ".join(dict.fromkeys(f"'{c.operator_id}'" for c in inputs.commands if isinstance(c, m.Abort)))
-        sup_in = self._supervisor_inputs(st.fsm, a, est, t, bool(abort_by), loop_overrun, abort_by, loop_late_s)
+        sup_in = self._supervisor_inputs(st.fsm, a, est, t, bool(abort_by), loop_overrun, abort_by, loop_late_s,
+                                         untrusted_sensor)
         before = st.supervisor
         sup = supervise(before, sup_in, self.limits)
         st = commands.AgentState(st.fsm, sup, a, st.stairs, st.course, st.plans, st.held)
@@ -161,7 +167,8 @@ class AgentCore:
         return self._output(st, est, t)
 
     def _supervisor_inputs(self, f: fsm.FsmState, a: auth.Authority, est: Estimate, t: float, abort: bool,
-                           overrun: bool, abort_by: str = "", late_s: float = 0.0) -> SupervisorInputs:
+                           overrun: bool, abort_by: str = "", late_s: float = 0.0,
+                           untrusted_sensor: str = "") -> SupervisorInputs:
         refs = self.refs
         sanity = self.sanity
         return SupervisorInputs(
@@ -183,6 +190,7 @@ class AgentCore:
             frame_lag_s=sanity.lag_s,
             imu_same_frames=sanity.same_frames,
             loop_late_s=late_s,
+            untrusted_sensor=untrusted_sensor,
         )
 
     def _on_hold(self, before, st: commands.AgentState, est: Estimate) -> commands.AgentState:

@@ -128,6 +128,9 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     this lag. ``imu_same_frames`` counts the newest frames in a row whose IMU
     readings are bit-identical while the tracks move (0 while they stand).
     ``loop_late_s`` is how late this tick started (a stall of the loop).
+    ``untrusted_sensor`` is "" or why the edge refused sensor frames as not the
+    driver's stream just now (robot_agent.node.sensor_guard): held at once as
+    untrusted_sensor_stream, and a reset is refused while it is set.
     """
 
     t_s: float
@@ -148,6 +151,7 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     frame_lag_s: float = 0.0
     imu_same_frames: int = 0
     loop_late_s: float = 0.0
+    untrusted_sensor: str = ""
 
 
 class HoldCommand(msgspec.Struct, frozen=True):
@@ -247,6 +251,8 @@ def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits
     i, t = inputs, inputs.t_s
     if i.abort_requested:
         out[HoldReason.ABORT] = f"abort by {i.abort_by}" if i.abort_by else "operator abort"
+    if i.untrusted_sensor:
+        out[HoldReason.UNTRUSTED_SENSOR_STREAM] = i.untrusted_sensor
     if not i.frame_finite:
         out[HoldReason.SENSOR_NONFINITE] = "the newest sensor frame holds a NaN or infinite value"
     elif not _finite(i.pitch_rad, i.roll_rad, i.flipper_front_meas_rad, i.flipper_rear_meas_rad,
@@ -441,7 +447,7 @@ def reset_refusal(state: SupervisorState, inputs: SupervisorInputs,
     text = "reset refused while a cause persists: " + "; ".join(
         f"{r.value} ({causes[r]})" for r in ordered)
     top = ordered[0]
-    if top in (HoldReason.SENSOR_STALE, HoldReason.SENSOR_NONFINITE):
+    if top in (HoldReason.UNTRUSTED_SENSOR_STREAM, HoldReason.SENSOR_STALE, HoldReason.SENSOR_NONFINITE):
         return code.SENSORS_STALE, text
     if top is HoldReason.ATTITUDE_LIMIT:
         return code.NOT_LEVEL, text

@@ -51,7 +51,6 @@ from robot_agent.mission.judge import FailureSeen, MissionJudge
 from shared.rerun_target import RERUN_CHOICES, grpc_url, parse_rerun, serve_ports
 from shared import keys
 from shared.client import HeartbeatPacer, StairpilotClient
-from shared.discovery import wait_for_queryable
 from shared.errors import UserError
 from shared.logs import node_logger
 from shared.mcap_tap import McapTap, check_mcap_path
@@ -148,7 +147,9 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
           failures: Callable[[], list[FailureSeen]] = list, clock: Callable[[], float] = time.monotonic,
           sleep: Callable[[float], None] = time.sleep) -> MissionResult:
     """Run the scripted operator through ``client`` until the mission ends; see the module doc."""
-    script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction, OPERATOR_ID))
+    # the script speaks in the client's name (the agent acts only for the name in the key)
+    script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction,
+                                                                           client.operator_id))
     script.sort(key=lambda s: s.t_s)
     pacer = HeartbeatPacer(HEARTBEAT_PERIOD_S)
     run = _Run()
@@ -279,7 +280,7 @@ def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfi
 
 def wait_for_link(session: zenoh.Session, client: StairpilotClient, robot_id: str) -> None:
     """Until the agent serves commands and its telemetry shows fresh sensor frames; UserError if not."""
-    if not wait_for_queryable(session, keys.command(robot_id, "abort"), LINK_TIMEOUT_S):
+    if not client.wait_until_served(LINK_TIMEOUT_S):
         raise UserError(f"no agent serves robot {robot_id!r} (nothing answers on its command keys)")
     deadline = time.monotonic() + LINK_TIMEOUT_S
     while time.monotonic() < deadline:
@@ -289,6 +290,22 @@ def wait_for_link(session: zenoh.Session, client: StairpilotClient, robot_id: st
         time.sleep(POLL_S)
     raise UserError(f"robot {robot_id!r}: the agent's telemetry shows no fresh sensor frames "
                     f"within {LINK_TIMEOUT_S:g} s (is its driver running?)")
+
+
+def operator_name(config: zenoh.Config | None) -> str:
+    """The operator this run speaks as: the common name of the certificate a ``--zenoh-config``
+    connects with (a secured router lets it use no other), else OPERATOR_ID."""
+    from shared.security.policy import certificate_path
+
+    cert = certificate_path(config)
+    if cert:
+        try:
+            from shared.security.certs import common_name_of, load_certificate
+
+            return keys.check_name(common_name_of(load_certificate(cert)))
+        except (OSError, ValueError, IndexError):
+            pass
+    return OPERATOR_ID
 
 
 def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
@@ -318,7 +335,7 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
         stack.callback(session.declare_subscriber(keys.truth(robot_id), truth.on_sample).undeclare)
         failures = FailureWatch()
         stack.callback(session.declare_subscriber(keys.sim_failures(robot_id), failures.on_sample).undeclare)
-        client = stack.enter_context(StairpilotClient(session, robot_id, OPERATOR_ID))
+        client = stack.enter_context(StairpilotClient(session, robot_id, operator_name(config)))
         if args.robot_id is None:
             log_dir = Path(tempfile.mkdtemp(prefix="stairpilot-mission-"))
             start_children(stack, args, cfg, robot_id, zenoh_flags, log_dir)

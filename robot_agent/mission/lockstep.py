@@ -66,6 +66,8 @@ HEARTBEAT_PERIOD_S = 0.1
 # Initial heading error, uniform within ± this (deg) per noise preset.
 HEADING_SPREAD_DEG = {"none": 0.0, "default": 5.0, "harsh": 8.0}
 OPERATOR_ID = "operator"
+SCRIPT_SESSION = "lockstep-script"  # the session id of the scripted operator's messages
+RECOVERY_SEQ0 = 2000  # the recovering operator's commands: after the script's (0..) and aborts' (1000..)
 ROBOT_ID = "sim"
 TRUTH_EVERY = 4  # sample roll and heading truth every 4 ticks (50 Hz): they change slowly
 
@@ -89,14 +91,22 @@ class ScriptStep:
 
 def default_script(stairs: StairProfile, direction: Direction, operator_id: str = OPERATOR_ID,
                    start_s: float = 1.0) -> tuple[ScriptStep, ...]:
-    """Take control and set the stairs at 0 s, arm at half ``start_s``, start at ``start_s``."""
-    rid = iter(f"{operator_id}-{i}" for i in range(1000))
+    """Take control and set the stairs at 0 s, arm at half ``start_s``, start at ``start_s``.
+
+    The commands carry the session :data:`SCRIPT_SESSION` and seqs 0, 1, ...; a live
+    run's client stamps its own session and seq on each (shared.client)."""
+    n = iter(range(1000))
+
+    def ids() -> dict[str, object]:
+        i = next(n)
+        return {"request_id": f"{operator_id}-{i}", "operator_id": operator_id, "session_id": SCRIPT_SESSION,
+                "seq": i}
+
     return (
-        ScriptStep(0.0, m.TakeControl(request_id=next(rid), operator_id=operator_id)),
-        ScriptStep(0.0, m.SetStairs(request_id=next(rid), operator_id=operator_id, incline_rad=stairs.incline,
-                                    pitch_m=stairs.pitch, steps=stairs.steps)),
-        ScriptStep(start_s / 2.0, m.Arm(request_id=next(rid), operator_id=operator_id, direction=direction)),
-        ScriptStep(start_s, m.Start(request_id=next(rid), operator_id=operator_id)),
+        ScriptStep(0.0, m.TakeControl(**ids())),
+        ScriptStep(0.0, m.SetStairs(**ids(), incline_rad=stairs.incline, pitch_m=stairs.pitch, steps=stairs.steps)),
+        ScriptStep(start_s / 2.0, m.Arm(**ids(), direction=direction)),
+        ScriptStep(start_s, m.Start(**ids())),
     )
 
 
@@ -106,7 +116,8 @@ class ScriptedOperator:
 
     def __init__(self, script: Sequence[ScriptStep], faults: Sequence[Fault], operator_id: str,
                  robot_id: str, after_hold: m.ArmMode | None = None, recover_after_s: float = RECOVER_AFTER_S) -> None:
-        steps = list(script) + [ScriptStep(f.t_s, m.Abort(request_id=f"abort-{i}", operator_id=operator_id))
+        steps = list(script) + [ScriptStep(f.t_s, m.Abort(request_id=f"abort-{i}", operator_id=operator_id,
+                                                          session_id=SCRIPT_SESSION, seq=1000 + i))
                                 for i, f in enumerate(faults) if isinstance(f, AbortAt)]
         self.pending = sorted(steps, key=lambda s: s.t_s)
         self.silent = [(f.t_s, f.t_s + f.duration_s) for f in faults if isinstance(f, HeartbeatStop)]
@@ -139,7 +150,8 @@ class ScriptedOperator:
                 due.append(cmd)
         beats: tuple[m.Heartbeat, ...] = ()
         if t + eps >= self.next_beat and self.beating(t):
-            beats = (m.Heartbeat(operator_id=self.operator_id, seq=self.beats, stamp_s=t),)
+            beats = (m.Heartbeat(operator_id=self.operator_id, session_id=SCRIPT_SESSION, seq=self.beats,
+                                 stamp_s=t),)
             self.beats += 1
             self.next_beat += HEARTBEAT_PERIOD_S
             if self.next_beat <= t:  # back after a silence: the usual pace, not a burst
@@ -174,19 +186,20 @@ class ScriptedOperator:
         if step == "reset" and getattr(self, "_holder", None) != self.operator_id:
             step = "take_control"  # the console came back: take control again first
         self._n += 1
-        rid = f"recover-{self._n}"
-        op = self.operator_id
+        ids = {"request_id": f"recover-{self._n}", "operator_id": self.operator_id,
+               "session_id": SCRIPT_SESSION, "seq": RECOVERY_SEQ0 + self._n}
         cmd: m.Command
         if step == "take_control":
-            cmd = m.TakeControl(request_id=rid, operator_id=op)
+            cmd = m.TakeControl(**ids)
         elif step == "reset":
-            cmd = m.Reset(request_id=rid, operator_id=op)
+            cmd = m.Reset(**ids)
         elif step == "arm":
             assert self.after_hold is not None
-            cmd = m.Arm(request_id=rid, operator_id=op, direction=None, mode=self.after_hold)
+            cmd = m.Arm(**ids, direction=None, mode=self.after_hold)
         else:
-            cmd = m.Start(request_id=rid, operator_id=op)
-        self._sent[rid] = step
+            cmd = m.Start(**ids)
+        rid = ids["request_id"]
+        self._sent[rid] = step  # type: ignore[index]
         return cmd
 
     def _answer(self, t: float, step: str, ack: m.Ack) -> None:

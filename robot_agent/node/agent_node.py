@@ -31,7 +31,9 @@ from typing import TYPE_CHECKING, Any
 import zenoh
 
 from robot_agent.node.inbox import (
+    IdentityRefused,
     InputCounts,
+    command_name_of,
     newest_manual,
     read_command,
     read_heartbeat,
@@ -40,6 +42,8 @@ from robot_agent.node.inbox import (
     refusal,
     split_frames,
 )
+from robot_agent.node.replay import ReplayGuard, Stream
+from robot_agent.node.sensor_guard import SensorStreamGuard
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
 from robot_agent.node.state import StateServer
 from robot_agent.estimation.estimator import frame_is_finite
@@ -52,6 +56,7 @@ from shared.logs import node_logger
 from shared.messages import RefusalCode
 from shared.profiles import RobotProfile
 from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
+from shared.security.hwlink import ActuatorSigner
 from shared.wire import WireError, encode
 from shared.zenoh_config import open_local_session, open_session
 
@@ -65,6 +70,7 @@ QUERY_QUEUE_LENGTH = 256  # command queries waiting for a tick; beyond it the ol
 SILENCE_PERIODS = 3  # frames resuming after this many periods of silence re-align the ticks
 ALIGN_OFFSET = 0.5  # ticks this many periods after the frames' arrival
 INFO_PERIOD_S = 5.0  # at most one "inputs dropped" info event per this long, only when counts changed
+INSECURE_NOTE_PERIOD_S = 10.0  # an --insecure agent says so this often (a console that joins later sees it)
 LOG_INTERVAL_S = 1.0  # at most one line of each kind on stderr per second
 CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}
 SHUTDOWN_TEXT = "agent stopping: tracks stopped, flippers held; the robot is unattended"
@@ -83,7 +89,8 @@ class AgentNode:
     def __init__(self, session: zenoh.Session, robot: RobotProfile, robot_id: str, *,
                  shock_mitigation: bool = True, clock: Callable[[], float] = time.monotonic,
                  telemetry_rate_hz: float = TELEMETRY_RATE_HZ, actuator_congestion: str = "drop",
-                 logger: AgentLogger | None = None, say: Callable[[str], None] = _say) -> None:
+                 logger: AgentLogger | None = None, say: Callable[[str], None] = _say,
+                 security_note: str | None = None) -> None:
         if actuator_congestion not in CONGESTION:
             raise UserError(f"actuator congestion {actuator_congestion!r} is not allowed; use drop or block")
         self.session, self.robot, self.robot_id = session, robot, keys.check_robot_id(robot_id)
@@ -94,6 +101,11 @@ class AgentNode:
         self.telemetry_every = max(1, round(robot.supervisor.control_rate / telemetry_rate_hz))
         self._actuator_congestion = CONGESTION[actuator_congestion]
         self.counts = InputCounts()
+        # the drivers obey only commands signed with this run's key (shared.security.hwlink)
+        self.signer = ActuatorSigner(self.robot_id)
+        self.replays = ReplayGuard()  # operator inputs a client session already sent are refused
+        self.sensor_guard = SensorStreamGuard(robot.imu.rate)  # frames that go back or run ahead are refused
+        self._log_untrusted = RateLimiter(LOG_INTERVAL_S)
         self._sensors, self._beats, self._manual = (HandoverQueue(SENSOR_QUEUE_LENGTH),
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH),
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH))
@@ -115,6 +127,8 @@ class AgentNode:
         self._info_reported = 0
         self._log_late = RateLimiter(LOG_INTERVAL_S)
         self.state_server: StateServer | None = None  # stairpilot/<id>/state, for late joiners (node/state.py)
+        self.security_note = security_note  # e.g. "insecure zenoh config allowed by --insecure: ..."
+        self._security_next_s = -float("inf")
 
     # ------------------------------------------------------------ zenoh edge
 
@@ -131,11 +145,16 @@ class AgentNode:
         self._declared = [
             self._pub_actuators, self._pub_telemetry, self._pub_events,
             s.declare_subscriber(keys.sensors(rid), self._on_frame),
-            s.declare_subscriber(keys.heartbeat(rid), lambda smp: self._beats.put(smp.payload.to_bytes())),
-            s.declare_subscriber(keys.manual(rid), lambda smp: self._manual.put(smp.payload.to_bytes())),
-            s.declare_queryable(keys.all_commands(rid), self._on_query, complete=True),
+            # operator-bound keys: the operator is the name in the key (robot_agent.node.inbox)
+            s.declare_subscriber(keys.any_operator_heartbeat(rid),
+                                 lambda smp: self._beats.put((str(smp.key_expr), smp.payload.to_bytes()))),
+            s.declare_subscriber(keys.any_operator_manual(rid),
+                                 lambda smp: self._manual.put((str(smp.key_expr), smp.payload.to_bytes()))),
+            s.declare_queryable(keys.any_operator_command(rid), self._on_query, complete=True),
         ]
         self.state_server = self._open_state_server()
+        # the driver pairs with this token's key and obeys only what it signs (robot-local: under hw/)
+        self._pairing_token = s.liveliness().declare_token(self.signer.token_key)
         # declared last: a client that sees the token finds every key served
         self._token = s.liveliness().declare_token(keys.alive(rid))
         return self
@@ -152,7 +171,7 @@ class AgentNode:
 
     def _on_query(self, query: zenoh.Query) -> None:  # zenoh thread: enqueue only (kept until replied)
         self._queries.put(query)
-        if str(query.key_expr).endswith("/abort"):
+        if command_name_of(str(query.key_expr)) == "abort":
             self._urgent.set()
 
     def close(self) -> None:
@@ -166,7 +185,7 @@ class AgentNode:
             self._reply_err(query, b"the agent is stopping")
         self._pending = []
         declared, self._declared = self._declared, []
-        for entity in [self._token, *declared]:
+        for entity in [self._token, *declared, self._pairing_token]:
             try:
                 entity.undeclare()
             except zenoh.ZError:
@@ -194,25 +213,49 @@ class AgentNode:
         frames: list[m.SensorFrame] = []
         for arrived_s, payload in self._sensors.drain():
             try:
-                frames.append(read_sensor_frame(payload))
+                frame = read_sensor_frame(payload)
             except WireError:
                 c.sensor_dropped += 1
                 continue
+            verdict = self.sensor_guard.admit(frame, arrived_s)
+            if not verdict.trusted:  # never reaches the estimator; the supervisor holds
+                c.sensor_untrusted += 1
+                if (held := self._log_untrusted.admit(arrived_s)) is not None:
+                    more = f" ({held} more since the last line)" if held else ""
+                    self.say(f"sensor frame refused as not the driver's stream: {verdict.why}{more}")
+                continue
+            if verdict.new_stream:  # a restarted driver: its stamps start again below the old ones
+                self.core.estimator.reset()
+                self.say("sensor frames resumed as a new stream (no trusted frame for "
+                         f"{self.sensor_guard.reanchor_s:g} s): the estimator starts afresh")
+            frames.append(frame)
             if self._last_arrival_s is None or arrived_s - self._last_arrival_s > SILENCE_PERIODS * self.period_s:
                 self._align_to_s = arrived_s  # the first frame after a silence sets the tick phase
             self._last_arrival_s = arrived_s
         beats: list[m.Heartbeat] = []
-        for payload in self._beats.drain():
+        for key_expr, payload in self._beats.drain():
             try:
-                beats.append(read_heartbeat(payload))
+                hb = read_heartbeat(key_expr, payload)
             except WireError:
                 c.heartbeats_dropped += 1
+                continue
+            except IdentityRefused:
+                c.heartbeats_refused += 1
+                continue
+            if self.replays.admit_beat(hb) is None:  # one that does not advance refreshes nothing
+                beats.append(hb)
         setpoints: list[m.ManualSetpoint] = []
-        for payload in self._manual.drain():
+        for key_expr, payload in self._manual.drain():
             try:
-                setpoints.append(read_manual(payload))
+                sp = read_manual(key_expr, payload)
             except WireError:
                 c.manual_dropped += 1
+                continue
+            except IdentityRefused:
+                c.manual_refused += 1
+                continue
+            if self.replays.admit_manual(sp) is None:
+                setpoints.append(sp)
         c.sensor_frames += len(frames)
         c.heartbeats += len(beats)
         c.manual += len(setpoints)
@@ -226,6 +269,8 @@ class AgentNode:
             if isinstance(read, m.Ack):
                 self.counts.commands_refused += 1
                 self._reply(query, read)
+            elif (replayed := self.replays.admit_command(read)) is not None:  # counted by the guard
+                self._reply(query, refusal(read.request_id, type(read).__struct_config__.tag, *replayed))
             else:
                 self._pending.append((query, read))
 
@@ -251,11 +296,13 @@ class AgentNode:
         holder = core.state.authority.holder
         inputs = OperatorInputs(commands=tuple(cmd for _q, cmd in pending), heartbeats=beats,
                                 manual=newest_manual(setpoints, holder), robot_id=self.robot_id)
-        command = core.step(frame, inputs, now, loop_overrun=overrun, loop_late_s=late_s)
+        command = core.step(frame, inputs, now, loop_overrun=overrun, loop_late_s=late_s,
+                            untrusted_sensor=self.sensor_guard.untrusted(now))
         self._put_actuator(command)
         for (query, cmd), ack in zip(pending, core.acks):
             self._reply(query, ack if ack.request_id == cmd.request_id else _mismatch(cmd, ack))
         self._maybe_info(now)
+        self._maybe_security_note(now)
         for ev in core.events:
             self._put_event(ev)
         if self.state_server is not None:  # references only: the server thread builds and answers
@@ -278,7 +325,7 @@ class AgentNode:
             if self.actuator_unsent == 1:  # normal until the first frame: said once, counted at exit
                 self.say(f"no actuator command sent until the flippers are measured ({exc})")
             return
-        self._pub_actuators.put(payload)
+        self._pub_actuators.put(payload, attachment=self.signer.sign(payload))
         self._last_seq = command.seq
 
     def _put_event(self, ev: m.Event) -> None:
@@ -306,17 +353,31 @@ class AgentNode:
     def _maybe_info(self, now: float) -> None:
         """A periodic info event when inputs were dropped since the last one (there is no
         telemetry field for it); the same line on stderr."""
-        dropped = self.counts.dropped_total() + self._queries.dropped + self._sensors.dropped
+        replays = self.replays.refused
+        dropped = (self.counts.dropped_total() + self._queries.dropped + self._sensors.dropped
+                   + self.replays.refused_total)
         if now < self._info_next_s or dropped == self._info_reported:
             return
         self._info_next_s, self._info_reported = now + INFO_PERIOD_S, dropped
         c = self.counts
         text = (f"inputs dropped since the agent started: {c.sensor_dropped} undecodable sensor frames, "
+                f"{c.sensor_untrusted} refused as not the driver's stream, "
                 f"{self._sensors.dropped} frames overflowed, {c.heartbeats_dropped} heartbeats, "
                 f"{c.manual_dropped} manual setpoints, {c.commands_refused} commands refused unread, "
-                f"{self._queries.dropped} command queries overflowed; {self.missed_deadlines} missed deadlines")
+                f"{self._queries.dropped} command queries overflowed; in another operator's name or on a "
+                f"wildcard key: {c.heartbeats_refused} heartbeats, {c.manual_refused} setpoints; replayed: "
+                f"{replays[Stream.HEARTBEAT]} heartbeats, {replays[Stream.MANUAL]} setpoints, "
+                f"{replays[Stream.COMMAND] + replays[Stream.ABORT]} commands; "
+                f"{self.missed_deadlines} missed deadlines")
         self.core.info(text)  # the core's event seq: clients see no gap
         self.say(text)
+
+    def _maybe_security_note(self, now: float) -> None:
+        """An --insecure agent's info event at its first step and every INSECURE_NOTE_PERIOD_S."""
+        if self.security_note is None or now < self._security_next_s:
+            return
+        self._security_next_s = now + INSECURE_NOTE_PERIOD_S
+        self.core.info(f"INSECURE: {self.security_note}")
 
     @property
     def missed_deadlines(self) -> int:
@@ -379,9 +440,11 @@ class AgentNode:
             "abort_steps": self.urgent_steps,
             "frame_age_p50_s": self.frame_age.quantile(0.5), "frame_age_p99_s": self.frame_age.quantile(0.99),
             "frames": c["sensor_frames"], "frames_non_finite": c["sensor_nonfinite"],
-            "frames_dropped": c["sensor_dropped"], "heartbeats": c["heartbeats"],
-            "heartbeats_dropped": c["heartbeats_dropped"], "manual": c["manual"],
-            "manual_dropped": c["manual_dropped"], "commands": c["commands"],
+            "frames_dropped": c["sensor_dropped"], "frames_untrusted": c["sensor_untrusted"],
+            "heartbeats": c["heartbeats"],
+            "heartbeats_dropped": c["heartbeats_dropped"], "heartbeats_refused": c["heartbeats_refused"],
+            "manual": c["manual"], "manual_dropped": c["manual_dropped"], "manual_refused": c["manual_refused"],
+            "replays_refused": self.replays.refused_total, "commands": c["commands"],
             "commands_refused_unread": c["commands_refused"], "queries_dropped": self._queries.dropped,
             "actuator_commands_not_sent": self.actuator_unsent,
             "rerun_records_dropped": self.logger.dropped if self.logger is not None else 0,
@@ -404,7 +467,8 @@ RERUN_OFF = RerunTarget("off")
 
 def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun: RerunTarget = RERUN_OFF,
          *, zenoh_port: int | None = None, recording_id: str | None = None, shock_mitigation: bool = True,
-         actuator_congestion: str = "drop", stop: threading.Event | None = None) -> int:
+         actuator_congestion: str = "drop", stop: threading.Event | None = None,
+         security_note: str | None = None) -> int:
     """Run the agent until ``stop`` is set. ``config``: a zenoh configuration (a
     ``--zenoh-config`` file), or None to join this machine's loopback peers through the
     rendezvous ``zenoh_port``. Bad arguments raise UserError. Returns the exit status."""
@@ -423,10 +487,12 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
             node = AgentNode(session, robot, robot_id, shock_mitigation=shock_mitigation,
-                             actuator_congestion=actuator_congestion, logger=logger).open()
+                             actuator_congestion=actuator_congestion, logger=logger,
+                             security_note=security_note).open()
             where = f"; rerun recording {recording_id} {logger.recording.describe()}" if logger else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} at {robot.supervisor.control_rate:g} Hz; "
-                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.all_commands(robot_id)}{where}")
+                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.any_operator_command(robot_id)}{where}"
+                     + ("; INSECURE (--insecure)" if security_note else ""))
             try:
                 report = node.run(stop, on_ready=lambda: _say(ready))
             finally:

@@ -10,7 +10,8 @@ socket) needs nothing. One that listens on or connects to anything else needs
 * ``transport/link/tls``: ``root_ca_certificate`` (else any public CA would
   do), ``enable_mtls: true``, and the certificate and key of its side
   (``listen_*`` to listen, ``connect_*`` to connect),
-* for a router: ``access_control`` enabled with ``default_permission: "deny"``.
+* for a router, or a peer that listens off loopback (it is what others connect
+  to): ``access_control`` enabled with ``default_permission: "deny"``.
 
 Multicast scouting is refused whatever the endpoints (it reaches the whole
 LAN, and peers found that way talk past the router). Zenoh's defaults count:
@@ -135,11 +136,38 @@ def problems(config: zenoh.Config | Mapping[str, Any]) -> list[str]:
         missing += [k for k in ("connect_certificate", "connect_private_key") if not tls.get(k)]
     if missing:
         found.append(f"transport/link/tls lacks {', '.join(missing)}")
-    if mode == "router":
+    if mode == "router" or listen:
+        # what others connect to decides what they may do: a router, or a peer listening off
+        # loopback (mTLS alone would let any certificate of the CA past the router's rules)
         acl = get("access_control") or {}
         if acl.get("enabled") is not True or acl.get("default_permission", "deny") != "deny":
             found.append('access_control is not enabled with default_permission "deny"')
     return found
+
+
+def open_loopback(config: zenoh.Config | Mapping[str, Any] | None) -> bool:
+    """True when ``config`` (None: this machine's loopback defaults) is an open loopback set-up:
+    every endpoint on loopback and no mutual TLS, so any process on this machine can connect
+    and send in any name. What the console's status line warns about (the demo)."""
+    if config is None:
+        return True
+    get = _getter(config)
+    mode = get("mode") or "peer"
+    endpoints = (_flatten(_for_mode(get("listen/endpoints"), mode, DEFAULT_LISTEN.get(mode, [])))
+                 + _flatten(_for_mode(get("connect/endpoints"), mode, [])))
+    if not all(is_loopback(e) for e in endpoints):
+        return False
+    tls = get("transport/link/tls") or {}
+    mutual = tls.get("enable_mtls") is True and bool(tls.get("root_ca_certificate"))
+    return not (mutual and endpoints and all(split_endpoint(e)[0] == TLS for e in endpoints))
+
+
+def certificate_path(config: zenoh.Config | Mapping[str, Any] | None) -> str | None:
+    """The client certificate ``config`` connects with (``transport/link/tls/connect_certificate``)."""
+    if config is None:
+        return None
+    value = _getter(config)("transport/link/tls/connect_certificate")
+    return str(value) if value else None
 
 
 def check_endpoints(config: zenoh.Config | Mapping[str, Any], insecure: bool = False) -> str | None:

@@ -55,6 +55,7 @@ import msgspec
 import zenoh
 
 from robot_agent.drivers.gate import COMMAND_TIMEOUT_S, REFUSAL_LOG_INTERVAL_S, CommandGate, CommandLimits
+from robot_agent.drivers.pairing import AgentPairing
 from robot_agent.drivers.ros2 import mapping as M
 from robot_agent.drivers.ros2.rmw import RmwNode
 from shared import keys
@@ -120,10 +121,11 @@ class SequenceWatch:
 class Bridge:
     """The driver without zenoh and without a clock: ROS bytes in, frames out; commands in, ROS messages out."""
 
-    def __init__(self, robot: RobotProfile, mapping: Ros2Mapping, timeout_ticks: int) -> None:
+    def __init__(self, robot: RobotProfile, mapping: Ros2Mapping, timeout_ticks: int, robot_id: str) -> None:
         self.robot, self.mapping = robot, mapping
         self.merger = M.SensorMerger(mapping)
-        self.gate = CommandGate(CommandLimits.of(robot), timeout_ticks)
+        # it obeys only the agent it is paired with (robot_agent/drivers/pairing.py, docs/security.md)
+        self.gate = CommandGate(CommandLimits.of(robot), timeout_ticks, AgentPairing(robot_id))
         self.counts = BridgeCounts()
         self.last_error = ""
         self.last_frame: SensorFrame | None = None
@@ -221,9 +223,10 @@ class Bridge:
 
     # ------------------------------------------------------------ commands
 
-    def on_command(self, payload: bytes, tick: int) -> str | None:
-        """Judge one ActuatorCommand payload (the gate); None if accepted, else the reason."""
-        return self.gate.offer(payload, tick)
+    def on_command(self, payload: bytes, tick: int, attachment: bytes | None = None) -> str | None:
+        """Judge one ActuatorCommand payload and its attachment (the agent's signature) with the
+        gate; None if accepted, else the reason."""
+        return self.gate.offer(payload, tick, attachment)
 
     def measured_flippers(self) -> tuple[float, float]:
         f = self.last_frame
@@ -330,7 +333,7 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
     m = mapping
     domain = m.domain_id if domain_id is None else domain_id
     ns = m.namespace if namespace is None else namespace
-    bridge = Bridge(robot, m, _ticks(COMMAND_TIMEOUT_S))
+    bridge = Bridge(robot, m, _ticks(COMMAND_TIMEOUT_S), robot_id)
     M.warm_up(m)  # rosbags' codecs now, not at the first samples
     sensors: HandoverQueue = HandoverQueue(SENSOR_QUEUE_LENGTH)
     commands: HandoverQueue = HandoverQueue()
@@ -344,7 +347,14 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
         return on_sample
 
     def on_command(sample: zenoh.Sample) -> None:  # zenoh thread
-        commands.put((sample.payload.to_bytes(), clock()))
+        att = sample.attachment
+        commands.put((sample.payload.to_bytes(), None if att is None else att.to_bytes(), clock()))
+        wake.set()
+
+    tokens: HandoverQueue = HandoverQueue()  # agents' pairing tokens (key, alive), in zenoh's order
+
+    def on_token(sample: zenoh.Sample) -> None:  # zenoh thread
+        tokens.put((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
         wake.set()
 
     node = RmwNode(session, domain, m.node_name, ns, clock_ns=clock_ns)
@@ -360,6 +370,7 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
     pub_frames = session.declare_publisher(keys.sensors(robot_id), congestion_control=zenoh.CongestionControl.DROP,
                                            priority=zenoh.Priority.REAL_TIME, express=False)
     sub_commands = session.declare_subscriber(keys.actuators(robot_id), on_command)
+    sub_pairing = session.liveliness().declare_subscriber(keys.any_agent_pairing(robot_id), on_token, history=True)
 
     refusals, errors = RateLimiter(REFUSAL_LOG_INTERVAL_S), RateLimiter(REFUSAL_LOG_INTERVAL_S)
     burst = StopBurst(_ticks(STOP_REPEAT_S), _ticks(STOP_BURST_S))
@@ -402,12 +413,19 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
                 waited.add(max(0.0, now - oldest))
                 late += now - oldest >= period
             accepted = False
-            for payload, _t in cmd_items:
-                reason = bridge.on_command(payload, tick)
+            changes = tokens.drain()  # tokens that came, then the commands, then tokens that went
+            for key_expr, alive in changes:
+                if alive and (note := bridge.gate.token(key_expr, alive)):
+                    LOG.info(note)
+            for payload, attachment, _t in cmd_items:
+                reason = bridge.on_command(payload, tick, attachment)
                 accepted = accepted or reason is None
                 if reason is not None and (held := refusals.admit(now)) is not None:
                     more = f" ({held} more refused since the last line)" if held else ""
                     LOG.warning("refused actuator command: %s%s", reason, more)
+            for key_expr, alive in changes:
+                if not alive and (note := bridge.gate.token(key_expr, alive)):
+                    LOG.info(note)
             stopped = bridge.gate.stopped(tick)
             if stopped != was_stopped and bridge.gate.valid:
                 LOG.info(f"no valid actuator command for {COMMAND_TIMEOUT_S:g} s: zero Twist sent, flippers held"
@@ -451,6 +469,7 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
                 handling.add(clock() - now)
     finally:
         sub_commands.undeclare()
+        sub_pairing.undeclare()
         try:  # leaving: the robot stops, whatever came last (its own command timeout would, later)
             publish(bridge.stop_command())
             sent["stops"] += 1

@@ -1,8 +1,11 @@
 """The simulated robot as a zenoh driver node, in real time (``stairpilot sim``).
 
-One loop on the monotonic clock at the IMU rate. Each tick: judge the actuator
-payloads that arrived (the zenoh callback only queues bytes), pick the command
-(the newest valid one, or stop after COMMAND_TIMEOUT_S without one), step the
+One loop on the monotonic clock at the IMU rate. Each tick: take the agents'
+pairing tokens that came or went (robot_agent.drivers.pairing: the driver obeys
+only the first agent to appear, and stops when its token goes), judge the
+actuator payloads that arrived with their attachments (the zenoh callbacks only
+queue bytes), pick the command (the newest valid one from the paired agent, or
+stop after COMMAND_TIMEOUT_S without one), step the
 simulator one IMU period, publish the sensor frame; at lower rates publish the
 ground truth and a status, and log the world to rerun. Ticks are scheduled by
 absolute deadlines (``start + k·dt``), so the rate never drifts; a late tick
@@ -37,6 +40,7 @@ from robot_agent.drivers.gate import (
     CommandGate,
     CommandLimits,
 )
+from robot_agent.drivers.pairing import AgentPairing
 from shared import keys
 from shared.errors import UserError
 from shared.logs import node_logger
@@ -70,6 +74,7 @@ class Hardware(Protocol):
 
     def publish(self, frame: SensorFrame) -> None: ...  # WireError: the frame was not sent
     def offer(self, gate: CommandGate, item: object, tick: int) -> str | None: ...  # the gate's verdict
+    def token_changes(self) -> list[tuple[str, bool]]: ...  # agents' pairing tokens that came or went
     def close(self) -> None: ...
 
 
@@ -80,8 +85,13 @@ class ContractHardware:
     def __init__(self, session: zenoh.Session, robot_id: str, robot: RobotProfile, queue: HandoverQueue) -> None:
         self._pub = session.declare_publisher(keys.sensors(robot_id), congestion_control=zenoh.CongestionControl.DROP,
                                               priority=zenoh.Priority.REAL_TIME, express=False)
-        # the callback only queues the bytes: decoding and judging happen in the loop
-        self._sub = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(s.payload.to_bytes()))
+        # the callbacks only queue the bytes: decoding, verifying and judging happen in the loop
+        self._sub = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(
+            (s.payload.to_bytes(), s.attachment.to_bytes() if s.attachment is not None else None)))
+        self._tokens = HandoverQueue()  # (key, alive) of agents' pairing tokens, in the order zenoh gave them
+        self._pairing = session.liveliness().declare_subscriber(
+            keys.any_agent_pairing(robot_id),
+            lambda s: self._tokens.put((str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
 
     @staticmethod
     def where(robot: RobotProfile, robot_id: str) -> str:
@@ -91,10 +101,15 @@ class ContractHardware:
         self._pub.put(encode(frame))
 
     def offer(self, gate: CommandGate, item: object, tick: int) -> str | None:
-        return gate.offer(item, tick)  # type: ignore[arg-type]
+        payload, attachment = item  # type: ignore[misc]
+        return gate.offer(payload, tick, attachment)
+
+    def token_changes(self) -> list[tuple[str, bool]]:
+        return self._tokens.drain()
 
     def close(self) -> None:
         self._sub.undeclare()
+        self._pairing.undeclare()
 
 
 def main(
@@ -168,7 +183,7 @@ def run_node(
     """The real-time loop on an open session, after ``sim.reset`` returned ``first``."""
     robot, dt = sim.robot, sim.dt
     queue = HandoverQueue()
-    gate = CommandGate(CommandLimits.of(robot), _every(COMMAND_TIMEOUT_S, dt))
+    gate = CommandGate(CommandLimits.of(robot), _every(COMMAND_TIMEOUT_S, dt), AgentPairing(robot_id))
     refusals = RateLimiter(REFUSAL_LOG_INTERVAL_S)
     ticks, late = Histogram(), Histogram()
     truth_every, world_every = _every(1.0 / TRUTH_RATE_HZ, dt), _every(1.0 / RERUN_WORLD_RATE_HZ, dt)
@@ -230,15 +245,24 @@ def run_node(
         t0 = clock()
         late.add(max(0.0, sched.start_tick(t0).late_s))
         k += 1
-        for payload in queue.drain():
-            reason = hw.offer(gate, payload, k)
+        # tokens that came first, then the commands, then tokens that went: an agent's last command
+        # (its stop on shutdown) arrives about when its token goes, and counts
+        changes = hw.token_changes()
+        for key_expr, alive in changes:
+            if alive and (note := gate.token(key_expr, alive)):
+                _say(note)
+        for item in queue.drain():
+            reason = hw.offer(gate, item, k)
             if reason is not None and (held := refusals.admit(sim.t)) is not None:
                 more = f" ({held} more refused since the last line)" if held else ""
                 _say(f"refused actuator command: {reason}{more}")
+        for key_expr, alive in changes:
+            if not alive and (note := gate.token(key_expr, alive)):
+                _say(note)
         stopped = gate.stopped(k)
         if stopped != was_stopped and gate.valid:
-            _say(f"no valid actuator command for {COMMAND_TIMEOUT_S:g} s: tracks stopped, flippers held"
-                 if stopped else "actuator commands resumed")
+            _say(f"tracks stopped, flippers held: no valid actuator command for {COMMAND_TIMEOUT_S:g} s, "
+                 "or the paired agent went" if stopped else "actuator commands resumed")
         was_stopped = stopped
         cmd = gate.command_for(k, sim.t, (last.flipper_front_rad, last.flipper_rear_rad))
         frame = sim.step(cmd)
@@ -274,6 +298,8 @@ def run_node(
     hw.close()
     token.undeclare()
     counts = {"frames_published": frames, "commands_valid": gate.valid, "commands_refused": gate.refused,
+              "commands_not_from_the_paired_agent": gate.unpaired, "commands_unsigned": gate.pairing.unsigned,
+              "commands_not_newer": gate.pairing.stale, "pairings_lost": gate.pairing.lost,
               "commands_dropped": queue.dropped, "failures": reported_failures,
               "rerun_log_calls": logger.calls if logger is not None else 0}
     return NodeReport(

@@ -107,5 +107,10 @@ class Ros2Hardware:
                                                   track_right_mps=self._tracks[1], flipper_front_rad=front,
                                                   flipper_rear_rad=rear), tick)
 
+    def token_changes(self) -> list[tuple[str, bool]]:
+        """None: a ROS 2 robot takes its commands from its own ROS graph (the ROS 2 driver pairs
+        with the agent, robot_agent/drivers/ros2), not from a stairpilot agent directly."""
+        return []
+
     def close(self) -> None:
         self.node.close()
