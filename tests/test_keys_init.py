@@ -180,8 +180,10 @@ def test_the_access_control_denies_by_default_and_binds_names(keyset):
                 continue
             assert not any(zenoh.KeyExpr(k).intersects(zenoh.KeyExpr(HW_KEYS)) for k in r["key_exprs"]), r
             if role != "robot" and r["flows"] == ["ingress"] and set(r["messages"]) & {"put", "query"}:
-                # what an operator or observer may send carries its own name, and only its own
-                assert all(k.split("/")[-1] == name or k.split("/")[-2] == name for k in r["key_exprs"]), r
+                # what an operator or observer may send carries its own name, and only its own; the one
+                # query without a name is a read: the state snapshot of a granted robot (late joiners)
+                assert all(k.split("/")[-1] == name or k.split("/")[-2] == name or k.endswith("/state")
+                           for k in r["key_exprs"]), r
     bob = [rules[i] for p in acl["policies"] if p["id"] == "operator:bob" for i in p["rules"]]
     assert all("/r1/" not in k for r in bob if r["permission"] == "allow" for k in r["key_exprs"])
 
@@ -193,7 +195,9 @@ def test_observers_may_send_only_abort_and_pause(keyset):
     sent = [k for i in policy_["rules"] for r in [rules[i]]
             if r["permission"] == "allow" and r["flows"] == ["ingress"] and set(r["messages"]) & {"put", "query"}
             for k in r["key_exprs"]]
-    assert sorted(sent) == sorted(f"stairpilot/{r}/cmd/{c}/obs" for r in ROBOTS for c in ("abort", "pause"))
+    commands = [k for k in sent if not k.endswith("/state")]
+    assert sorted(commands) == sorted(f"stairpilot/{r}/cmd/{c}/obs" for r in ROBOTS for c in ("abort", "pause"))
+    assert sorted(set(sent) - set(commands)) == sorted(f"stairpilot/{r}/state" for r in ROBOTS)  # a read
 
 
 # ---------------------------------------------------------------- refusals

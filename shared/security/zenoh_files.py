@@ -108,16 +108,17 @@ def _rule(rule_id: str, flow: str, messages: list[str], key_exprs: list[str],
 def robot_rules(robot: str) -> list[tuple[str, list[str], list[str]]]:
     """(flow, messages, key expressions) robot ``robot`` is allowed."""
     state = [_key(robot, keys.TELEMETRY), _key(robot, keys.EVENTS),
-             _key(robot, keys.TRUTH), _key(robot, keys.SIM_STATUS)]
-    every_robot_state = [f"{keys.ROOT}/*/{c}" for c in (keys.TELEMETRY, keys.EVENTS, keys.TRUTH, keys.SIM_STATUS)]
+             _key(robot, keys.TRUTH), _key(robot, keys.SIM_STATUS), _key(robot, keys.SIM_FAILURES)]
+    every_robot_state = [f"{keys.ROOT}/*/{c}" for c in (keys.TELEMETRY, keys.EVENTS, keys.TRUTH, keys.SIM_STATUS,
+                                                        keys.SIM_FAILURES)]
     commands = _key(robot, f"{keys.COMMAND}/**")
     operator_keys = _key(robot, f"{keys.OPERATOR}/**")
     return [
         ("ingress", ["put"], state),
         ("ingress", ["liveliness_token"], [keys.alive(robot), keys.sim_alive(robot)]),
-        ("ingress", ["declare_queryable", "reply"], [commands]),
+        ("ingress", ["declare_queryable", "reply"], [commands, keys.state(robot)]),
         ("ingress", ["declare_subscriber"], [operator_keys]),
-        ("egress", ["query"], [commands]),
+        ("egress", ["query"], [commands, keys.state(robot)]),
         ("egress", ["put"], [keys.any_operator_heartbeat(robot), keys.any_operator_manual(robot)]),
         # who subscribes to its state (a publisher sends only when it knows of a subscriber)
         ("egress", ["declare_subscriber"], every_robot_state),
@@ -126,7 +127,8 @@ def robot_rules(robot: str) -> list[tuple[str, list[str], list[str]]]:
 
 def _watcher_rules(name: str, robots: tuple[str, ...], channels: tuple[str, ...],
                    alive: tuple[str, ...], commands: tuple[str, ...]) -> list[tuple[str, list[str], list[str]]]:
-    queries = [keys.operator_command(r, c, name) for r in robots for c in commands]
+    # the commands it may send, and the state snapshot of every granted robot (late joiners)
+    queries = [keys.operator_command(r, c, name) for r in robots for c in commands] + [keys.state(r) for r in robots]
     rules = [
         # declaring a subscriber on every robot is allowed (a monitor watches stairpilot/*/telemetry);
         # what is delivered is only the granted robots' (egress put below)
@@ -137,14 +139,14 @@ def _watcher_rules(name: str, robots: tuple[str, ...], channels: tuple[str, ...]
         ("egress", ["put"], [_key(r, c) for r in robots for c in channels]),
         ("egress", ["liveliness_token"], [_key(r, a) for r in robots for a in alive]),
         # that a robot serves commands (wait_for_queryable, queriers)
-        ("egress", ["declare_queryable"], [_key(r, f"{keys.COMMAND}/**") for r in robots]),
+        ("egress", ["declare_queryable"], [k for r in robots for k in (_key(r, f"{keys.COMMAND}/**"), keys.state(r))]),
     ]
     return [r for r in rules if r[2]]  # an identity granted no robot gets no empty key list
 
 
 def operator_rules(name: str, robots: tuple[str, ...]) -> list[tuple[str, list[str], list[str]]]:
     """(flow, messages, key expressions) operator ``name`` granted ``robots`` is allowed."""
-    rules = _watcher_rules(name, robots, (keys.TELEMETRY, keys.EVENTS, keys.TRUTH, keys.SIM_STATUS),
+    rules = _watcher_rules(name, robots, (keys.TELEMETRY, keys.EVENTS, keys.TRUTH, keys.SIM_STATUS, keys.SIM_FAILURES),
                            (keys.ALIVE, keys.SIM_ALIVE), tuple(COMMANDS))
     own = [k for r in robots for k in (keys.operator_heartbeat(r, name), keys.operator_manual(r, name))]
     if own:
