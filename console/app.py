@@ -199,6 +199,9 @@ class ConsoleApp(CommandActions, App[None]):
 
     @on(StairsFields.Submitted)
     def _form_submitted(self) -> None:
+        # Enter sends the stairs and hands the keys back to the screen: the next letters
+        # are commands again, not field text (the operator typed the stairs and is done)
+        self.set_focus(None)
         self.action_send_stairs()
 
     @on(Button.Pressed, "#arm")

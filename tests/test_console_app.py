@@ -349,3 +349,20 @@ async def test_a_robot_that_is_not_there_is_shown_waiting_and_commands_say_no_re
         await until(pilot, lambda: "ABORT NOT CONFIRMED" in app.result_text, "the abort's failure shown")
         assert "no_reply" in app.result_text
         await asyncio.sleep(0)
+
+
+async def test_enter_in_a_field_sends_the_stairs_and_gives_the_keys_back_to_the_screen(zenoh_pair, robot):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "", "steps": "4"})
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        pitch = app.screen_stack[0].query_one("#pitch")
+        pitch.focus()
+        await pilot.press("2", "0", "0", "enter")
+        await until(pilot, lambda: robot.of(SetStairs), "the stairs sent on Enter")
+        assert app.focused is None  # the form let go of the keys
+        robot.after["arm"] = telemetry(phase=Phase.ARMED)
+        await until(pilot, lambda: app.sent is not None and app.sent.accepted, "stairs accepted")
+        await until(pilot, lambda: not app.screen_stack[0].query_one("#arm").disabled, "arm enabled")
+        await pilot.press("a")  # a command now, not text in the pitch field
+        await until(pilot, lambda: robot.of(Arm), "the Arm query")
+        assert pitch.value == "200"
