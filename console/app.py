@@ -12,8 +12,10 @@ in every modal, with a text field focused, and never waits behind another comman
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import zenoh
 from textual import on
@@ -24,12 +26,14 @@ from textual.widgets import Button
 
 from console import format as fmt
 from console.commands import CommandActions
+from console.journal import Category, Journal, Shown, console_entry, log_dir, next_filter, robot_entry
 from console.keys import abort_binding
 from console.link import RobotLink
 from console.manual import RELEASED, ManualDrive, ManualRates
 from console.model import ConsoleView, SentStairs
 from console.screens.confirm import StartConfirm
 from console.screens.help import HelpScreen
+from console.screens.log import LogScreen
 from console.screens.main import MainScreen
 from console.ui_messages import LinkUpdated, RobotsChanged
 from console.validate import StairsForm, local_preview
@@ -59,7 +63,7 @@ class ConsoleApp(CommandActions, App[None]):
                  initial_form: dict[str, str] | None = None, stale_after_s: float = STALE_AFTER_S,
                  refresh_hz: float = REFRESH_HZ, command_timeout_s: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, wall_clock: Callable[[], float] = time.time,
-                 viewer: ViewerLauncher | None = None) -> None:
+                 viewer: ViewerLauncher | None = None, journal_dir: Path | None = None) -> None:
         super().__init__()
         self.robot = robot or load_robot("kenaf")
         self.operator = operator
@@ -71,6 +75,8 @@ class ConsoleApp(CommandActions, App[None]):
         self.viewer = viewer or ViewerLauncher()
         self.link = RobotLink(session, operator, self.post_message, clock=clock, command_timeout_s=command_timeout_s)
         self.initial_form = initial_form
+        self.journal = Journal()  # the session's log lines; its file opens once the screen is up
+        self.journal_dir = journal_dir  # None: console.journal.log_dir() (XDG_STATE_HOME) at open
         self.form: StairsForm | None = None
         self.form_errors: dict[str, str] = {}
         self.form_numbers: StairsForm | None = None  # the fields as numbers, even when a check fails
@@ -86,7 +92,7 @@ class ConsoleApp(CommandActions, App[None]):
     # ------------------------------------------------------------ lifecycle
 
     def get_default_screen(self) -> MainScreen:
-        return MainScreen(self.robot, self.initial_form)
+        return MainScreen(self.robot, self.initial_form, self.journal)
 
     @on(MainScreen.Ready)
     def _main_ready(self) -> None:
@@ -97,9 +103,20 @@ class ConsoleApp(CommandActions, App[None]):
         self.set_interval(1.0 / self.refresh_hz, self._tick)
         role = "observer (never takes control)" if self.observer else "operator"
         self._log(f"console started as {role} '{self.operator}'; abort: F9 or ctrl+x", "bold")
+        self._open_journal()
+
+    def _open_journal(self) -> None:
+        session = {"operator": self.operator, "observer": self.observer, "robot_id": self.pinned_robot,
+                   "robot_profile": self.robot.name, "pid": os.getpid()}
+        path = self.journal.open(self.journal_dir or log_dir(), session, self.wall_clock())
+        if path is None:
+            self._log(f"{self.journal.write_error}; the log is kept on screen only", "bold red", Category.HOLD)
+        else:
+            self._log(f"session log: {path}")
 
     def on_unmount(self) -> None:
         self.link.close()
+        self.journal.close(self.wall_clock())
 
     # ------------------------------------------------------------ the loop
 
@@ -151,18 +168,19 @@ class ConsoleApp(CommandActions, App[None]):
             self.just_armed_s = None
         client = self.link.client
         if client is not None:
-            log = self.get_screen_main().query_one(EventLog)
             for event in client.events():
-                log.add_event(event, self.wall_clock())
+                self.journal.add(robot_entry(event, self.wall_clock()))
             for failure in client.failures():  # the simulator's judges: a mock robot only
-                log.add_console(f"GROUND TRUTH FAILURE {failure.mode} at sim t = {failure.t_s:.2f} s: "
-                                f"{failure.detail}", self.wall_clock(), "bold red")
+                self._log(f"GROUND TRUTH FAILURE {failure.mode} at sim t = {failure.t_s:.2f} s: {failure.detail}",
+                          "bold red", Category.HOLD)
         if isinstance(self.screen, StartConfirm) and self.just_armed_s is None and v.phase is not Phase.ARMED:
             self.screen.dismiss(False)
             self._result("info", f"start cancelled: the robot is no longer ARMED (now {fmt.phase_label(v.phase)})")
         preview, source = self._preview(v)
         setpoint = self.manual.setpoint(now) if v.phase is Phase.MANUAL else RELEASED
         self.get_screen_main().show(v, self.link.robots(), preview, source, setpoint, now)
+        if isinstance(self.screen, LogScreen):
+            self.screen.show(v)
 
     def get_screen_main(self) -> MainScreen:
         return self.screen_stack[0]  # type: ignore[return-value]
@@ -210,19 +228,21 @@ class ConsoleApp(CommandActions, App[None]):
 
     # ------------------------------------------------------------ results
 
-    def _log(self, text: str, style: str = "dim") -> None:
-        try:
-            self.get_screen_main().query_one(EventLog).add_console(text, self.wall_clock(), style)
-        except SHUTTING_DOWN:
-            pass
+    def _log(self, text: str, style: str = "dim", category: Category = Category.NOTE) -> None:
+        """A console line in the journal (every log view shows it, the session file keeps it)."""
+        self.journal.add(console_entry(text, self.wall_clock(), style, category))
 
-    def _result(self, kind: str, text: str) -> None:
+    def _result(self, kind: str, text: str, category: Category | None = None) -> None:
+        """The result line, and the same text in the log: a command's outcome is a COMMAND line,
+        "sent, waiting" and notes are housekeeping, unless the caller says otherwise (abort: a HOLD)."""
         try:
             self.get_screen_main().query_one(ResultLine).show(kind, text, fmt.clock_time(self.wall_clock()))
         except SHUTTING_DOWN:
             return
         styles = {"accepted": "green", "refused": "yellow", "local": "yellow", "failed": "bold red"}
-        self._log(text, styles.get(kind, "dim"))
+        if category is None:
+            category = Category.COMMAND if kind in ("accepted", "refused", "local", "failed") else Category.NOTE
+        self._log(text, styles.get(kind, "dim"), category)
 
     @property
     def result_text(self) -> str:
@@ -258,7 +278,17 @@ class ConsoleApp(CommandActions, App[None]):
 
     def action_help(self) -> None:
         if not isinstance(self.screen, HelpScreen):
-            self.push_screen(HelpScreen())
+            self.push_screen(HelpScreen(self.journal.path, self.journal.write_error))
+
+    def action_events(self) -> None:
+        """The whole log on its own screen, scrollable by keys (everything shown at first)."""
+        if not isinstance(self.screen, LogScreen):
+            self.push_screen(LogScreen(self.journal, Shown.ALL))
+
+    def action_log_filter(self) -> None:
+        """The main screen's log: phases and holds ⇄ everything."""
+        log = self.get_screen_main().query_one(EventLog)
+        log.set_filter(next_filter(log.shown))
 
     def action_toggle_direction(self) -> None:
         self.get_screen_main().query_one(StairsFields).toggle_direction()

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import zenoh
 
 from console import format as fmt
+from console.journal import Category
 from console.model import SentStairs, local_refusal
 from console.screens.confirm import StartConfirm
 from console.ui_messages import CommandFinished
@@ -23,6 +24,9 @@ from shared.command_result import CommandResult, Outcome
 from shared.messages import Phase
 
 OUTCOME_KIND = {Outcome.ACCEPTED: "accepted", Outcome.REFUSED: "refused"}
+# Commands whose lines belong with the phases and holds in the log (the "phases and holds" filter):
+# they stop or restart the robot, and who sent them matters afterwards.
+SAFETY_LOG_COMMANDS = frozenset({"abort", "pause", "resume", "reset"})
 
 
 class CommandActions:
@@ -43,7 +47,11 @@ class CommandActions:
             self._result("local", f"{tag}: already sent, waiting for the robot's answer")
             return
         self.in_flight[tag] = carries
-        self._result("pending", f"{tag}: sent to {client.robot_id}, waiting for its answer")
+        if tag in SAFETY_LOG_COMMANDS:
+            self._result("pending", f"{tag.upper() if tag == 'abort' else tag}: sent by you ({self.operator}) to "
+                                    f"{client.robot_id}, waiting for its answer", Category.HOLD)
+        else:
+            self._result("pending", f"{tag}: sent to {client.robot_id}, waiting for its answer")
 
         def send() -> None:  # a worker thread: block on the query, post the result back
             try:
@@ -65,6 +73,7 @@ class CommandActions:
             return
         kind = OUTCOME_KIND.get(r.outcome, "failed")
         text = r.describe()
+        category = Category.HOLD if r.command in SAFETY_LOG_COMMANDS else None
         if r.command == "set_stairs" and carried is not None:
             plan = r.ack.plan if r.ack is not None else None
             if r.outcome in (Outcome.ACCEPTED, Outcome.REFUSED):
@@ -75,13 +84,14 @@ class CommandActions:
             self._ask_start()
             return
         elif r.command == "abort":
-            text = (f"ABORT accepted: {r.text}" if r.accepted
-                    else f"ABORT NOT CONFIRMED ({r.describe()}): press F9 again, or stop the robot by other means")
+            text = (f"ABORT accepted (sent by you, {self.operator}): {r.text}" if r.accepted
+                    else f"ABORT NOT CONFIRMED (sent by you, {self.operator}; {r.describe()}): press F9 again, "
+                         "or stop the robot by other means")
         elif r.command == "reset" and r.accepted:
             text += " · nothing moves: arm and start again to climb"
         elif r.command == "manual_override":
             self.manual.release()
-        self._result(kind, text)
+        self._result(kind, text, category)
         self._refresh_if_up()
 
     def action_abort(self) -> None:

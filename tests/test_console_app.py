@@ -18,6 +18,7 @@ import pytest
 import zenoh
 
 from console.app import make_app
+from console.journal import read_records
 from console.manual import Deadman, ManualDrive, ManualRates
 from robot_agent.laws.plan import merged_preview, plan
 from shared import keys
@@ -26,6 +27,8 @@ from shared.messages import (
     Ack,
     Arm,
     Direction,
+    Event,
+    EventKind,
     Heartbeat,
     HoldReason,
     ManualSetpoint,
@@ -85,6 +88,8 @@ class FakeRobot:
         self._queryable = s.declare_queryable(keys.all_commands(ROBOT), self._on_query, complete=True)
         self._token = s.liveliness().declare_token(keys.alive(ROBOT))
         self._pub = s.declare_publisher(keys.telemetry(ROBOT))
+        self._events = s.declare_publisher(keys.events(ROBOT))
+        self._event_seq = 0
         self.beats: list[Heartbeat] = []
         self.setpoints: list[ManualSetpoint] = []
         self._subs = [
@@ -118,13 +123,19 @@ class FakeRobot:
         with query:
             query.reply(query.key_expr, encode(ack))
 
+    def event(self, kind: EventKind, text: str, code: str = "") -> None:
+        """Publish one event of the agent's, in the current phase."""
+        self._event_seq += 1
+        self._events.put(encode(Event(robot_id=ROBOT, seq=self._event_seq, stamp_s=2.0, kind=kind,
+                                      phase=self.state.phase, text=text, code=code)))
+
     def of(self, cls: type) -> list:
         return [c for c in self.received if isinstance(c, cls)]
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2)
-        for e in (*self._subs, self._pub, self._queryable, self._token):
+        for e in (*self._subs, self._pub, self._events, self._queryable, self._token):
             e.undeclare()
 
 
@@ -137,6 +148,14 @@ def pilot_idle_threshold(monkeypatch):
     import textual._wait
 
     monkeypatch.setattr(textual._wait, "SLEEP_IDLE", textual._wait.SLEEP_GRANULARITY / 2)
+
+
+@pytest.fixture(autouse=True)
+def state_home(tmp_path, monkeypatch):
+    """The session logs go under this test's own XDG_STATE_HOME, never the user's."""
+    home = tmp_path / "state"
+    monkeypatch.setenv("XDG_STATE_HOME", str(home))
+    return home
 
 
 @pytest.fixture
@@ -366,3 +385,55 @@ async def test_enter_in_a_field_sends_the_stairs_and_gives_the_keys_back_to_the_
         await pilot.press("a")  # a command now, not text in the pitch field
         await until(pilot, lambda: robot.of(Arm), "the Arm query")
         assert pitch.value == "200"
+
+
+async def test_every_event_of_the_session_is_in_its_json_lines_file_after_quitting(zenoh_pair, robot, state_home):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        robot.event(EventKind.PHASE, "normal_climbing_up → paused: paused by op-b")
+        robot.event(EventKind.HOLD, "safe hold: abort (operator abort by op-b)", "abort")
+        log = app.screen_stack[0].query_one("#log")
+        await until(pilot, lambda: any("by op-b)" in line for line in log.lines_text), "the hold event logged")
+        await pilot.press("f9")
+        await until(pilot, lambda: app.result_text.startswith("ABORT accepted"), "our abort accepted")
+        await pilot.press("ctrl+q")
+    files = list((state_home / "stairpilot" / "console").glob("*.jsonl"))
+    assert len(files) == 1
+    records = list(read_records(files[0]))
+    assert records[0]["record"] == "session" and records[0]["operator"] == ME and records[-1]["record"] == "end"
+    texts = [r["text"] for r in records[1:-1]]
+    events = [r["event"] for r in records if "event" in r]
+    assert [e["text"] for e in events] == ["normal_climbing_up → paused: paused by op-b",
+                                           "safe hold: abort (operator abort by op-b)"]
+    # our own abort names us, sent and accepted
+    assert any("ABORT: sent by you (op-a)" in t for t in texts)
+    assert any("console    ABORT accepted (sent by you, op-a)" in t for t in texts)
+
+
+async def test_the_log_filters_housekeeping_out_and_its_own_screen_scrolls_everything(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        for k in range(30):
+            robot.event(EventKind.INFO, f"housekeeping {k}")
+        robot.event(EventKind.PHASE, "idle → armed: armed to ascend")
+        log = app.screen_stack[0].query_one("#log")
+        await until(pilot, lambda: any("armed to ascend" in line for line in log.lines_text), "events logged")
+        await pilot.pause(0.1)
+        shown = [str(line.text) for line in log.lines]  # what the log draws (one strip per line)
+        assert any("armed to ascend" in s for s in shown) and not any("housekeeping" in s for s in shown)
+        await pilot.press("f")  # everything
+        await pilot.pause(0.1)
+        assert log.shown.value == "everything" and any("housekeeping 29" in str(s.text) for s in log.lines)
+        await pilot.press("e")
+        await until(pilot, lambda: type(app.screen).__name__ == "LogScreen", "the log screen")
+        full = app.screen.query_one("#full-log")
+        assert app.focused is full and "kept in" in app.screen.query_one("#log-header").shown_text
+        assert str(app.journal.path) in app.screen.query_one("#log-header").shown_text.replace("\n", "")
+        await pilot.press("home")
+        await pilot.pause(0.1)
+        assert full.scroll_y == 0
+        await pilot.press("f9")  # abort from the log screen: back to the main view
+        await until(pilot, lambda: robot.of(Abort), "abort from the log screen")
+        assert app.screen is app.screen_stack[0]

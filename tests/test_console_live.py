@@ -46,6 +46,12 @@ def pilot_idle_threshold(monkeypatch):
     monkeypatch.setattr(textual._wait, "SLEEP_IDLE", textual._wait.SLEEP_GRANULARITY / 2)
 
 
+@pytest.fixture(autouse=True)
+def state_home(tmp_path, monkeypatch):
+    """The session logs go under this test's own XDG_STATE_HOME, never the user's."""
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+
+
 class LiveRobot:
     """A simulated robot on the paper's 30°/200 mm stairs and its agent, on their own port."""
 

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from rich.markup import escape
+
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import VerticalScroll
@@ -26,6 +30,8 @@ HELP_TEXT = f"""\
 [b]m[/]   manual override on / off (off hands back to autonomy: IDLE, arm again to climb)
 [b]n[/]   next robot (when several agents are alive; release control first)
 [b]v[/]   rerun viewer: opens one where there is a display, else says how to connect
+[b]e[/]   the whole event log on its own screen (scroll with ↑↓ PgUp PgDn Home End, [b]f[/] filter, Esc back)
+[b]f[/]   filter the log here: phases and holds / everything
 [b]Tab[/] move between the form fields;  [b]Esc[/] leave the form (letter keys are commands again)
 [b]?[/]   this help;  [b]ctrl+q[/] quit (a robot this console controls then holds: heartbeat lost)
 
@@ -34,11 +40,24 @@ HELP_TEXT = f"""\
 """ + "\n".join(f"  [b]{key:<6}[/] {what}" for key, (_m, what) in DRIVE_KEYS.items())
 
 
+def log_text(path: Path | None, error: str = "") -> str:
+    """Where this session's events are kept (markup)."""
+    if path is not None:
+        return f"[b]Session log[/] (every event and result of this session, one JSON object a line):\n  {escape(str(path))}"
+    return f"[b]Session log[/]: [b red]not kept[/] ({escape(error or 'not opened yet')}); the screen's log only"
+
+
 class HelpScreen(ModalScreen[None]):
     BINDINGS = [abort_binding(), Binding("escape,q,question_mark", "close", "close")]
 
+    def __init__(self, log_path: Path | None = None, log_error: str = "") -> None:
+        super().__init__()
+        self.log_path = log_path
+        self.log_error = log_error
+
     def compose(self) -> ComposeResult:
         with VerticalScroll(id="help-box"):
+            yield Static(log_text(self.log_path, self.log_error), id="help-log")
             yield Static(HELP_TEXT, id="help-text")
         yield Footer()
 

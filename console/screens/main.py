@@ -13,6 +13,7 @@ from textual.message import Message
 from textual.screen import Screen
 from textual.widgets import Footer
 
+from console.journal import Journal
 from console.keys import abort_binding
 from console.manual import DRIVE_KEYS, Setpoint
 from console.model import ConsoleView, arm_allowed, prearm_checks
@@ -43,6 +44,8 @@ COMMAND_BINDINGS = [
     Binding("m", "app.manual", "manual"),
     Binding("n", "app.next_robot", "robot"),
     Binding("v", "app.rerun", "rerun"),
+    Binding("e", "app.events", "log"),
+    Binding("f", "app.log_filter", "filter"),
     Binding("question_mark", "app.help", "help", key_display="?"),
     Binding("escape", "app.leave_form", "leave form", show=False),
 ]
@@ -53,10 +56,12 @@ class MainScreen(Screen):
     BINDINGS = COMMAND_BINDINGS + DRIVE_BINDINGS
     AUTO_FOCUS = ""  # none: command keys work at once; the operator enters the form with Tab or a click
 
-    def __init__(self, robot: RobotProfile, initial_form: dict[str, str] | None = None) -> None:
+    def __init__(self, robot: RobotProfile, initial_form: dict[str, str] | None = None,
+                 journal: Journal | None = None) -> None:
         super().__init__()
         self.robot = robot
         self.initial_form = initial_form
+        self.journal = journal if journal is not None else Journal()
 
     class Ready(Message):
         """The widgets are mounted: the app may start drawing and talking."""
@@ -81,7 +86,7 @@ class MainScreen(Screen):
                 yield SupervisorPanel(id="supervisor", classes="box")
                 yield ManualPanel(id="manual", classes="box")
                 yield Plots(id="plots")
-        yield EventLog(id="log")
+        yield EventLog(self.journal, id="log")
         yield Footer()
 
     def show(self, v: ConsoleView, robots: list[str], preview: PlanPreview | None, preview_source: str,
