@@ -25,11 +25,13 @@ from textual.css.query import NoMatches
 from textual.widgets import Button
 
 from console import format as fmt
+from console.banner import PhaseNotes
 from console.commands import CommandActions
 from console.journal import Category, Journal, Shown, console_entry, log_dir, next_filter, robot_entry
 from console.keys import abort_binding
 from console.link import RobotLink
 from console.manual import RELEASED, ManualDrive, ManualRates
+from console.presets import stair_presets
 from console.model import ConsoleView, SentStairs
 from console.screens.confirm import StartConfirm
 from console.screens.help import HelpScreen
@@ -42,7 +44,7 @@ from console.widgets.event_log import EventLog
 from console.widgets.result_line import ResultLine
 from console.widgets.stairs_form import StairsFields
 from shared.client import HeartbeatPacer, StairpilotClient
-from shared.messages import STALE_AFTER_S, Phase, PlanPreview
+from shared.messages import STALE_AFTER_S, HoldReason, Phase, PlanPreview
 from shared.profiles import RobotProfile, load_robot
 
 REFRESH_HZ = 20.0  # the loop: heartbeat due?, manual setpoint, redraw due?
@@ -77,6 +79,7 @@ class ConsoleApp(CommandActions, App[None]):
         self.initial_form = initial_form
         self.journal = Journal()  # the session's log lines; its file opens once the screen is up
         self.journal_dir = journal_dir  # None: console.journal.log_dir() (XDG_STATE_HOME) at open
+        self.notes = PhaseNotes(operator)  # why the robot is in its phase, from the agent's events
         self.form: StairsForm | None = None
         self.form_errors: dict[str, str] = {}
         self.form_numbers: StairsForm | None = None  # the fields as numbers, even when a check fails
@@ -92,7 +95,7 @@ class ConsoleApp(CommandActions, App[None]):
     # ------------------------------------------------------------ lifecycle
 
     def get_default_screen(self) -> MainScreen:
-        return MainScreen(self.robot, self.initial_form, self.journal)
+        return MainScreen(self.robot, self.initial_form, self.journal, stair_presets())
 
     @on(MainScreen.Ready)
     def _main_ready(self) -> None:
@@ -169,6 +172,7 @@ class ConsoleApp(CommandActions, App[None]):
         client = self.link.client
         if client is not None:
             for event in client.events():
+                self.notes.on_event(event)
                 self.journal.add(robot_entry(event, self.wall_clock()))
             for failure in client.failures():  # the simulator's judges: a mock robot only
                 self._log(f"GROUND TRUTH FAILURE {failure.mode} at sim t = {failure.t_s:.2f} s: {failure.detail}",
@@ -178,9 +182,11 @@ class ConsoleApp(CommandActions, App[None]):
             self._result("info", f"start cancelled: the robot is no longer ARMED (now {fmt.phase_label(v.phase)})")
         preview, source = self._preview(v)
         setpoint = self.manual.setpoint(now) if v.phase is Phase.MANUAL else RELEASED
-        self.get_screen_main().show(v, self.link.robots(), preview, source, setpoint, now)
+        self.notes.saw(v.phase)
+        note = self.notes.for_phase(v.phase, v.telemetry.hold_reason if v.telemetry is not None else HoldReason.NONE)
+        self.get_screen_main().show(v, self.link.robots(), preview, source, setpoint, now, note)
         if isinstance(self.screen, LogScreen):
-            self.screen.show(v)
+            self.screen.show(v, note)
 
     def get_screen_main(self) -> MainScreen:
         return self.screen_stack[0]  # type: ignore[return-value]
@@ -214,6 +220,13 @@ class ConsoleApp(CommandActions, App[None]):
     @on(StairsFields.Changed)
     def _form_changed(self, message: StairsFields.Changed) -> None:
         self.form, self.form_errors, self.form_numbers = message.form, message.errors, message.numbers
+
+    @on(StairsFields.PresetChosen)
+    def _preset_chosen(self, message: StairsFields.PresetChosen) -> None:
+        self.set_focus(None)  # the list is done with: the keys are commands again
+        p = message.preset
+        self._result("info", f"stairs {p.name} in the form ({p.incline_deg:g}°, {p.pitch_mm:g} mm, {p.steps} steps); "
+                             "[s] sends them")
 
     @on(StairsFields.Submitted)
     def _form_submitted(self) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import getpass
-import math
 import re
 import socket
 
@@ -43,8 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def initial_form(stairs_name: str | None) -> dict[str, str] | None:
     if stairs_name is None:
         return None
-    s = load_stairs(stairs_name)
-    return {"incline": f"{math.degrees(s.incline):.4g}", "pitch": f"{s.pitch * 1000.0:.4g}", "steps": str(s.steps)}
+    from console.presets import Preset
+
+    return Preset.of(stairs_name, load_stairs(stairs_name)).texts()
 
 
 def run(args: argparse.Namespace) -> int:

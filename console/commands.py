@@ -84,6 +84,8 @@ class CommandActions:
             self._ask_start()
             return
         elif r.command == "abort":
+            if r.accepted:
+                self.notes.on_own_abort()
             text = (f"ABORT accepted (sent by you, {self.operator}): {r.text}" if r.accepted
                     else f"ABORT NOT CONFIRMED (sent by you, {self.operator}; {r.describe()}): press F9 again, "
                          "or stop the robot by other means")

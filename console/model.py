@@ -91,30 +91,36 @@ class Check:
     name: str
     ok: bool
     detail: str
+    short: str = ""  # the detail in a few words, for a narrow screen ("" = the detail itself)
+
+    @property
+    def brief(self) -> str:
+        return self.short or self.detail
 
 
 def _link_check(v: ConsoleView) -> Check:
     link = v.link
     if link is Link.OK:
-        return Check("link", True, f"telemetry fresh (under {fmt.seconds(v.stale_after_s)} old)")
+        return Check("link", True, f"telemetry fresh (under {fmt.seconds(v.stale_after_s)} old)", "fresh")
     if link is Link.NO_ROBOT:
         return Check("link", False, "no robot selected")
     if link is Link.WAITING:
-        return Check("link", False, "no telemetry from the robot yet")
-    return Check("link", False, f"telemetry STALE: {fmt.seconds(v.age_s)} old (limit {fmt.seconds(v.stale_after_s)})")
+        return Check("link", False, "no telemetry from the robot yet", "no telemetry yet")
+    return Check("link", False, f"telemetry STALE: {fmt.seconds(v.age_s)} old (limit {fmt.seconds(v.stale_after_s)})",
+                 f"STALE {fmt.seconds(v.age_s)} (limit {fmt.seconds(v.stale_after_s)})")
 
 
 def _control_check(v: ConsoleView) -> Check:
     if v.observer:
-        return Check("control", False, "observer console (--observer): it never takes control")
+        return Check("control", False, "observer console (--observer): it never takes control", "observer: never")
     t = v.telemetry
     if t is None:
         return Check("control", False, "unknown: no telemetry")
     if t.controller == v.operator_id:
-        return Check("control", True, f"you ({v.operator_id}) hold control")
+        return Check("control", True, f"you ({v.operator_id}) hold control", "you hold it")
     if not t.controller:
-        return Check("control", False, "nobody holds control: take it [c]")
-    return Check("control", False, f"'{t.controller}' holds control")
+        return Check("control", False, "nobody holds control: take it [c]", "nobody: take it [c]")
+    return Check("control", False, f"'{t.controller}' holds control", f"held by {t.controller}")
 
 
 def _robot_checks(v: ConsoleView) -> list[Check]:
@@ -125,37 +131,41 @@ def _robot_checks(v: ConsoleView) -> list[Check]:
     if t.phase in AT_REST_PHASES:
         phase = Check("phase", True, f"robot {fmt.phase_label(t.phase)}")
     elif t.phase is Phase.SAFE_HOLD:
-        phase = Check("phase", False, "robot in SAFE HOLD: reset first [R]")
+        phase = Check("phase", False, "robot in SAFE HOLD: reset first [R]", "SAFE HOLD: reset [R]")
     else:
-        phase = Check("phase", False, f"robot in {fmt.phase_label(t.phase)}, not idle")
+        phase = Check("phase", False, f"robot in {fmt.phase_label(t.phase)}, not idle", fmt.phase_label(t.phase))
     if t.supervisor is SupervisorState.OK:
         sup = Check("supervisor", True, "no hold")
     else:
         sup = Check("supervisor", False, f"holding: {fmt.hold_text(t.hold_reason)}")
     tol = v.level_tolerance_rad
     tilted = [f"{name} {fmt.deg(a)}" for name, a in (("pitch", t.pitch_rad), ("roll", t.roll_rad)) if abs(a) > tol]
-    level = Check("level", not tilted, ("not level: " + ", ".join(tilted) + f" (limit ±{fmt.deg(tol, signed=False)})")
-                  if tilted else f"level within ±{fmt.deg(tol, signed=False)}")
+    limit = f"±{fmt.deg(tol, signed=False)}"
+    level = Check("level", not tilted, ("not level: " + ", ".join(tilted) + f" (limit {limit})")
+                  if tilted else f"level within {limit}", ", ".join(tilted) + f" ({limit})" if tilted else f"within {limit}")
     return [phase, sup, level]
 
 
 def _stairs_checks(v: ConsoleView) -> list[Check]:
     if v.form is None:
         bad = "; ".join(f"{k}: {e}" for k, e in v.form_errors.items()) or "invalid"
-        return [Check("stairs", False, f"form has errors ({bad})"), Check("plan", False, "no valid stairs")]
+        return [Check("stairs", False, f"form has errors ({bad})", "form has errors"),
+                Check("plan", False, "no valid stairs")]
     s = v.sent
     if s is None:
-        stairs = Check("stairs", False, "not sent to the robot yet [s]")
+        stairs = Check("stairs", False, "not sent to the robot yet [s]", "not sent yet [s]")
     elif not s.accepted:
-        stairs = Check("stairs", False, "the robot refused the stairs sent")
+        stairs = Check("stairs", False, "the robot refused the stairs sent", "refused by the robot")
     elif not v.sent_matches_form():
-        stairs = Check("stairs", False, "the form changed since the robot accepted the stairs: send again [s]")
+        stairs = Check("stairs", False, "the form changed since the robot accepted the stairs: send again [s]",
+                       "form changed: send [s]")
     else:
-        stairs = Check("stairs", True, f"robot has {fmt.stairs_summary(s.incline_rad, s.pitch_m, s.steps)}")
+        what = fmt.stairs_summary(s.incline_rad, s.pitch_m, s.steps)
+        stairs = Check("stairs", True, f"robot has {what}", what)
     if s is None or s.preview is None or not v.sent_matches_form():
-        plan = Check("plan", False, "the robot's plan comes with its answer to [s]")
+        plan = Check("plan", False, "the robot's plan comes with its answer to [s]", "comes with [s]")
     elif fmt.feasible_for(s.preview, v.direction):
-        plan = Check("plan", True, f"robot's plan feasible to {v.direction.value}")
+        plan = Check("plan", True, f"robot's plan feasible to {v.direction.value}", f"feasible to {v.direction.value}")
     else:
         why = fmt.reasons_for(s.preview, v.direction) or ["refused"]
         plan = Check("plan", False, f"{v.direction.value} refused: {why[0]}")

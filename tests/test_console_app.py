@@ -437,3 +437,27 @@ async def test_the_log_filters_housekeeping_out_and_its_own_screen_scrolls_every
         await pilot.press("f9")  # abort from the log screen: back to the main view
         await until(pilot, lambda: robot.of(Abort), "abort from the log screen")
         assert app.screen is app.screen_stack[0]
+
+
+async def test_a_stair_profile_fills_the_form_and_an_edit_makes_it_free_values(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        main = app.screen_stack[0]
+        form = main.query_one("#form")
+        main.query_one("#preset").focus()
+        await pilot.press("enter", "down", "enter")  # open the list, the first profile, pick it
+        await until(pilot, lambda: form.preset == "paper-30-200", "the profile picked")
+        await until(pilot, lambda: app.form is not None, "the form valid")
+        assert form.texts() == {"incline": "30", "pitch": "200", "steps": "4"} and app.focused is None
+        assert "paper-30-200" in app.result_text and not robot.of(SetStairs)  # filled, not sent
+        await pilot.press("s")
+        await until(pilot, lambda: robot.of(SetStairs), "the stairs sent")
+        assert robot.of(SetStairs)[0].pitch_m == pytest.approx(0.2)
+        main.query_one("#pitch").focus()
+        await pilot.press("backspace")
+        await until(pilot, lambda: form.preset is None, "free values after an edit")
+        keys = main.query_one("#keys").shown_text
+        assert "Enter" in keys and "send stairs" in keys and "Esc" in keys and "arm" not in keys  # typing here
+        await pilot.press("escape")
+        await until(pilot, lambda: "help" in main.query_one("#keys").shown_text, "the command keys back")

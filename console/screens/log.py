@@ -51,9 +51,9 @@ class LogScreen(Screen):
             ("\nkept in ", "dim"), (where, ""),
         ))
 
-    def show(self, v: ConsoleView) -> None:
+    def show(self, v: ConsoleView, note: str = "") -> None:
         """The phase, as on the main screen (the app's refresh calls this while the log is up)."""
-        self.query_one(PhaseBanner).show(v)
+        self.query_one(PhaseBanner).show(v, note, compact=True)
 
     def action_filter(self) -> None:
         log = self.query_one(EventLog)

@@ -1,23 +1,28 @@
-"""The main screen: the whole view of the robot, laid out for 120×40 and up.
+"""The main screen: the whole view of the robot, laid out from 80x24 up (console.layout).
 
 Layout only: the app computes a :class:`~console.model.ConsoleView` and hands
-it to :meth:`MainScreen.show`; key bindings name the app's actions.
+it to :meth:`MainScreen.show`; key bindings name the app's actions. The footer
+(:class:`~console.widgets.keybar.KeyBar`) shows the keys the state allows.
 """
 
 from __future__ import annotations
 
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Horizontal, Vertical
+from textual.containers import Container, Horizontal, Vertical
 from textual.message import Message
 from textual.screen import Screen
-from textual.widgets import Footer
+from textual.widgets import Input, Select
+
+from console import layout
 
 from console.journal import Journal
 from console.keys import abort_binding
 from console.manual import DRIVE_KEYS, Setpoint
 from console.model import ConsoleView, arm_allowed, prearm_checks
+from console.presets import Preset
 from console.widgets.event_log import EventLog
+from console.widgets.keybar import KeyBar
 from console.widgets.link_bar import LinkBar
 from console.widgets.manual_panel import ManualPanel
 from console.widgets.phase import PhaseBanner, PhaseSequence
@@ -55,12 +60,15 @@ DRIVE_BINDINGS = [Binding(key, f"app.drive('{key}')", what, show=False) for key,
 class MainScreen(Screen):
     BINDINGS = COMMAND_BINDINGS + DRIVE_BINDINGS
     AUTO_FOCUS = ""  # none: command keys work at once; the operator enters the form with Tab or a click
+    HORIZONTAL_BREAKPOINTS = layout.HORIZONTAL_BREAKPOINTS
+    VERTICAL_BREAKPOINTS = layout.VERTICAL_BREAKPOINTS
 
     def __init__(self, robot: RobotProfile, initial_form: dict[str, str] | None = None,
-                 journal: Journal | None = None) -> None:
+                 journal: Journal | None = None, presets: list[Preset] | None = None) -> None:
         super().__init__()
         self.robot = robot
         self.initial_form = initial_form
+        self.presets = presets or []
         self.journal = journal if journal is not None else Journal()
 
     class Ready(Message):
@@ -76,33 +84,47 @@ class MainScreen(Screen):
         yield ResultLine(id="result")
         with Horizontal(id="body"):
             with Vertical(id="left"):
-                yield StairsFields(self.robot, self.initial_form, id="form")
+                yield StairsFields(self.robot, self.initial_form, self.presets, id="form")
                 yield PlanPreviewPanel(id="preview")
                 yield PreArm(id="prearm")
-            with Vertical(id="right"):
-                yield Attitude(id="attitude", classes="box")
-                yield Flippers(id="flippers", classes="box")
-                yield Progress(id="progress", classes="box")
-                yield SupervisorPanel(id="supervisor", classes="box")
-                yield ManualPanel(id="manual", classes="box")
+            with Container(id="right"):  # vertical; the plots beside the numbers on a very wide screen
+                with Vertical(id="numbers"):
+                    yield Attitude(id="attitude", classes="box")
+                    yield Flippers(id="flippers", classes="box")
+                    yield Progress(id="progress", classes="box")
+                    yield SupervisorPanel(id="supervisor", classes="box")
+                    yield ManualPanel(id="manual", classes="box")
                 yield Plots(id="plots")
         yield EventLog(self.journal, id="log")
-        yield Footer()
+        yield KeyBar(id="keys")
+
+    @property
+    def compact(self) -> bool:
+        """Short texts: the screen is narrow or short (console.layout)."""
+        return layout.compact(self.size.width, self.size.height)
+
+    def in_form(self) -> bool:
+        """A stairs field (or the preset list) has the keys: letters are text there."""
+        return isinstance(self.focused, (Input, Select)) or (
+            self.focused is not None and any(isinstance(a, Select) for a in self.focused.ancestors))
 
     def show(self, v: ConsoleView, robots: list[str], preview: PlanPreview | None, preview_source: str,
-             setpoint: Setpoint, now_s: float) -> None:
+             setpoint: Setpoint, now_s: float, phase_note: str = "") -> None:
         """Draw everything from one snapshot (called by the app's refresh)."""
-        self.query_one(LinkBar).show(v, robots)
-        self.query_one(PhaseBanner).show(v)
-        self.query_one(PhaseSequence).show(v)
+        compact = self.compact
+        self.query_one(LinkBar).show(v, robots, compact)
+        self.query_one(PhaseBanner).show(v, phase_note, layout.short(self.size.height))
+        self.query_one(PhaseSequence).show(v, compact)
         t = v.telemetry
         self.query_one(Attitude).show(t)
-        self.query_one(Flippers).show(t)
+        self.query_one(Flippers).show(t, compact)
         steps = v.sent.steps if v.sent is not None and v.sent.accepted else None
-        self.query_one(Progress).show(t, steps)
-        self.query_one(SupervisorPanel).show(t)
-        self.query_one(ManualPanel).show(t, setpoint, v.in_control)
+        self.query_one(Progress).show(t, steps, compact)
+        self.query_one(SupervisorPanel).show(t, compact)
+        self.query_one(ManualPanel).show(t, setpoint, v.in_control, compact)
         self.query_one(Plots).push(t, now_s)
         direction = self.query_one(StairsFields).direction
-        self.query_one(PlanPreviewPanel).show(preview, direction, preview_source)
-        self.query_one(PreArm).show(prearm_checks(v), arm_allowed(v), t is not None and t.phase is Phase.ARMED)
+        self.query_one(PlanPreviewPanel).show(preview, direction, preview_source, layout.short(self.size.height))
+        self.query_one(PreArm).show(prearm_checks(v), arm_allowed(v), t is not None and t.phase is Phase.ARMED,
+                                    compact)
+        self.query_one(KeyBar).show(v, len(robots), self.in_form(), compact)

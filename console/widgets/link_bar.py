@@ -19,30 +19,32 @@ LINK_STYLES = {
 class LinkBar(Panel):
     """Always visible: robot id (and how many are alive), link state and age, control, role."""
 
-    def show(self, v: ConsoleView, robots: list[str]) -> None:
+    def show(self, v: ConsoleView, robots: list[str], compact: bool = False) -> None:
         t = Text()
+        robot_word = " " if compact else " ROBOT "
         if v.robot_id is None:
-            t.append(" ROBOT ", "bold").append("none", "bold yellow")
+            t.append(robot_word, "bold").append("none", "bold yellow")
         else:
-            t.append(" ROBOT ", "bold").append(v.robot_id, "bold cyan")
+            t.append(robot_word, "bold").append(v.robot_id, "bold cyan")
             if v.robot_id in robots:
                 more = ", [n] next" if len(robots) > 1 else ""
                 t.append(f" ({robots.index(v.robot_id) + 1}/{len(robots)}{more})")
             else:
                 t.append(" (agent not alive)", "bold red")
-        t.append("  │ ")
+        bar = " │ " if compact else "  │ "
+        t.append(bar)
         t.append(f" {fmt.link_text(v.robot_id, v.age_s, v.alive, v.stale_after_s)} ", LINK_STYLES[v.link])
-        t.append("  │ CONTROL ", "bold")
+        t.append(f"{bar}{'ctl' if compact else 'CONTROL'} ", "bold")
         tel = v.telemetry
         if tel is None:
             t.append("unknown", "yellow")
         elif v.in_control:
-            t.append(f"you ({v.operator_id})", "bold green")
+            t.append("you" if compact else f"you ({v.operator_id})", "bold green")
         elif tel.controller:
             t.append(tel.controller, "bold yellow")
         else:
             t.append("nobody" + ("" if v.observer else " [c] take"), "yellow")
-        t.append("  │ ")
+        t.append(bar)
         if v.observer:
             t.append(f" OBSERVER {v.operator_id} ", "bold black on yellow")
         else:

@@ -14,11 +14,12 @@ from shared.messages import Phase, Telemetry
 class ManualPanel(Panel):
     """Shown in every phase; says how to drive when manual override is on."""
 
-    def show(self, t: Telemetry | None, setpoint: Setpoint, in_control: bool) -> None:
+    def show(self, t: Telemetry | None, setpoint: Setpoint, in_control: bool, compact: bool = False) -> None:
         manual = t is not None and t.phase is Phase.MANUAL
         self.set_class(manual, "-manual")
         if not manual:
-            self.put(Text("manual override off · [m] take manual control of drive and flippers", style="dim"))
+            self.put(Text("manual override off · [m] on" if compact
+                          else "manual override off · [m] take manual control of drive and flippers", style="dim"))
             return
         if not in_control:
             self.put(Text("MANUAL (another operator drives)", style="bold magenta"))

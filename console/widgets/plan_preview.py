@@ -12,8 +12,21 @@ from shared.messages import Direction, PlanPreview
 class PlanPreviewPanel(Panel):
     """Whose preview this is (the robot's Ack, or the console's own while typing) and what it says."""
 
-    def show(self, preview: PlanPreview | None, direction: Direction, source: str) -> None:
+    def show(self, preview: PlanPreview | None, direction: Direction, source: str, compact: bool = False) -> None:
+        """``compact``: one line, feasible or the first reason (the rows need a taller screen)."""
         t = Text()
+        if compact:
+            t.append("PLAN ", "bold")
+            if preview is None:
+                t.append("fill in the stairs", "dim")
+            elif fmt.feasible_for(preview, direction):
+                t.append(f" FEASIBLE to {direction.value} ", "bold black on green")
+            else:
+                why = fmt.reasons_for(preview, direction) or ["the plan is refused"]
+                t.append(" REFUSED ", "bold white on red").append(f" {why[0]}", "red")
+            t.append(f" ({source.split(';')[0].split(',')[0]})", "dim")
+            self.put(t)
+            return
         t.append("PLAN ", "bold").append(f"({source})\n", "dim")
         if preview is None:
             t.append("fill in the stairs to see the plan", "dim")

@@ -28,31 +28,32 @@ class Attitude(Panel):
         ))
 
 
-def _flipper_row(name: str, measured: float, ref: float) -> Text:
+def _flipper_row(name: str, measured: float, ref: float, compact: bool = False) -> Text:
     err = abs(measured - ref)
     style = "bold red" if err > math.radians(10.0) else "green"
-    return Text.assemble((f"{name:<5}", "bold"), (f"{fmt.deg(measured):>8}", "bold cyan"),
-                         ("  ref ", "dim"), (f"{fmt.deg(ref):>8}", ""),
-                         ("  off ", "dim"), (fmt.deg(err, signed=False), style))
+    w, gap = (7, " ") if compact else (8, "  ")  # compact: 32 cells, "rear  +165.2° ref +165.2° off 9.9°"
+    return Text.assemble((f"{name:<5}", "bold"), (f"{fmt.deg(measured):>{w}}", "bold cyan"),
+                         (f"{gap}ref ", "dim"), (f"{fmt.deg(ref):>{w}}", ""),
+                         (f"{gap}off ", "dim"), (fmt.deg(err, signed=False), style))
 
 
 class Flippers(Panel):
     """Each flipper pair's measured angle (0 = straight out, + = up) and its reference."""
 
-    def show(self, t: Telemetry | None) -> None:
+    def show(self, t: Telemetry | None, compact: bool = False) -> None:
         if t is None:
             self.put(NO_DATA)
             return
         self.put(Text("\n").join([
-            _flipper_row("front", t.flipper_front_rad, t.flipper_front_ref_rad),
-            _flipper_row("rear", t.flipper_rear_rad, t.flipper_rear_ref_rad),
+            _flipper_row("front", t.flipper_front_rad, t.flipper_front_ref_rad, compact),
+            _flipper_row("rear", t.flipper_rear_rad, t.flipper_rear_ref_rad, compact),
         ]))
 
 
 class Progress(Panel):
     """Track speeds, distance travelled along the stairs, steps passed of the steps sent."""
 
-    def show(self, t: Telemetry | None, steps: int | None) -> None:
+    def show(self, t: Telemetry | None, steps: int | None, compact: bool = False) -> None:
         if t is None:
             self.put(NO_DATA)
             return
@@ -61,21 +62,22 @@ class Progress(Panel):
             ("tracks ", "bold"), ("L ", "dim"), (fmt.mm_per_s(t.track_left_mps), "cyan"),
             ("  R ", "dim"), (fmt.mm_per_s(t.track_right_mps), "cyan"),
             ("\ndistance ", "bold"), (fmt.metres(t.distance_m), "bold cyan"),
-            ("   steps passed ", "bold"), (f"{t.steps_passed}{of}", "bold cyan"),
+            ("  steps " if compact else "   steps passed ", "bold"), (f"{t.steps_passed}{of}", "bold cyan"),
         ))
 
 
 class SupervisorPanel(Panel):
     """OK, or SAFE HOLD in red with the reason and what clears it."""
 
-    def show(self, t: Telemetry | None) -> None:
+    def show(self, t: Telemetry | None, compact: bool = False) -> None:
         holding = t is not None and (t.supervisor is SupervisorState.HOLD or t.phase is Phase.SAFE_HOLD)
         self.set_class(holding, "-hold")
         if t is None:
             self.put(Text("supervisor: no telemetry", style="dim"))
         elif holding:
             self.put(Text.assemble(("SAFE HOLD", "bold"), (f": {fmt.hold_text(t.hold_reason)}", "bold"),
-                                      ("\ntracks stopped, flippers held · [R] reset (never moves)", "")))
+                                   ("\n[R] reset (never moves)" if compact
+                                    else "\ntracks stopped, flippers held · [R] reset (never moves)", "")))
         else:
             self.put(Text.assemble(("supervisor ", "bold"), ("OK", "bold green"),
-                                      ("\nno hold: every safety check passes", "dim")))
+                                   (" · no hold" if compact else "\nno hold: every safety check passes", "dim")))

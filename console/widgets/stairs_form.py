@@ -1,8 +1,11 @@
-"""The stairs form: inclination (°), pitch (mm), steps, direction; each field validated as typed.
+"""The stairs form: a stair profile or free values; inclination (°), pitch (mm), steps, direction.
 
-A field's failure text stands next to it. Every change posts
-:class:`StairsFields.Changed` with the whole form in SI (or the errors);
-Enter in a field posts :class:`StairsFields.Submitted` (send the stairs).
+Each field is validated as typed; a field's failure text stands next to it.
+Every change posts :class:`StairsFields.Changed` with the whole form in SI (or
+the errors); Enter in a field posts :class:`StairsFields.Submitted` (send the
+stairs). Picking a profile from the list (profiles/stairs/) fills the fields
+and posts :class:`StairsFields.PresetChosen`; editing a field afterwards makes
+the form free values again.
 """
 
 from __future__ import annotations
@@ -15,7 +18,9 @@ from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.validation import ValidationResult, Validator
-from textual.widgets import Input, Label, RadioButton, RadioSet
+from textual.widgets import Input, Label, RadioButton, RadioSet, Select
+
+from console.presets import Preset, matching
 
 from console.validate import (
     FieldResult,
@@ -58,12 +63,21 @@ class StairsFields(Vertical):
     class Submitted(Message):
         pass
 
+    class PresetChosen(Message):
+        """The operator picked a stair profile: the fields now hold its values (nothing sent)."""
+
+        def __init__(self, preset: Preset) -> None:
+            super().__init__()
+            self.preset = preset
+
     FIELDS = (("incline", "incline θs", "°"), ("pitch", "pitch p", "mm"), ("steps", "steps n", ""))
 
-    def __init__(self, robot: RobotProfile, initial: dict[str, str] | None = None, **kwargs) -> None:
+    def __init__(self, robot: RobotProfile, initial: dict[str, str] | None = None,
+                 presets: list[Preset] | None = None, **kwargs) -> None:
         super().__init__(**kwargs)
         self.robot = robot
         self.initial = initial or {}
+        self.presets = presets or []
         self.checks: dict[str, Callable[[str], FieldResult]] = {
             "incline": lambda s: check_incline(s, robot),
             "pitch": lambda s: check_pitch(s, robot),
@@ -71,6 +85,11 @@ class StairsFields(Vertical):
         }
 
     def compose(self) -> ComposeResult:
+        with Horizontal(classes="form-row"):
+            yield Label("stairs", classes="form-label")
+            start = matching(self.presets, {n: self.initial.get(n, "") for n, _l, _u in self.FIELDS})
+            yield Select([(p.label, p.name) for p in self.presets], prompt="free values (or pick a profile)",
+                         value=start.name if start is not None else Select.NULL, compact=True, id="preset")
         for name, label, unit in self.FIELDS:
             with Horizontal(classes="form-row"):
                 yield Label(label, classes="form-label")
@@ -100,6 +119,18 @@ class StairsFields(Vertical):
     def texts(self) -> dict[str, str]:
         return {name: self.query_one(f"#{name}", Input).value for name, _l, _u in self.FIELDS}
 
+    def fill(self, preset: Preset) -> None:
+        """Put a preset's values in the fields (as if typed; nothing is sent). Each field's
+        Changed arrives after all three are set, so none of them looks like a hand edit."""
+        for name, text in preset.texts().items():
+            self.query_one(f"#{name}", Input).value = text
+
+    @property
+    def preset(self) -> str | None:
+        """The name of the stair profile picked, None for free values."""
+        value = self.query_one("#preset", Select).value
+        return None if value is Select.NULL else str(value)
+
     def _post_changed(self) -> None:
         t = self.texts()
         form, errors = check_form(t["incline"], t["pitch"], t["steps"], self.direction.value, self.robot)
@@ -114,7 +145,20 @@ class StairsFields(Vertical):
     @on(Input.Changed)
     def _input_changed(self, event: Input.Changed) -> None:
         event.stop()
+        select = self.query_one("#preset", Select)
+        if select.value is not Select.NULL and matching(self.presets, self.texts()) is None:
+            select.clear()  # edited by hand: free values now
         self._post_changed()
+
+    @on(Select.Changed, "#preset")
+    def _preset_changed(self, event: Select.Changed) -> None:
+        event.stop()
+        chosen = next((p for p in self.presets if p.name == event.value), None)
+        if chosen is None:
+            return
+        if matching(self.presets, self.texts()) != chosen:
+            self.fill(chosen)
+        self.post_message(self.PresetChosen(chosen))
 
     @on(RadioSet.Changed)
     def _direction_changed(self, event: RadioSet.Changed) -> None:
