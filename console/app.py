@@ -252,7 +252,8 @@ class ConsoleApp(CommandActions, App[None]):
             self.get_screen_main().query_one(ResultLine).show(kind, text, fmt.clock_time(self.wall_clock()))
         except SHUTTING_DOWN:
             return
-        styles = {"accepted": "green", "refused": "yellow", "local": "yellow", "failed": "bold red"}
+        styles = {"accepted": "green", "refused": "yellow", "local": "yellow", "failed": "bold red",
+                  "warning": "bold white on red"}
         if category is None:
             category = Category.COMMAND if kind in ("accepted", "refused", "local", "failed") else Category.NOTE
         self._log(text, styles.get(kind, "dim"), category)

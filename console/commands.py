@@ -14,7 +14,9 @@ from collections.abc import Callable
 import zenoh
 
 from console import format as fmt
+from console import slope
 from console.journal import Category
+from console.manual import DRIVE_KEYS
 from console.model import SentStairs, local_refusal
 from console.screens.confirm import StartConfirm
 from console.ui_messages import CommandFinished
@@ -167,6 +169,12 @@ class CommandActions:
             self._result("local", why)
             return
         now = self.clock()
+        turning = DRIVE_KEYS[key][0].yaw != 0
+        new_run = self.manual.key != key or not self.manual.deadman.held(now)  # not a key repeat
+        if turning and new_run and v.telemetry is not None:
+            warning = slope.turn_warning(v.telemetry, v.level_tolerance_rad, self.robot.failures.heading_limit)
+            if warning:
+                self._result("warning", warning, Category.HOLD)
         self.manual.press(key, now)
         client = self.link.client
         if client is not None:

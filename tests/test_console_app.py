@@ -461,3 +461,21 @@ async def test_a_stair_profile_fills_the_form_and_an_edit_makes_it_free_values(z
         assert "Enter" in keys and "send stairs" in keys and "Esc" in keys and "arm" not in keys  # typing here
         await pilot.press("escape")
         await until(pilot, lambda: "help" in main.query_one("#keys").shown_text, "the command keys back")
+
+
+async def test_manual_on_the_flight_shows_the_heading_and_a_turn_there_is_loudly_warned(zenoh_pair, robot):
+    robot.state = telemetry(phase=Phase.MANUAL, manual=True, pitch_rad=math.radians(30.0),
+                            roll_rad=math.radians(-6.0), heading_error_rad=math.radians(12.0))
+    app = app_on(zenoh_pair)
+    app.manual = ManualDrive(ManualRates.for_robot(app.robot), Deadman(hold_s=0.3, first_hold_s=3.0))
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: app.view.phase is Phase.MANUAL, "manual telemetry")
+        await until(pilot, lambda: "+12.0° (fails ±20°)" in text_of(app, "#attitude"), "the heading on the flight")
+        await pilot.press("left")
+        await until(pilot, lambda: app.result_text.startswith("⚠ TURNING ON THE SLOPE"), "the warning")
+        assert "+12.0°" in app.result_text and "±20°" in app.result_text
+        manual = app.screen_stack[0].query_one("#manual")
+        await until(pilot, lambda: manual.has_class("-turning"), "the manual panel turned red")
+        assert "TURNING ON THE SLOPE" in text_of(app, "#manual")
+        assert any(s.yaw_rate_radps > 0 for s in robot.setpoints)  # a warning, not a refusal: the turn is sent
+        await until(pilot, lambda: not manual.has_class("-turning"), "the warning goes with the deadman")

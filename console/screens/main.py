@@ -14,7 +14,7 @@ from textual.message import Message
 from textual.screen import Screen
 from textual.widgets import Input, Select
 
-from console import layout
+from console import layout, slope
 
 from console.journal import Journal
 from console.keys import abort_binding
@@ -116,12 +116,16 @@ class MainScreen(Screen):
         self.query_one(PhaseBanner).show(v, phase_note, layout.short(self.size.height))
         self.query_one(PhaseSequence).show(v, compact)
         t = v.telemetry
-        self.query_one(Attitude).show(t)
+        limit = self.robot.failures.heading_limit
+        heading = slope.heading_text(t, v.sent.incline_rad if v.sent is not None and v.sent.accepted else None,
+                                     v.level_tolerance_rad, limit, compact) if t is not None else ("—", "dim")
+        self.query_one(Attitude).show(t, heading, compact)
         self.query_one(Flippers).show(t, compact)
         steps = v.sent.steps if v.sent is not None and v.sent.accepted else None
         self.query_one(Progress).show(t, steps, compact)
         self.query_one(SupervisorPanel).show(t, compact)
-        self.query_one(ManualPanel).show(t, setpoint, v.in_control, compact)
+        warning = slope.turn_warning(t, v.level_tolerance_rad, limit) if t is not None else ""
+        self.query_one(ManualPanel).show(t, setpoint, v.in_control, compact, warning)
         self.query_one(Plots).push(t, now_s)
         direction = self.query_one(StairsFields).direction
         self.query_one(PlanPreviewPanel).show(preview, direction, preview_source, layout.short(self.size.height))

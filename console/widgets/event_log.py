@@ -12,7 +12,7 @@ from __future__ import annotations
 from rich.text import Text
 from textual.widgets import RichLog
 
-from console.journal import Category, Entry, Journal, Shown, console_entry, robot_entry
+from console.journal import Category, Entry, Journal, Shown, console_entry, next_filter, robot_entry
 from shared.messages import Event, EventKind
 
 KIND_STYLES = {
@@ -52,7 +52,7 @@ class EventLog(RichLog):
         self.clear()
         for entry in self.journal.shown(self.shown, last=MAX_LINES):
             self._draw(entry)
-        self.border_title = f"EVENTS: {self.shown.value}"
+        self.border_title = f"EVENTS: {self.shown.value} · [f] {next_filter(self.shown).value} · [e] the whole log"
 
     def _draw(self, entry: Entry) -> None:
         style = entry.style or (KIND_STYLES[entry.event.kind] if entry.event is not None else "")

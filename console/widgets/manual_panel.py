@@ -14,9 +14,16 @@ from shared.messages import Phase, Telemetry
 class ManualPanel(Panel):
     """Shown in every phase; says how to drive when manual override is on."""
 
-    def show(self, t: Telemetry | None, setpoint: Setpoint, in_control: bool, compact: bool = False) -> None:
+    def show(self, t: Telemetry | None, setpoint: Setpoint, in_control: bool, compact: bool = False,
+             turn_warning: str = "") -> None:
+        """``turn_warning``: the console.slope warning, shown (red) while a turn is commanded on the slope."""
         manual = t is not None and t.phase is Phase.MANUAL
-        self.set_class(manual, "-manual")
+        turning = manual and in_control and setpoint.deadman and setpoint.yaw_rate_radps != 0 and bool(turn_warning)
+        self.set_class(manual and not turning, "-manual")
+        self.set_class(turning, "-turning")
+        if turning:
+            self.put(Text(turn_warning, style="bold"))
+            return
         if not manual:
             self.put(Text("manual override off · [m] on" if compact
                           else "manual override off · [m] take manual control of drive and flippers", style="dim"))

@@ -13,6 +13,7 @@ KINDS = {
     "local": ("✘", "bold yellow"),  # refused here, nothing sent
     "pending": ("…", "bold cyan"),
     "failed": ("✘", "bold white on red"),  # timeout, no reply, bad reply, not sent
+    "warning": ("⚠", "bold white on red"),  # allowed, but dangerous now (a turn on the slope)
     "info": ("•", ""),
 }
 

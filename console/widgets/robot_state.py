@@ -14,17 +14,18 @@ NO_DATA = Text("no telemetry", style="dim")
 
 
 class Attitude(Panel):
-    """Pitch (nose-up +), roll (left side up +) and heading error (yawed left +)."""
+    """Pitch (nose-up +), roll (left side up +) and heading error to the stairs' fall line
+    (yawed left +), or why there is none (console.slope)."""
 
-    def show(self, t: Telemetry | None) -> None:
+    def show(self, t: Telemetry | None, heading: tuple[str, str] = ("—", "dim"), compact: bool = False) -> None:
         if t is None:
             self.put(NO_DATA)
             return
-        heading = fmt.deg(t.heading_error_rad) if t.heading_error_rad is not None else "— (off the slope)"
+        text, style = heading
         self.put(Text.assemble(
             ("pitch ", "bold"), (f"{fmt.deg(t.pitch_rad):>7}", "bold cyan"),
             ("   roll ", "bold"), (f"{fmt.deg(t.roll_rad):>7}", "bold cyan"),
-            ("\nheading error ", "bold"), (heading, "cyan"),
+            ("\nheading " if compact else "\nheading error ", "bold"), (text, style),
         ))
 
 

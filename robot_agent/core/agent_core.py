@@ -217,9 +217,11 @@ class AgentCore:
         return replace(st, fsm=new, course=st.course if new.armed else None)
 
     def _sync_incline(self) -> None:
-        """The estimator's θs for eq. (8): the armed stairs' inclination, 0 when disarmed."""
-        course = self.state.course
-        incline = course.plan.incline if course is not None else 0.0
+        """The estimator's θs for eq. (8): the armed stairs' inclination, else the stairs set
+        (so the heading error is reported on the flight in every phase, manual driving
+        included), 0 when none are set. Off the slope the estimator reports none whatever θs."""
+        course, stairs = self.state.course, self.state.stairs
+        incline = course.plan.incline if course is not None else stairs.incline if stairs is not None else 0.0
         if incline != self._incline_set:
             self.estimator.set_stairs_incline(incline)
             self._incline_set = incline
