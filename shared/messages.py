@@ -249,6 +249,9 @@ class Telemetry(_Wire, kw_only=True):
     hold_reason: HoldReason
     controller: str  # operator id holding control, "" for none (an id or "", see ID_RULE)
     link_age_s: float  # age of the newest sensor frame at this tick
+    # the largest 20 ms mean body acceleration (g) of the last 0.5 s, from the IMU and the attitude
+    # estimate (the simulator's excessive_shock judge measures the same on ground truth); None: not measured
+    shock_g: float | None = None
 
 
 class Event(_Wire, kw_only=True):

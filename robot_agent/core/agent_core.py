@@ -304,6 +304,7 @@ class AgentCore:
             distance_m=_finite(est.distance_m), steps_passed=self.steps_passed(),
             supervisor=st.supervisor.status, hold_reason=st.supervisor.reason,
             controller=st.authority.holder or "", link_age_s=_finite(link),
+            shock_g=None if self._newest_frame_t is None or not est.valid else _finite(est.shock_peak_g),
         )
 
     def steps_passed(self) -> int:

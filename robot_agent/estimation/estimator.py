@@ -21,6 +21,7 @@ from robot_agent.estimation.attitude_kf import KalmanAttitude
 from robot_agent.estimation.heading import heading_error
 from robot_agent.estimation.madgwick import MadgwickAttitude
 from robot_agent.estimation.odometry import TrackOdometry
+from robot_agent.estimation.shock import ShockMeter
 from robot_agent.estimation.tilt import tilt_rates, up_in_body
 
 AttitudeFilterName = Literal["kalman", "madgwick"]
@@ -51,6 +52,8 @@ class Estimate(msgspec.Struct, frozen=True):
     track_right_m: float = 0.0
     valid: bool = True  # False: this frame was unusable and skipped (values are the last good ones)
     yaw_rate_radps: float = 0.0  # from the belt difference, + = turning left (slip not seen)
+    accel_g: float = 0.0  # ‖20 ms mean body acceleration‖ (g): specific force less g along the estimated up
+    shock_peak_g: float = 0.0  # the largest accel_g of the last 0.5 s (estimation/shock.py)
 
 
 def frame_is_finite(frame: SensorFrame) -> bool:
@@ -105,6 +108,7 @@ class Estimator:
         self._accel_mean: tuple[float, float, float] | None = None  # raw, averaged (τ above)
         self._gyro_mean_abs = 0.0
         self._accel_bias = (0.0, 0.0, 0.0)  # from calibrate_level, subtracted from every sample
+        self.shock = ShockMeter(self.robot.imu.rate)
 
     def calibrate_level(self, max_tilt_rad: float) -> str | None:
         """Take the robot as level and still right now, and learn the accelerometer bias.
@@ -179,6 +183,7 @@ class Estimator:
         bx, by, bz = self.attitude_filter.gyro_bias()
         wx, wy, wz = frame.gyro_radps
         pitch_rate, _ = tilt_rates((wx - bx, wy - by, wz - bz), up_in_body(pitch, roll))
+        shock_peak = self.shock.update(t, frame.accel_mps2, pitch, roll)
         self.last = Estimate(
             t_s=t,
             pitch_rad=pitch,
@@ -193,5 +198,7 @@ class Estimator:
             track_right_m=frame.track_right_m,
             valid=self.attitude_filter.initialised,  # False until a frame showed where gravity is
             yaw_rate_radps=yaw_rate,
+            accel_g=self.shock.value,
+            shock_peak_g=shock_peak,
         )
         return self.last
