@@ -31,6 +31,7 @@ from console.journal import Category, Journal, Shown, console_entry, log_dir, ne
 from console.keys import abort_binding
 from console.link import RobotLink
 from console.manual import RELEASED, ManualDrive, ManualRates
+from console.mission import MissionTracker, summary_text
 from console.presets import stair_presets
 from console.model import ConsoleView, SentStairs
 from console.screens.confirm import StartConfirm
@@ -80,6 +81,8 @@ class ConsoleApp(CommandActions, App[None]):
         self.journal = Journal()  # the session's log lines; its file opens once the screen is up
         self.journal_dir = journal_dir  # None: console.journal.log_dir() (XDG_STATE_HOME) at open
         self.notes = PhaseNotes(operator)  # why the robot is in its phase, from the agent's events
+        self.mission = MissionTracker()  # the climb as this console saw it
+        self._fed_seq: int | None = None
         self.form: StairsForm | None = None
         self.form_errors: dict[str, str] = {}
         self.form_numbers: StairsForm | None = None  # the fields as numbers, even when a check fails
@@ -184,9 +187,24 @@ class ConsoleApp(CommandActions, App[None]):
         setpoint = self.manual.setpoint(now) if v.phase is Phase.MANUAL else RELEASED
         self.notes.saw(v.phase)
         note = self.notes.for_phase(v.phase, v.telemetry.hold_reason if v.telemetry is not None else HoldReason.NONE)
-        self.get_screen_main().show(v, self.link.robots(), preview, source, setpoint, now, note)
+        self._track_climb(v, note)
+        self.get_screen_main().show(v, self.link.robots(), preview, source, setpoint, now, note,
+                                    self.mission.current)
         if isinstance(self.screen, LogScreen):
             self.screen.show(v, note)
+
+    def _track_climb(self, v: ConsoleView, note: str) -> None:
+        """Each new telemetry sample to the climb's figures; its summary to the log when it ends."""
+        t = v.telemetry
+        if t is None or t.seq == self._fed_seq:
+            return
+        self._fed_seq = t.seq
+        steps = v.sent.steps if v.sent is not None and v.sent.accepted else None
+        ended = self.mission.feed(t, steps, note if t.phase is Phase.SAFE_HOLD else "")
+        if ended is not None:
+            self.journal.add(console_entry(summary_text(ended), self.wall_clock(),
+                                           "bold green" if ended.end_phase is Phase.COMPLETED else "bold red",
+                                           Category.PHASE, data=ended.record()))
 
     def get_screen_main(self) -> MainScreen:
         return self.screen_stack[0]  # type: ignore[return-value]
@@ -282,6 +300,7 @@ class ConsoleApp(CommandActions, App[None]):
     def _select(self, robot_id: str) -> None:
         self.link.select(robot_id)
         self.sent, self.just_armed_s = None, None
+        self.mission, self._fed_seq = MissionTracker(), None  # another robot: its own climbs
         self.in_flight.clear()
         self.manual.release()
         self._result("info", f"robot {robot_id} selected")

@@ -479,3 +479,32 @@ async def test_manual_on_the_flight_shows_the_heading_and_a_turn_there_is_loudly
         assert "TURNING ON THE SLOPE" in text_of(app, "#manual")
         assert any(s.yaw_rate_radps > 0 for s in robot.setpoints)  # a warning, not a refusal: the turn is sent
         await until(pilot, lambda: not manual.has_class("-turning"), "the warning goes with the deadman")
+
+
+async def test_the_end_of_a_climb_shows_its_summary_and_keeps_it_in_the_session_file(zenoh_pair, robot, state_home):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "200", "steps": "4"})
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        await pilot.press("s")
+        await until(pilot, lambda: app.sent is not None and app.sent.accepted, "stairs accepted")
+        summary = app.screen_stack[0].query_one("#summary")
+        assert not summary.display  # no climb yet
+        climb = dict(direction=Direction.ASCEND, armed=True, pitch_rad=math.radians(30.0))
+        for state in (telemetry(phase=Phase.PITCH_UP_ASCEND, stamp_s=10.0, shock_g=0.3, **climb),
+                      telemetry(phase=Phase.NORMAL_CLIMBING_UP, stamp_s=20.0, roll_rad=math.radians(-4.0),
+                                heading_error_rad=math.radians(7.0), steps_passed=2, **climb),
+                      telemetry(phase=Phase.PITCH_DOWN_ASCEND, stamp_s=40.0, shock_g=0.62, steps_passed=4, **climb)):
+            robot.state = state
+            await until(pilot, lambda: app.view.telemetry.stamp_s == state.stamp_s, f"telemetry at {state.stamp_s}")
+            await pilot.pause(0.15)
+        assert "THIS CLIMB" in text_of(app, "#summary")
+        robot.state = telemetry(phase=Phase.COMPLETED, stamp_s=51.5, steps_passed=4, direction=Direction.ASCEND)
+        await until(pilot, lambda: "LAST CLIMB" in text_of(app, "#summary"), "the summary")
+        shown = text_of(app, "#summary")
+        assert "COMPLETED" in shown and "41.5 s" in shown and "4/4" in shown and "0.62 g" in shown
+        assert "roll ≤4.0°" in shown and "heading ≤7.0°" in shown and "holds none" in shown
+        await pilot.press("ctrl+q")
+    [path] = (state_home / "stairpilot" / "console").glob("*.jsonl")
+    [record] = [r for r in read_records(path) if r.get("data")]
+    assert record["data"]["result"] == "COMPLETED" and record["data"]["peak_shock_g"] == 0.62
+    assert record["data"]["duration_s"] == 41.5 and record["text"].split("console    ")[1].startswith("CLIMB SUMMARY")

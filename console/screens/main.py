@@ -19,6 +19,7 @@ from console import layout, slope
 from console.journal import Journal
 from console.keys import abort_binding
 from console.manual import DRIVE_KEYS, Setpoint
+from console.mission import MissionSummary
 from console.model import ConsoleView, arm_allowed, prearm_checks
 from console.presets import Preset
 from console.widgets.event_log import EventLog
@@ -32,6 +33,7 @@ from console.widgets.prearm import PreArm
 from console.widgets.result_line import ResultLine
 from console.widgets.robot_state import Attitude, Flippers, Progress, SupervisorPanel
 from console.widgets.stairs_form import StairsFields
+from console.widgets.summary import MissionSummaryPanel
 from shared.messages import Phase, PlanPreview
 from shared.profiles import RobotProfile
 
@@ -94,6 +96,7 @@ class MainScreen(Screen):
                     yield Progress(id="progress", classes="box")
                     yield SupervisorPanel(id="supervisor", classes="box")
                     yield ManualPanel(id="manual", classes="box")
+                    yield MissionSummaryPanel(id="summary", classes="box")
                 yield Plots(id="plots")
         yield EventLog(self.journal, id="log")
         yield KeyBar(id="keys")
@@ -109,7 +112,7 @@ class MainScreen(Screen):
             self.focused is not None and any(isinstance(a, Select) for a in self.focused.ancestors))
 
     def show(self, v: ConsoleView, robots: list[str], preview: PlanPreview | None, preview_source: str,
-             setpoint: Setpoint, now_s: float, phase_note: str = "") -> None:
+             setpoint: Setpoint, now_s: float, phase_note: str = "", climb: MissionSummary | None = None) -> None:
         """Draw everything from one snapshot (called by the app's refresh)."""
         compact = self.compact
         self.query_one(LinkBar).show(v, robots, compact)
@@ -126,6 +129,7 @@ class MainScreen(Screen):
         self.query_one(SupervisorPanel).show(t, compact)
         warning = slope.turn_warning(t, v.level_tolerance_rad, limit) if t is not None else ""
         self.query_one(ManualPanel).show(t, setpoint, v.in_control, compact, warning)
+        self.query_one(MissionSummaryPanel).show(climb, compact)
         self.query_one(Plots).push(t, now_s)
         direction = self.query_one(StairsFields).direction
         self.query_one(PlanPreviewPanel).show(preview, direction, preview_source, layout.short(self.size.height))
