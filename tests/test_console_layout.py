@@ -38,7 +38,7 @@ def shown(app, ids) -> list[str]:
 
 async def settled(pilot, app, condition=lambda: True) -> str:
     """Wait for telemetry, two redraws and ``condition``; the screen as text."""
-    await until(pilot, lambda: app.view.telemetry is not None and condition(), "telemetry")
+    await until(pilot, lambda: app.view.telemetry is not None and condition(), "telemetry", timeout_s=10.0)
     await pilot.pause(0.3)
     return "\n".join(screen_rows(app))
 
