@@ -138,13 +138,17 @@ class CommandActions:
             self._command("start", lambda c: c.start())
         elif start is False and self._snapshot().phase is Phase.ARMED:
             self._result("info", f"start cancelled: the robot stays ARMED (it disarms by itself after "
-                                 f"{self.robot.supervisor.auto_disarm:.0f} s); [a] to start, F9 to abort")
+                                 f"{self.robot.supervisor.auto_disarm:.0f} s); [a] to start, [D] to disarm now")
 
     def action_control(self) -> None:
         if self.view.in_control:
             self._command("release_control", lambda c: c.release_control())
         else:
             self._command("take_control", lambda c: c.take_control())
+
+    def action_disarm(self) -> None:
+        """Armed, not started: back to idle now (the robot would disarm by itself after its auto-disarm)."""
+        self._command("disarm", lambda c: c.disarm())
 
     def action_pause(self) -> None:
         self._command("pause", lambda c: c.pause())

@@ -40,7 +40,7 @@ class SentStairs:
 
 # Commands that move the robot or change what it will do: never from an observer,
 # never over a stale link. Abort and pause only take motion away: always allowed.
-MOVING_COMMANDS = frozenset({"set_stairs", "arm", "start", "resume", "reset", "manual_override", "drive"})
+MOVING_COMMANDS = frozenset({"set_stairs", "arm", "start", "resume", "reset", "manual_override", "drive", "disarm"})
 CONTROL_COMMANDS = frozenset({"take_control", "release_control"})
 SAFETY_COMMANDS = frozenset({"abort", "pause"})
 
@@ -212,6 +212,8 @@ def local_refusal(command: str, v: ConsoleView) -> str:
             return "arm: not ready: " + "; ".join(failed)
     elif command == "start" and phase is not Phase.ARMED and not v.just_armed:
         return f"start: the robot is {fmt.phase_label(phase)}, not ARMED"
+    elif command == "disarm" and phase is not Phase.ARMED and not v.just_armed:
+        return f"disarm: the robot is {fmt.phase_label(phase)}, not ARMED; nothing to disarm"
     elif command == "resume" and phase is not Phase.PAUSED:
         return f"resume: the robot is {fmt.phase_label(phase)}, not PAUSED"
     elif command == "reset" and phase is not Phase.SAFE_HOLD:

@@ -41,6 +41,7 @@ from shared.messages import (
     Abort,
     Arm,
     Direction,
+    Disarm,
     Event,
     Heartbeat,
     ManualOverride,
@@ -350,6 +351,10 @@ class StairpilotClient:
 
     def start(self, **kw: Any) -> CommandResult:
         return self.send(self._new(Start), **kw)
+
+    def disarm(self, **kw: Any) -> CommandResult:
+        """Armed, not started: back to idle (the agent disarms by itself after its auto-disarm time)."""
+        return self.send(self._new(Disarm), **kw)
 
     def pause(self, **kw: Any) -> CommandResult:
         return self.send(self._new(Pause), **kw)

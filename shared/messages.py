@@ -54,6 +54,7 @@ __all__ = [
     "TakeControl",
     "ReleaseControl",
     "ManualOverride",
+    "Disarm",
     "Command",
     "COMMANDS",
     "AscendPreview",
@@ -345,12 +346,18 @@ class ManualOverride(_Command, tag="manual_override"):
     enable: bool
 
 
-Command = SetStairs | Arm | Start | Pause | Resume | Abort | Reset | TakeControl | ReleaseControl | ManualOverride
+class Disarm(_Command, tag="disarm"):
+    """Armed but not started: back to idle now, rather than at the auto-disarm."""
+
+
+Command = (SetStairs | Arm | Start | Pause | Resume | Abort | Reset | TakeControl | ReleaseControl | ManualOverride
+           | Disarm)
 
 # command tag (the ``command`` field and the last key chunk, keys.command) -> its Struct
 COMMANDS: dict[str, type[_Command]] = {
     c.__struct_config__.tag: c  # type: ignore[misc]
-    for c in (SetStairs, Arm, Start, Pause, Resume, Abort, Reset, TakeControl, ReleaseControl, ManualOverride)
+    for c in (SetStairs, Arm, Start, Pause, Resume, Abort, Reset, TakeControl, ReleaseControl, ManualOverride,
+              Disarm)
 }
 
 

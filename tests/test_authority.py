@@ -130,7 +130,7 @@ def test_another_operators_beats_do_not_keep_the_holder_alive():
 # ---------------------------------------------------------------- may_command
 
 
-HOLDER_ONLY = ["set_stairs", "arm", "start", "resume", "reset", "manual_override", "manual_setpoint"]
+HOLDER_ONLY = ["set_stairs", "arm", "start", "resume", "reset", "manual_override", "manual_setpoint", "disarm"]
 ANYONE = ["abort", "pause"]
 
 

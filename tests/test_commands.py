@@ -179,6 +179,17 @@ def test_start_only_when_armed():
     assert ack.accepted and st.fsm.phase is Phase.PITCH_UP_ASCEND
 
 
+def test_disarm_only_when_armed_back_to_idle_with_no_course():
+    ack = refused(with_stairs(), cmd(m.Disarm))
+    assert ack.code is RefusalCode.NOT_ARMED and "not armed" in ack.text
+    st, ack, notes = handle(armed(), cmd(m.Disarm), tick())
+    assert ack.accepted and st.fsm.phase is Phase.IDLE and not st.fsm.armed and st.course is None
+    assert st.stairs is not None  # the stairs stay set: arm again to climb
+    assert [n.text for n in notes if n.kind is EventKind.PHASE] == ["armed → idle: disarmed by op"]
+    ack = refused(armed(), cmd(m.Disarm, operator_id="other"))
+    assert ack.code is RefusalCode.NOT_IN_CONTROL
+
+
 def test_pause_only_while_climbing_and_resume_only_when_paused():
     ack = refused(armed(), cmd(m.Pause))
     assert ack.code is RefusalCode.NOT_RUNNING

@@ -27,6 +27,7 @@ from shared.messages import (
     Ack,
     Arm,
     Direction,
+    Disarm,
     Event,
     EventKind,
     Heartbeat,
@@ -508,3 +509,21 @@ async def test_the_end_of_a_climb_shows_its_summary_and_keeps_it_in_the_session_
     [record] = [r for r in read_records(path) if r.get("data")]
     assert record["data"]["result"] == "COMPLETED" and record["data"]["peak_shock_g"] == 0.62
     assert record["data"]["duration_s"] == 41.5 and record["text"].split("console    ")[1].startswith("CLIMB SUMMARY")
+
+
+async def test_armed_the_footer_offers_start_and_disarm_and_d_disarms(zenoh_pair, robot):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "200", "steps": "4"})
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        keys = app.screen_stack[0].query_one("#keys")
+        assert "disarm" not in keys.shown_text and "start" not in keys.shown_text
+        await pilot.press("D")  # not armed: one message, nothing sent
+        await pilot.pause(0.1)
+        assert "not ARMED; nothing to disarm" in app.result_text and not robot.of(Disarm)
+        robot.state = telemetry(phase=Phase.ARMED, direction=Direction.ASCEND, armed=True)
+        await until(pilot, lambda: "disarm" in keys.shown_text and "start" in keys.shown_text, "the armed keys")
+        robot.after["disarm"] = telemetry(phase=Phase.IDLE)
+        await pilot.press("D")
+        await until(pilot, lambda: robot.of(Disarm), "a Disarm query")
+        await until(pilot, lambda: app.view.phase is Phase.IDLE, "idle again")
+        assert robot.of(Disarm)[0].operator_id == ME and "disarm: accepted" in app.result_text

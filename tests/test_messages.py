@@ -108,7 +108,7 @@ def test_command_tags_are_the_names_in_COMMANDS():
     assert m.COMMANDS["arm"] is m.Arm and m.COMMANDS["set_stairs"] is m.SetStairs
     assert set(m.COMMANDS) == {
         "set_stairs", "arm", "start", "pause", "resume", "abort", "reset",
-        "take_control", "release_control", "manual_override",
+        "take_control", "release_control", "manual_override", "disarm",
     }
 
 

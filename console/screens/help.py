@@ -22,6 +22,7 @@ HELP_TEXT = f"""\
                   also while typing in a field. Any console may abort, observers too.
 
 [b]a[/]   arm, then confirm the start in a dialog ([b]Enter[/] start, [b]Esc[/] cancel; armed, [b]a[/] again to start)
+[b]D[/]   disarm: armed and not started, back to IDLE now (else the robot disarms by itself after its auto-disarm time)
 [b]s[/]   send the stairs in the form to the robot (also [b]Enter[/] in a field); the robot answers with its plan
 [b]d[/]   toggle the direction in the form: ascend / descend
 [b]c[/]   take control of the robot / release it (one operator holds control; it needs this console's heartbeat)

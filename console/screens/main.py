@@ -48,6 +48,7 @@ COMMAND_BINDINGS = [
     Binding("p", "app.pause", "pause"),
     Binding("r", "app.resume", "resume"),
     Binding("R", "app.reset", "reset"),
+    Binding("D", "app.disarm", "disarm"),
     Binding("m", "app.manual", "manual"),
     Binding("n", "app.next_robot", "robot"),
     Binding("v", "app.rerun", "rerun"),

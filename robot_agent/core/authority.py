@@ -22,7 +22,7 @@ from shared.messages import ID_PATTERN, ID_RULE, RefusalCode
 
 # Commands that move or change the robot: only from the holder.
 HOLDER_ONLY_COMMANDS = frozenset({
-    "set_stairs", "arm", "start", "resume", "reset", "manual_override", "manual_setpoint",
+    "set_stairs", "arm", "start", "resume", "reset", "manual_override", "manual_setpoint", "disarm",
 })
 # Commands that only stop motion: from anyone. An observer who sees danger must
 # not have to win control first; the holder alone may resume.

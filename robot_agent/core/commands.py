@@ -189,6 +189,14 @@ def _start(state: AgentState, cmd: m.Start, tick: Tick) -> Outcome:
     return accept(new, cmd, f"started: {new.fsm.phase.value}", [note])
 
 
+def _disarm(state: AgentState, cmd: m.Disarm, tick: Tick) -> Outcome:
+    if not fsm.may_fire(state.fsm, Trigger.DISARM):
+        return refuse(state, cmd, RefusalCode.NOT_ARMED,
+                      f"disarm refused: the robot is in {state.fsm.phase.value}, not armed")
+    new, note = _to(state, Trigger.DISARM, tick, f"disarmed by {cmd.operator_id}")
+    return accept(new, cmd, "disarmed: idle, nothing moves; arm again to climb", [note])
+
+
 def _pause(state: AgentState, cmd: m.Pause, tick: Tick) -> Outcome:
     if not fsm.may_fire(state.fsm, Trigger.PAUSE):
         return refuse(state, cmd, RefusalCode.NOT_RUNNING,
@@ -263,7 +271,7 @@ def _release(state: AgentState, cmd: m.ReleaseControl, tick: Tick) -> Outcome:
 _HANDLERS = {
     m.SetStairs: _set_stairs, m.Arm: _arm, m.Start: _start, m.Pause: _pause, m.Resume: _resume,
     m.Abort: _abort, m.Reset: _reset, m.ManualOverride: _manual, m.TakeControl: _take,
-    m.ReleaseControl: _release,
+    m.ReleaseControl: _release, m.Disarm: _disarm,
 }
 
 
