@@ -107,7 +107,7 @@ def _link_check(v: ConsoleView) -> Check:
     if link is Link.WAITING:
         return Check("link", False, "no telemetry from the robot yet", "no telemetry yet")
     return Check("link", False, f"telemetry STALE: {fmt.seconds(v.age_s)} old (limit {fmt.seconds(v.stale_after_s)})",
-                 f"STALE {fmt.seconds(v.age_s)} (limit {fmt.seconds(v.stale_after_s)})")
+                 f"STALE {fmt.seconds(v.age_s)} (> {fmt.seconds(v.stale_after_s)})")
 
 
 def _control_check(v: ConsoleView) -> Check:

@@ -82,7 +82,7 @@ def test_the_short_prearm_texts_fit_a_narrow_column():
                                        hold_reason=HoldReason.HEARTBEAT_LOST))]
     for v in views:
         for c in prearm_checks(v):
-            assert len(c.brief) <= 27, c  # 44 columns: 2 of padding, 3 of mark, 11 of name, 1 spare
+            assert len(c.brief) <= 26, c  # 43 columns: 1 of border, 2 of padding, 3 of mark, 11 of name
 
 
 def event(kind: EventKind, text: str, phase: Phase, code: str = "") -> Event:
@@ -124,3 +124,12 @@ def test_every_stair_profile_is_a_preset_and_fills_the_form_as_typed():
     assert matching(presets, {"incline": "31", "pitch": "200", "steps": "4"}) is None
     assert matching(presets, {"incline": "x", "pitch": "200", "steps": "4"}) is None
     assert matching([Preset("flat", 15.0, 120.5, 2)], {"incline": "15", "pitch": "120.5", "steps": "2"}).name == "flat"
+
+
+def test_the_help_fits_an_80_column_terminal():
+    import re
+
+    from console.screens.help import HELP_TEXT
+
+    # 80 columns less the box's border and padding; markup tags take no room
+    assert max(len(re.sub(r"\[/?[a-z ]*\]", "", line)) for line in HELP_TEXT.splitlines()) <= 76

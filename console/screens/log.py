@@ -35,7 +35,7 @@ class LogScreen(Screen):
     def compose(self) -> ComposeResult:
         yield PhaseBanner(id="log-banner")
         yield Panel("", id="log-header")
-        yield EventLog(self.journal, shown=self.initial_shown, focusable=True, id="full-log")
+        yield EventLog(self.journal, shown=self.initial_shown, focusable=True, titled=False, id="full-log")
         yield Footer(compact=True)
 
     def on_mount(self) -> None:

@@ -30,11 +30,12 @@ class EventLog(RichLog):
     """Robot events (``t=`` robot time) and console lines (``console``), each stamped with local time."""
 
     def __init__(self, journal: Journal | None = None, *args, shown: Shown = Shown.KEY, focusable: bool = False,
-                 **kwargs) -> None:
+                 titled: bool = True, **kwargs) -> None:
         super().__init__(*args, max_lines=MAX_LINES, wrap=True, markup=False, **kwargs)
         self.journal = journal if journal is not None else Journal()
         self.shown = shown
         self.can_focus = focusable
+        self.titled = titled  # the filter and its keys in the top border
 
     @property
     def lines_text(self) -> list[str]:
@@ -52,7 +53,9 @@ class EventLog(RichLog):
         self.clear()
         for entry in self.journal.shown(self.shown, last=MAX_LINES):
             self._draw(entry)
-        self.border_title = f"EVENTS: {self.shown.value} · [f] {next_filter(self.shown).value} · [e] the whole log"
+        if self.titled:  # a border title is markup: the brackets of the keys escaped
+            self.border_title = (f"EVENTS: {self.shown.value} · \\[f] {next_filter(self.shown).value}"
+                                 " · \\[e] the whole log")
 
     def _draw(self, entry: Entry) -> None:
         style = entry.style or (KIND_STYLES[entry.event.kind] if entry.event is not None else "")

@@ -32,8 +32,8 @@ class Attitude(Panel):
 def _flipper_row(name: str, measured: float, ref: float, compact: bool = False) -> Text:
     err = abs(measured - ref)
     style = "bold red" if err > math.radians(10.0) else "green"
-    w, gap = (7, " ") if compact else (8, "  ")  # compact: 32 cells, "rear  +165.2° ref +165.2° off 9.9°"
-    return Text.assemble((f"{name:<5}", "bold"), (f"{fmt.deg(measured):>{w}}", "bold cyan"),
+    w, gap = (7, " ") if compact else (8, "  ")  # compact: at most 35 cells, "front +165.2° ref +165.2° off 12.3°"
+    return Text.assemble((f"{name:<6}" if compact else f"{name:<5}", "bold"), (f"{fmt.deg(measured):>{w}}", "bold cyan"),
                          (f"{gap}ref ", "dim"), (f"{fmt.deg(ref):>{w}}", ""),
                          (f"{gap}off ", "dim"), (fmt.deg(err, signed=False), style))
 
