@@ -141,9 +141,9 @@ def summary_lines(s: MissionSummary, compact: bool = False) -> list[str]:
                 f"{duration(s.duration_s)} · steps {s.steps_passed}{of} · shock {shock}",
                 f"roll ≤{roll} · heading ≤{heading}",
                 f"holds {holds} · pauses {s.pauses}"]
-    return [f"{head} ({way}): {s.result} after {duration(s.duration_s)}, steps {s.steps_passed}{of}, "
-            f"{fmt.metres(s.distance_m)}",
-            f"peak shock {shock}{'' if s.peak_shock_g is not None else ' (the robot reports none)'} · "
+    return [f"{head} ({way}): {s.result} after {duration(s.duration_s)}",
+            f"steps {s.steps_passed}{of} · {fmt.metres(s.distance_m)} · peak shock {shock}"
+            + ("" if s.peak_shock_g is not None else " (the robot reports none)"),
             f"max |roll| {roll} · max |heading error| {heading}",
             f"holds: {holds} · pauses: {s.pauses}"]
 

@@ -45,9 +45,9 @@ def test_a_completed_ascent_has_its_duration_peaks_and_no_holds():
     assert (s.steps_passed, s.steps, s.distance_m) == (4, 4, 1.6)
     assert tracker.current is s  # the last climb stays on show at rest
     lines = summary_lines(s)
-    assert lines[0] == "LAST CLIMB (ascent): COMPLETED after 6.0 s, steps 4/4, 1.60 m"
-    assert lines[1] == "peak shock 0.61 g · max |roll| 3.0° · max |heading error| 2.5°"
-    assert lines[2] == "holds: none · pauses: 1"
+    assert lines == ["LAST CLIMB (ascent): COMPLETED after 6.0 s", "steps 4/4 · 1.60 m · peak shock 0.61 g",
+                     "max |roll| 3.0° · max |heading error| 2.5°", "holds: none · pauses: 1"]
+    assert all(len(line) <= 56 for line in lines)  # the right column at 120 columns
     assert summary_text(s).startswith("CLIMB SUMMARY (ascent): COMPLETED")
     assert s.record()["peak_shock_g"] == 0.61 and s.record()["result"] == "COMPLETED"
 
@@ -60,9 +60,9 @@ def test_a_hold_ends_the_climb_with_its_reason_and_who():
         dict(phase=Phase.SAFE_HOLD, supervisor=SupervisorState.HOLD, hold_reason=HoldReason.ABORT),
     ], note="operator abort by op-b")
     assert s.result == "SAFE HOLD: abort" and s.holds == ("abort (operator abort by op-b)",)
-    assert "holds: abort (operator abort by op-b)" in summary_lines(s)[2]
+    assert "holds: abort (operator abort by op-b)" in summary_lines(s)[3]
     assert s.peak_shock_g is None and "(the robot reports none)" in summary_lines(s)[1]
-    assert s.max_heading_rad is None and "max |heading error| —" in summary_lines(s)[1]
+    assert s.max_heading_rad is None and "max |heading error| —" in summary_lines(s)[2]
 
 
 def test_climbing_on_after_a_hold_is_the_same_climb_and_a_new_arm_is_a_new_one():

@@ -26,7 +26,7 @@ class ManualPanel(Panel):
             return
         if not manual:
             self.put(Text("manual override off · [m] on" if compact
-                          else "manual override off · [m] take manual control of drive and flippers", style="dim"))
+                          else "manual override off · [m] to drive by hand", style="dim"))
             return
         if not in_control:
             self.put(Text("MANUAL (another operator drives)", style="bold magenta"))
