@@ -141,13 +141,13 @@ def summary_lines(s: MissionSummary, compact: bool = False) -> list[str]:
                 f"{duration(s.duration_s)} · steps {s.steps_passed}{of} · shock {shock}",
                 f"roll ≤{roll} · heading ≤{heading}",
                 f"holds {holds} · pauses {s.pauses}"]
-    return [f"{head} ({way}): {s.result} after {duration(s.duration_s)}",
-            f"steps {s.steps_passed}{of} · {fmt.metres(s.distance_m)} · peak shock {shock}"
+    return [f"{head} ({way}): {s.result}",
+            f"{duration(s.duration_s)} · steps {s.steps_passed}{of} · {fmt.metres(s.distance_m)} · peak shock {shock}"
             + ("" if s.peak_shock_g is not None else " (the robot reports none)"),
             f"max |roll| {roll} · max |heading error| {heading}",
             f"holds: {holds} · pauses: {s.pauses}"]
 
 
 def summary_text(s: MissionSummary) -> str:
-    """One line for the log: ``CLIMB SUMMARY ascent: COMPLETED after 41 s, …``."""
+    """One line for the log: ``CLIMB SUMMARY (ascent): COMPLETED · 41.5 s · steps 4/4 · …``."""
     return "CLIMB SUMMARY " + " · ".join(summary_lines(s)).removeprefix("LAST CLIMB ")

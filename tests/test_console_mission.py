@@ -45,7 +45,7 @@ def test_a_completed_ascent_has_its_duration_peaks_and_no_holds():
     assert (s.steps_passed, s.steps, s.distance_m) == (4, 4, 1.6)
     assert tracker.current is s  # the last climb stays on show at rest
     lines = summary_lines(s)
-    assert lines == ["LAST CLIMB (ascent): COMPLETED after 6.0 s", "steps 4/4 · 1.60 m · peak shock 0.61 g",
+    assert lines == ["LAST CLIMB (ascent): COMPLETED", "6.0 s · steps 4/4 · 1.60 m · peak shock 0.61 g",
                      "max |roll| 3.0° · max |heading error| 2.5°", "holds: none · pauses: 1"]
     assert all(len(line) <= 56 for line in lines)  # the right column at 120 columns
     assert summary_text(s).startswith("CLIMB SUMMARY (ascent): COMPLETED")
