@@ -122,6 +122,13 @@ class MissionTracker:
         return c
 
 
+HOLD_SHOWN = 40  # characters of a hold (reason and who or what) in the panel; the record keeps it all
+
+
+def _cut(text: str, n: int) -> str:
+    return text if len(text) <= n else text[:n - 1] + "…"
+
+
 def duration(seconds: float) -> str:
     """``41.5 s``; ``12.3 min`` from ten minutes."""
     return f"{seconds:.1f} s" if seconds < 600.0 else f"{seconds / 60.0:.1f} min"
@@ -134,7 +141,7 @@ def summary_lines(s: MissionSummary, compact: bool = False) -> list[str]:
     shock = "—" if s.peak_shock_g is None else f"{s.peak_shock_g:.2f} g"
     heading = "—" if s.max_heading_rad is None else fmt.deg(s.max_heading_rad, signed=False)
     roll = fmt.deg(s.max_roll_rad, signed=False)
-    holds = "; ".join(s.holds) if s.holds else "none"
+    holds = "; ".join(_cut(h, HOLD_SHOWN) for h in s.holds) if s.holds else "none"
     head = "THIS CLIMB" if s.running else "LAST CLIMB"
     if compact:
         return [f"{head} {way}: {s.result}",

@@ -63,6 +63,12 @@ def test_a_hold_ends_the_climb_with_its_reason_and_who():
     assert "holds: abort (operator abort by op-b)" in summary_lines(s)[3]
     assert s.peak_shock_g is None and "(the robot reports none)" in summary_lines(s)[1]
     assert s.max_heading_rad is None and "max |heading error| —" in summary_lines(s)[2]
+    long = "sensor stale (newest sensor frame is 0.017 s old (limit 0.015 s))"
+    [s] = feed(MissionTracker(), [dict(phase=Phase.NORMAL_CLIMBING_UP),
+                                  dict(phase=Phase.SAFE_HOLD, hold_reason=HoldReason.SENSOR_STALE)],
+               note=long.removeprefix("sensor stale (")[:-1])
+    assert s.holds == (long,) and s.record()["holds"] == [long]  # all of it kept
+    assert summary_lines(s)[3] == "holds: sensor stale (newest sensor frame is 0.… · pauses: 0"
 
 
 def test_climbing_on_after_a_hold_is_the_same_climb_and_a_new_arm_is_a_new_one():
