@@ -32,8 +32,8 @@ from console.keys import abort_binding
 from console.link import RobotLink
 from console.manual import RELEASED, ManualDrive, ManualRates
 from console.mission import MissionTracker, summary_text
-from console.presets import stair_presets
 from console.model import ConsoleView, SentStairs
+from console.presets import stair_presets
 from console.screens.confirm import StartConfirm
 from console.screens.help import HelpScreen
 from console.screens.log import LogScreen

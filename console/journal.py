@@ -112,7 +112,7 @@ def iso_time(epoch_s: float) -> str:
     """Local time with its UTC offset, to the millisecond: ``2026-05-04T13:21:46.120+02:00``."""
     local = time.localtime(epoch_s)
     offset = time.strftime("%z", local)
-    millis = int(round((epoch_s % 1.0) * 1000.0)) % 1000
+    millis = round((epoch_s % 1.0) * 1000.0) % 1000
     return f"{time.strftime('%Y-%m-%dT%H:%M:%S', local)}.{millis:03d}{offset[:3]}:{offset[3:]}"
 
 

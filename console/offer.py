@@ -47,9 +47,7 @@ def offered(action: str, v: ConsoleView, robots_alive: int = 1) -> bool:
         return not local_refusal("drive", v)
     if name == "next_robot":
         return robots_alive > 1 and not v.in_control
-    if name == "leave_form":
-        return False
-    return True
+    return name != "leave_form"  # Esc: the footer says it only while a field has focus
 
 
 def label(action: str, description: str, v: ConsoleView, compact: bool = False) -> str:

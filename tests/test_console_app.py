@@ -496,7 +496,7 @@ async def test_the_end_of_a_climb_shows_its_summary_and_keeps_it_in_the_session_
                                 heading_error_rad=math.radians(7.0), steps_passed=2, **climb),
                       telemetry(phase=Phase.PITCH_DOWN_ASCEND, stamp_s=40.0, shock_g=0.62, steps_passed=4, **climb)):
             robot.state = state
-            await until(pilot, lambda: app.view.telemetry.stamp_s == state.stamp_s, f"telemetry at {state.stamp_s}")
+            await until(pilot, lambda s=state: app.view.telemetry.stamp_s == s.stamp_s, f"telemetry at {state.stamp_s}")
             await pilot.pause(0.15)
         assert "THIS CLIMB" in text_of(app, "#summary")
         robot.state = telemetry(phase=Phase.COMPLETED, stamp_s=51.5, steps_passed=4, direction=Direction.ASCEND)

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import pytest
 from console_screen import screen_rows, wholly_shown
-from test_console_app import (  # noqa: F401  (fixtures: the fake robot, the idle threshold, the state dir)
+from test_console_app import (  # noqa: F401  (the autouse fixtures: Pilot's idle threshold, the state dir)
     ME,
+    FakeRobot,
     app_on,
     pilot_idle_threshold,
-    robot,
     state_home,
     telemetry,
     until,
@@ -25,6 +25,13 @@ from shared.messages import Direction, EventKind, HoldReason, Phase, SupervisorS
 pytestmark = pytest.mark.live
 
 SIZES = [(80, 24), (120, 40), (200, 60)]
+
+
+@pytest.fixture
+def robot(zenoh_pair):
+    fake = FakeRobot(zenoh_pair[0])
+    yield fake
+    fake.close()
 FORM = {"incline": "30", "pitch": "200", "steps": "4"}
 # what must be on screen at every size: (widget id, words the screen must show)
 ALWAYS_SHOWN = ["link", "banner", "result", "preset", "incline", "pitch", "steps", "direction", "preview", "arm",

@@ -15,7 +15,6 @@ from textual.screen import Screen
 from textual.widgets import Input, Select
 
 from console import layout, slope
-
 from console.journal import Journal
 from console.keys import abort_binding
 from console.manual import DRIVE_KEYS, Setpoint

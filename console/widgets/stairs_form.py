@@ -21,7 +21,6 @@ from textual.validation import ValidationResult, Validator
 from textual.widgets import Input, Label, RadioButton, RadioSet, Select
 
 from console.presets import Preset, matching
-
 from console.validate import (
     FieldResult,
     StairsForm,
