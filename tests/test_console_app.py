@@ -447,6 +447,7 @@ async def test_a_stair_profile_fills_the_form_and_an_edit_makes_it_free_values(z
         main = app.screen_stack[0]
         form = main.query_one("#form")
         main.query_one("#preset").focus()
+        await until(pilot, lambda: "pick a profile" in main.query_one("#keys").shown_text, "the list's keys")
         await pilot.press("enter", "down", "enter")  # open the list, the first profile, pick it
         await until(pilot, lambda: form.preset == "paper-30-200", "the profile picked")
         await until(pilot, lambda: app.form is not None, "the form valid")

@@ -387,6 +387,19 @@ def test_telemetry_and_events_go_over_the_wire():
     assert tel.supervisor is m.SupervisorState.HOLD and tel.hold_reason is HoldReason.ABORT
 
 
+def test_the_heading_error_knows_theta_s_from_the_stairs_set_in_every_phase():
+    # manual driving up a flight is disarmed: eq. (8) still needs θs, or the robot reports no heading there
+    rig = Rig()
+    assert rig.est.incline == 0.0  # no stairs: no θs
+    rig.tick(rig.cmd(m.TakeControl))
+    rig.tick(rig.cmd(m.SetStairs, incline_rad=S30.incline, pitch_m=S30.pitch, steps=S30.steps))
+    assert rig.est.incline == pytest.approx(S30.incline)  # idle, stairs set
+    rig.tick(rig.cmd(m.ManualOverride, enable=True))
+    assert rig.phase is Phase.MANUAL and rig.est.incline == pytest.approx(S30.incline)
+    tel = rig.core.telemetry()
+    assert tel.shock_g == 0.0  # a frame has come: measured (the scripted estimate feels none)
+
+
 # ---------------------------------------------------------------- control, pure
 
 

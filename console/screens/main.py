@@ -106,10 +106,15 @@ class MainScreen(Screen):
         """Short texts: the screen is narrow or short (console.layout)."""
         return layout.compact(self.size.width, self.size.height)
 
-    def in_form(self) -> bool:
-        """A stairs field (or the preset list) has the keys: letters are text there."""
-        return isinstance(self.focused, (Input, Select)) or (
-            self.focused is not None and any(isinstance(a, Select) for a in self.focused.ancestors))
+    def in_form(self) -> str | None:
+        """What of the form has the keys ("field": letters are text there; "list": the stair
+        profiles), or None."""
+        focused = self.focused
+        if focused is None:
+            return None
+        if isinstance(focused, Select) or any(isinstance(a, Select) for a in focused.ancestors):
+            return "list"
+        return "field" if isinstance(focused, Input) else None
 
     def show(self, v: ConsoleView, robots: list[str], preview: PlanPreview | None, preview_source: str,
              setpoint: Setpoint, now_s: float, phase_note: str = "", climb: MissionSummary | None = None) -> None:

@@ -18,7 +18,10 @@ from console.widgets.panel import Panel
 
 SEP = " "
 DRIVE = ("↑↓←→ ikol", "drive")  # the manual drive keys, as one item (bound one by one, shown=False)
-FORM_KEYS = (("Enter", "send stairs"), ("Tab", "next field"), ("Esc", "leave form"))
+FORM_KEYS = {  # what the keys do while the form has them
+    "field": (("Enter", "send stairs"), ("Tab", "next field"), ("Esc", "leave form")),
+    "list": (("Enter", "open/pick a profile"), ("Tab", "next field"), ("Esc", "leave form")),
+}
 
 
 def _item(key: str, what: str, loud: bool = False) -> Text:
@@ -28,7 +31,8 @@ def _item(key: str, what: str, loud: bool = False) -> Text:
 class KeyBar(Panel):
     """One line of ``key what`` items that fits the width: abort, the state's keys, help, quit."""
 
-    def show(self, v: ConsoleView, robots_alive: int, in_form: bool, compact: bool = False) -> None:
+    def show(self, v: ConsoleView, robots_alive: int, in_form: str | None, compact: bool = False) -> None:
+        """``in_form``: "field", "list" or None (console.screens.main.MainScreen.in_form)."""
         app = self.app
         first: list[Text] = []
         middle: list[Text] = []
@@ -49,7 +53,7 @@ class KeyBar(Panel):
             elif not in_form and offered(b.action, v, robots_alive):
                 middle.append(item)
         if in_form:
-            middle = [_item(k, w) for k, w in FORM_KEYS]
+            middle = [_item(k, w) for k, w in FORM_KEYS[in_form]]
         elif offered("app.drive", v, robots_alive):
             middle.insert(0, _item(*DRIVE))
         items = first + middle + last
