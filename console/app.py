@@ -12,8 +12,10 @@ in every modal, with a text field focused, and never waits behind another comman
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import zenoh
 from textual import on
@@ -23,13 +25,18 @@ from textual.css.query import NoMatches
 from textual.widgets import Button
 
 from console import format as fmt
+from console.banner import PhaseNotes
 from console.commands import CommandActions
+from console.journal import Category, Journal, Shown, console_entry, log_dir, next_filter, robot_entry
 from console.keys import abort_binding
 from console.link import RobotLink
 from console.manual import RELEASED, ManualDrive, ManualRates
+from console.mission import MissionTracker, summary_text
 from console.model import ConsoleView, SentStairs
+from console.presets import stair_presets
 from console.screens.confirm import StartConfirm
 from console.screens.help import HelpScreen
+from console.screens.log import LogScreen
 from console.screens.main import MainScreen
 from console.ui_messages import LinkUpdated, RobotsChanged
 from console.validate import StairsForm, local_preview
@@ -39,7 +46,7 @@ from console.widgets.link_bar import LinkBar
 from console.widgets.result_line import ResultLine
 from console.widgets.stairs_form import StairsFields
 from shared.client import HeartbeatPacer, StairpilotClient
-from shared.messages import STALE_AFTER_S, Phase, PlanPreview
+from shared.messages import STALE_AFTER_S, HoldReason, Phase, PlanPreview
 from shared.profiles import RobotProfile, load_robot
 
 REFRESH_HZ = 20.0  # the loop: heartbeat due?, manual setpoint, redraw due?
@@ -61,7 +68,8 @@ class ConsoleApp(CommandActions, App[None]):
                  refresh_hz: float = REFRESH_HZ, command_timeout_s: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, wall_clock: Callable[[], float] = time.time,
                  viewer: ViewerLauncher | None = None, status_note: str = "",
-                 start_lines: list[str] | None = None, open_loopback: bool = False) -> None:
+                 start_lines: list[str] | None = None, open_loopback: bool = False,
+                 journal_dir: Path | None = None) -> None:
         super().__init__()
         self.status_note = status_note  # where to find this robot: zenoh port, rerun viewer URL (the link bar)
         self.start_lines = list(start_lines or [])  # the robot's state when this console joined (console.cli)
@@ -76,6 +84,11 @@ class ConsoleApp(CommandActions, App[None]):
         self.viewer = viewer or ViewerLauncher()
         self.link = RobotLink(session, operator, self.post_message, clock=clock, command_timeout_s=command_timeout_s)
         self.initial_form = initial_form
+        self.journal = Journal()  # the session's log lines; its file opens once the screen is up
+        self.journal_dir = journal_dir  # None: console.journal.log_dir() (XDG_STATE_HOME) at open
+        self.notes = PhaseNotes(operator)  # why the robot is in its phase, from the agent's events
+        self.mission = MissionTracker()  # the climb as this console saw it
+        self._fed_seq: int | None = None
         self.form: StairsForm | None = None
         self.form_errors: dict[str, str] = {}
         self.form_numbers: StairsForm | None = None  # the fields as numbers, even when a check fails
@@ -91,7 +104,7 @@ class ConsoleApp(CommandActions, App[None]):
     # ------------------------------------------------------------ lifecycle
 
     def get_default_screen(self) -> MainScreen:
-        return MainScreen(self.robot, self.initial_form)
+        return MainScreen(self.robot, self.initial_form, self.journal, stair_presets())
 
     @on(MainScreen.Ready)
     def _main_ready(self) -> None:
@@ -103,11 +116,22 @@ class ConsoleApp(CommandActions, App[None]):
         self.set_interval(1.0 / self.refresh_hz, self._tick)
         role = "observer (never takes control)" if self.observer else "operator"
         self._log(f"console started as {role} '{self.operator}'; abort: F9 or ctrl+x", "bold")
+        self._open_journal()
         for line in self.start_lines:
             self._log(line, "bold")
 
+    def _open_journal(self) -> None:
+        session = {"operator": self.operator, "observer": self.observer, "robot_id": self.pinned_robot,
+                   "robot_profile": self.robot.name, "pid": os.getpid()}
+        path = self.journal.open(self.journal_dir or log_dir(), session, self.wall_clock())
+        if path is None:
+            self._log(f"{self.journal.write_error}; the log is kept on screen only", "bold red", Category.HOLD)
+        else:
+            self._log(f"session log: {path}")
+
     def on_unmount(self) -> None:
         self.link.close()
+        self.journal.close(self.wall_clock())
 
     # ------------------------------------------------------------ the loop
 
@@ -160,18 +184,37 @@ class ConsoleApp(CommandActions, App[None]):
             self.just_armed_s = None
         client = self.link.client
         if client is not None:
-            log = self.get_screen_main().query_one(EventLog)
             for event in client.events():
-                log.add_event(event, self.wall_clock())
+                self.notes.on_event(event)
+                self.journal.add(robot_entry(event, self.wall_clock()))
             for failure in client.failures():  # the simulator's judges: a mock robot only
-                log.add_console(f"GROUND TRUTH FAILURE {failure.mode} at sim t = {failure.t_s:.2f} s: "
-                                f"{failure.detail}", self.wall_clock(), "bold red")
+                self._log(f"GROUND TRUTH FAILURE {failure.mode} at sim t = {failure.t_s:.2f} s: {failure.detail}",
+                          "bold red", Category.HOLD)
         if isinstance(self.screen, StartConfirm) and self.just_armed_s is None and v.phase is not Phase.ARMED:
             self.screen.dismiss(False)
             self._result("info", f"start cancelled: the robot is no longer ARMED (now {fmt.phase_label(v.phase)})")
         preview, source = self._preview(v)
         setpoint = self.manual.setpoint(now) if v.phase is Phase.MANUAL else RELEASED
-        self.get_screen_main().show(v, self.link.robots(), preview, source, setpoint, now)
+        self.notes.saw(v.phase)
+        note = self.notes.for_phase(v.phase, v.telemetry.hold_reason if v.telemetry is not None else HoldReason.NONE)
+        self._track_climb(v, note)
+        self.get_screen_main().show(v, self.link.robots(), preview, source, setpoint, now, note,
+                                    self.mission.current)
+        if isinstance(self.screen, LogScreen):
+            self.screen.show(v, note)
+
+    def _track_climb(self, v: ConsoleView, note: str) -> None:
+        """Each new telemetry sample to the climb's figures; its summary to the log when it ends."""
+        t = v.telemetry
+        if t is None or t.seq == self._fed_seq:
+            return
+        self._fed_seq = t.seq
+        steps = v.sent.steps if v.sent is not None and v.sent.accepted else None
+        ended = self.mission.feed(t, steps, note if t.phase is Phase.SAFE_HOLD else "")
+        if ended is not None:
+            self.journal.add(console_entry(summary_text(ended), self.wall_clock(),
+                                           "bold green" if ended.end_phase is Phase.COMPLETED else "bold red",
+                                           Category.PHASE, data=ended.record()))
 
     def get_screen_main(self) -> MainScreen:
         return self.screen_stack[0]  # type: ignore[return-value]
@@ -206,8 +249,18 @@ class ConsoleApp(CommandActions, App[None]):
     def _form_changed(self, message: StairsFields.Changed) -> None:
         self.form, self.form_errors, self.form_numbers = message.form, message.errors, message.numbers
 
+    @on(StairsFields.PresetChosen)
+    def _preset_chosen(self, message: StairsFields.PresetChosen) -> None:
+        self.set_focus(None)  # the list is done with: the keys are commands again
+        p = message.preset
+        self._result("info", f"stairs {p.name} in the form ({p.incline_deg:g}°, {p.pitch_mm:g} mm, {p.steps} steps); "
+                             "[s] sends them")
+
     @on(StairsFields.Submitted)
     def _form_submitted(self) -> None:
+        # Enter sends the stairs and hands the keys back to the screen: the next letters
+        # are commands again, not field text (the operator typed the stairs and is done)
+        self.set_focus(None)
         self.action_send_stairs()
 
     @on(Button.Pressed, "#arm")
@@ -216,19 +269,22 @@ class ConsoleApp(CommandActions, App[None]):
 
     # ------------------------------------------------------------ results
 
-    def _log(self, text: str, style: str = "dim") -> None:
-        try:
-            self.get_screen_main().query_one(EventLog).add_console(text, self.wall_clock(), style)
-        except SHUTTING_DOWN:
-            pass
+    def _log(self, text: str, style: str = "dim", category: Category = Category.NOTE) -> None:
+        """A console line in the journal (every log view shows it, the session file keeps it)."""
+        self.journal.add(console_entry(text, self.wall_clock(), style, category))
 
-    def _result(self, kind: str, text: str) -> None:
+    def _result(self, kind: str, text: str, category: Category | None = None) -> None:
+        """The result line, and the same text in the log: a command's outcome is a COMMAND line,
+        "sent, waiting" and notes are housekeeping, unless the caller says otherwise (abort: a HOLD)."""
         try:
             self.get_screen_main().query_one(ResultLine).show(kind, text, fmt.clock_time(self.wall_clock()))
         except SHUTTING_DOWN:
             return
-        styles = {"accepted": "green", "refused": "yellow", "local": "yellow", "failed": "bold red"}
-        self._log(text, styles.get(kind, "dim"))
+        styles = {"accepted": "green", "refused": "yellow", "local": "yellow", "failed": "bold red",
+                  "warning": "bold white on red"}
+        if category is None:
+            category = Category.COMMAND if kind in ("accepted", "refused", "local", "failed") else Category.NOTE
+        self._log(text, styles.get(kind, "dim"), category)
 
     @property
     def result_text(self) -> str:
@@ -254,6 +310,7 @@ class ConsoleApp(CommandActions, App[None]):
     def _select(self, robot_id: str) -> None:
         self.link.select(robot_id)
         self.sent, self.just_armed_s = None, None
+        self.mission, self._fed_seq = MissionTracker(), None  # another robot: its own climbs
         self.in_flight.clear()
         self.manual.release()
         self._result("info", f"robot {robot_id} selected")
@@ -264,7 +321,17 @@ class ConsoleApp(CommandActions, App[None]):
 
     def action_help(self) -> None:
         if not isinstance(self.screen, HelpScreen):
-            self.push_screen(HelpScreen())
+            self.push_screen(HelpScreen(self.journal.path, self.journal.write_error))
+
+    def action_events(self) -> None:
+        """The whole log on its own screen, scrollable by keys (everything shown at first)."""
+        if not isinstance(self.screen, LogScreen):
+            self.push_screen(LogScreen(self.journal, Shown.ALL))
+
+    def action_log_filter(self) -> None:
+        """The main screen's log: phases and holds ⇄ everything."""
+        log = self.get_screen_main().query_one(EventLog)
+        log.set_filter(next_filter(log.shown))
 
     def action_toggle_direction(self) -> None:
         self.get_screen_main().query_one(StairsFields).toggle_direction()

@@ -10,8 +10,8 @@ the stairs the robot uses, and the event log starts with where the robot stands
 from __future__ import annotations
 
 import argparse
-import getpass
 import math
+import getpass
 import re
 import socket
 from dataclasses import dataclass, field
@@ -65,8 +65,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def initial_form(stairs_name: str | None) -> dict[str, str] | None:
     if stairs_name is None:
         return None
-    s = load_stairs(stairs_name)
-    return {"incline": f"{math.degrees(s.incline):.4g}", "pitch": f"{s.pitch * 1000.0:.4g}", "steps": str(s.steps)}
+    from console.presets import Preset
+
+    return Preset.of(stairs_name, load_stairs(stairs_name)).texts()
 
 
 def form_of(stairs: StairsInUse) -> dict[str, str]:

@@ -58,6 +58,7 @@ __all__ = [
     "TakeControl",
     "ReleaseControl",
     "ManualOverride",
+    "Disarm",
     "Command",
     "COMMANDS",
     "AscendPreview",
@@ -289,6 +290,9 @@ class Telemetry(_Wire, kw_only=True):
     pause_reason: PauseReason = PauseReason.NONE  # why motion is paused without a hold; none when not
     recovery: list[ArmMode] = msgspec.field(default_factory=list)  # continue/retreat offered after a hold on the flight
     hint: Annotated[str, msgspec.Meta(max_length=MAX_HINT)] = ""  # what the operator can do next, for people
+    # the largest 20 ms mean body acceleration (g) of the last 0.5 s, from the IMU and the attitude
+    # estimate (the simulator's excessive_shock judge measures the same on ground truth); None: not measured
+    shock_g: float | None = None
 
 
 class Event(_Wire, kw_only=True):
@@ -428,12 +432,18 @@ class ManualOverride(_Command, tag="manual_override"):
     enable: bool
 
 
-Command = SetStairs | Arm | Start | Pause | Resume | Abort | Reset | TakeControl | ReleaseControl | ManualOverride
+class Disarm(_Command, tag="disarm"):
+    """Armed but not started: back to idle now, rather than at the auto-disarm."""
+
+
+Command = (SetStairs | Arm | Start | Pause | Resume | Abort | Reset | TakeControl | ReleaseControl | ManualOverride
+           | Disarm)
 
 # command tag (the ``command`` field and the last key chunk, keys.command) -> its Struct
 COMMANDS: dict[str, type[_Command]] = {
     c.__struct_config__.tag: c  # type: ignore[misc]
-    for c in (SetStairs, Arm, Start, Pause, Resume, Abort, Reset, TakeControl, ReleaseControl, ManualOverride)
+    for c in (SetStairs, Arm, Start, Pause, Resume, Abort, Reset, TakeControl, ReleaseControl, ManualOverride,
+              Disarm)
 }
 
 

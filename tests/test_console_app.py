@@ -18,6 +18,7 @@ import pytest
 import zenoh
 
 from console.app import make_app
+from console.journal import read_records
 from console.manual import Deadman, ManualDrive, ManualRates
 from robot_agent.laws.plan import merged_preview, plan
 from console import format as fmt
@@ -28,6 +29,9 @@ from shared.messages import (
     Arm,
     ArmMode,
     Direction,
+    Disarm,
+    Event,
+    EventKind,
     Heartbeat,
     HoldReason,
     ManualSetpoint,
@@ -87,6 +91,8 @@ class FakeRobot:
         self._queryable = s.declare_queryable(keys.any_operator_command(ROBOT), self._on_query, complete=True)
         self._token = s.liveliness().declare_token(keys.alive(ROBOT))
         self._pub = s.declare_publisher(keys.telemetry(ROBOT))
+        self._events = s.declare_publisher(keys.events(ROBOT))
+        self._event_seq = 0
         self.beats: list[Heartbeat] = []
         self.setpoints: list[ManualSetpoint] = []
         self._subs = [
@@ -121,13 +127,19 @@ class FakeRobot:
         with query:
             query.reply(query.key_expr, encode(ack))
 
+    def event(self, kind: EventKind, text: str, code: str = "") -> None:
+        """Publish one event of the agent's, in the current phase."""
+        self._event_seq += 1
+        self._events.put(encode(Event(robot_id=ROBOT, seq=self._event_seq, stamp_s=2.0, kind=kind,
+                                      phase=self.state.phase, text=text, code=code)))
+
     def of(self, cls: type) -> list:
         return [c for c in self.received if isinstance(c, cls)]
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2)
-        for e in (*self._subs, self._pub, self._queryable, self._token):
+        for e in (*self._subs, self._pub, self._events, self._queryable, self._token):
             e.undeclare()
 
 
@@ -140,6 +152,14 @@ def pilot_idle_threshold(monkeypatch):
     import textual._wait
 
     monkeypatch.setattr(textual._wait, "SLEEP_IDLE", textual._wait.SLEEP_GRANULARITY / 2)
+
+
+@pytest.fixture(autouse=True)
+def state_home(tmp_path, monkeypatch):
+    """The session logs go under this test's own XDG_STATE_HOME, never the user's."""
+    home = tmp_path / "state"
+    monkeypatch.setenv("XDG_STATE_HOME", str(home))
+    return home
 
 
 @pytest.fixture
@@ -388,3 +408,162 @@ async def test_a_robot_that_is_not_there_is_shown_waiting_and_commands_say_no_re
         await until(pilot, lambda: "ABORT NOT CONFIRMED" in app.result_text, "the abort's failure shown")
         assert "no_reply" in app.result_text
         await asyncio.sleep(0)
+
+
+async def test_enter_in_a_field_sends_the_stairs_and_gives_the_keys_back_to_the_screen(zenoh_pair, robot):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "", "steps": "4"})
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        pitch = app.screen_stack[0].query_one("#pitch")
+        pitch.focus()
+        await pilot.press("2", "0", "0", "enter")
+        await until(pilot, lambda: robot.of(SetStairs), "the stairs sent on Enter")
+        assert app.focused is None  # the form let go of the keys
+        robot.after["arm"] = telemetry(phase=Phase.ARMED)
+        await until(pilot, lambda: app.sent is not None and app.sent.accepted, "stairs accepted")
+        await until(pilot, lambda: not app.screen_stack[0].query_one("#arm").disabled, "arm enabled")
+        await pilot.press("a")  # a command now, not text in the pitch field
+        await until(pilot, lambda: robot.of(Arm), "the Arm query")
+        assert pitch.value == "200"
+
+
+async def test_every_event_of_the_session_is_in_its_json_lines_file_after_quitting(zenoh_pair, robot, state_home):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        robot.event(EventKind.PHASE, "normal_climbing_up → paused: paused by op-b")
+        robot.event(EventKind.HOLD, "safe hold: abort (operator abort by op-b)", "abort")
+        log = app.screen_stack[0].query_one("#log")
+        await until(pilot, lambda: any("by op-b)" in line for line in log.lines_text), "the hold event logged")
+        await pilot.press("f9")
+        await until(pilot, lambda: app.result_text.startswith("ABORT accepted"), "our abort accepted")
+        await pilot.press("ctrl+q")
+    files = list((state_home / "stairpilot" / "console").glob("*.jsonl"))
+    assert len(files) == 1
+    records = list(read_records(files[0]))
+    assert records[0]["record"] == "session" and records[0]["operator"] == ME and records[-1]["record"] == "end"
+    texts = [r["text"] for r in records[1:-1]]
+    events = [r["event"] for r in records if "event" in r]
+    assert [e["text"] for e in events] == ["normal_climbing_up → paused: paused by op-b",
+                                           "safe hold: abort (operator abort by op-b)"]
+    # our own abort names us, sent and accepted
+    assert any("ABORT: sent by you (op-a)" in t for t in texts)
+    assert any("console    ABORT accepted (sent by you, op-a)" in t for t in texts)
+
+
+async def test_the_log_filters_housekeeping_out_and_its_own_screen_scrolls_everything(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        for k in range(30):
+            robot.event(EventKind.INFO, f"housekeeping {k}")
+        robot.event(EventKind.PHASE, "idle → armed: armed to ascend")
+        log = app.screen_stack[0].query_one("#log")
+        await until(pilot, lambda: any("armed to ascend" in line for line in log.lines_text), "events logged")
+        await pilot.pause(0.1)
+        shown = [str(line.text) for line in log.lines]  # what the log draws (one strip per line)
+        assert any("armed to ascend" in s for s in shown) and not any("housekeeping" in s for s in shown)
+        await pilot.press("f")  # everything
+        await pilot.pause(0.1)
+        assert log.shown.value == "everything" and any("housekeeping 29" in str(s.text) for s in log.lines)
+        await pilot.press("e")
+        await until(pilot, lambda: type(app.screen).__name__ == "LogScreen", "the log screen")
+        full = app.screen.query_one("#full-log")
+        assert app.focused is full and "kept in" in app.screen.query_one("#log-header").shown_text
+        assert str(app.journal.path) in app.screen.query_one("#log-header").shown_text.replace("\n", "")
+        await pilot.press("home")
+        await pilot.pause(0.1)
+        assert full.scroll_y == 0
+        await pilot.press("f9")  # abort from the log screen: back to the main view
+        await until(pilot, lambda: robot.of(Abort), "abort from the log screen")
+        assert app.screen is app.screen_stack[0]
+
+
+async def test_a_stair_profile_fills_the_form_and_an_edit_makes_it_free_values(zenoh_pair, robot):
+    app = app_on(zenoh_pair)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        main = app.screen_stack[0]
+        form = main.query_one("#form")
+        main.query_one("#preset").focus()
+        await until(pilot, lambda: "pick a profile" in main.query_one("#keys").shown_text, "the list's keys")
+        await pilot.press("enter", "down", "enter")  # open the list, the first profile, pick it
+        await until(pilot, lambda: form.preset == "paper-30-200", "the profile picked")
+        await until(pilot, lambda: app.form is not None, "the form valid")
+        assert form.texts() == {"incline": "30", "pitch": "200", "steps": "4"} and app.focused is None
+        assert "paper-30-200" in app.result_text and not robot.of(SetStairs)  # filled, not sent
+        await pilot.press("s")
+        await until(pilot, lambda: robot.of(SetStairs), "the stairs sent")
+        assert robot.of(SetStairs)[0].pitch_m == pytest.approx(0.2)
+        main.query_one("#pitch").focus()
+        await pilot.press("backspace")
+        await until(pilot, lambda: form.preset is None, "free values after an edit")
+        keys = main.query_one("#keys").shown_text
+        assert "Enter" in keys and "send stairs" in keys and "Esc" in keys and "arm" not in keys  # typing here
+        await pilot.press("escape")
+        await until(pilot, lambda: "help" in main.query_one("#keys").shown_text, "the command keys back")
+
+
+async def test_manual_on_the_flight_shows_the_heading_and_a_turn_there_is_loudly_warned(zenoh_pair, robot):
+    robot.state = telemetry(phase=Phase.MANUAL, manual=True, pitch_rad=math.radians(30.0),
+                            roll_rad=math.radians(-6.0), heading_error_rad=math.radians(12.0))
+    app = app_on(zenoh_pair)
+    app.manual = ManualDrive(ManualRates.for_robot(app.robot), Deadman(hold_s=0.3, first_hold_s=3.0))
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: app.view.phase is Phase.MANUAL, "manual telemetry")
+        await until(pilot, lambda: "+12.0° (fails ±20°)" in text_of(app, "#attitude"), "the heading on the flight")
+        await pilot.press("left")
+        await until(pilot, lambda: app.result_text.startswith("⚠ TURNING ON THE SLOPE"), "the warning")
+        assert "+12.0°" in app.result_text and "±20°" in app.result_text
+        manual = app.screen_stack[0].query_one("#manual")
+        await until(pilot, lambda: manual.has_class("-turning"), "the manual panel turned red")
+        assert "TURNING ON THE SLOPE" in text_of(app, "#manual")
+        assert any(s.yaw_rate_radps > 0 for s in robot.setpoints)  # a warning, not a refusal: the turn is sent
+        await until(pilot, lambda: not manual.has_class("-turning"), "the warning goes with the deadman")
+
+
+async def test_the_end_of_a_climb_shows_its_summary_and_keeps_it_in_the_session_file(zenoh_pair, robot, state_home):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "200", "steps": "4"})
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        await pilot.press("s")
+        await until(pilot, lambda: app.sent is not None and app.sent.accepted, "stairs accepted")
+        summary = app.screen_stack[0].query_one("#summary")
+        assert not summary.display  # no climb yet
+        climb = dict(direction=Direction.ASCEND, armed=True, pitch_rad=math.radians(30.0))
+        for state in (telemetry(phase=Phase.PITCH_UP_ASCEND, stamp_s=10.0, shock_g=0.3, **climb),
+                      telemetry(phase=Phase.NORMAL_CLIMBING_UP, stamp_s=20.0, roll_rad=math.radians(-4.0),
+                                heading_error_rad=math.radians(7.0), steps_passed=2, **climb),
+                      telemetry(phase=Phase.PITCH_DOWN_ASCEND, stamp_s=40.0, shock_g=0.62, steps_passed=4, **climb)):
+            robot.state = state
+            await until(pilot, lambda s=state: app.view.telemetry.stamp_s == s.stamp_s, f"telemetry at {state.stamp_s}")
+            await pilot.pause(0.15)
+        assert "THIS CLIMB" in text_of(app, "#summary")
+        robot.state = telemetry(phase=Phase.COMPLETED, stamp_s=51.5, steps_passed=4, direction=Direction.ASCEND)
+        await until(pilot, lambda: "LAST CLIMB" in text_of(app, "#summary"), "the summary")
+        shown = text_of(app, "#summary")
+        assert "COMPLETED" in shown and "41.5 s" in shown and "4/4" in shown and "0.62 g" in shown
+        assert "roll ≤4.0°" in shown and "heading ≤7.0°" in shown and "holds none" in shown
+        await pilot.press("ctrl+q")
+    [path] = (state_home / "stairpilot" / "console").glob("*.jsonl")
+    [record] = [r for r in read_records(path) if r.get("data")]
+    assert record["data"]["result"] == "COMPLETED" and record["data"]["peak_shock_g"] == 0.62
+    assert record["data"]["duration_s"] == 41.5 and record["text"].split("console    ")[1].startswith("CLIMB SUMMARY")
+
+
+async def test_armed_the_footer_offers_start_and_disarm_and_d_disarms(zenoh_pair, robot):
+    app = app_on(zenoh_pair, initial_form={"incline": "30", "pitch": "200", "steps": "4"})
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: app.view.telemetry is not None, "telemetry")
+        keys = app.screen_stack[0].query_one("#keys")
+        assert "disarm" not in keys.shown_text and "start" not in keys.shown_text
+        await pilot.press("D")  # not armed: one message, nothing sent
+        await pilot.pause(0.1)
+        assert "not ARMED; nothing to disarm" in app.result_text and not robot.of(Disarm)
+        robot.state = telemetry(phase=Phase.ARMED, direction=Direction.ASCEND, armed=True)
+        await until(pilot, lambda: "disarm" in keys.shown_text and "start" in keys.shown_text, "the armed keys")
+        robot.after["disarm"] = telemetry(phase=Phase.IDLE)
+        await pilot.press("D")
+        await until(pilot, lambda: robot.of(Disarm), "a Disarm query")
+        await until(pilot, lambda: app.view.phase is Phase.IDLE, "idle again")
+        assert robot.of(Disarm)[0].operator_id == ME and "disarm: accepted" in app.result_text

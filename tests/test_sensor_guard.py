@@ -8,6 +8,7 @@ import math
 import time
 
 import pytest
+from live_stall import SCHEDULING_HOLDS, LiveStall, rerun_on_stall
 
 from robot_agent.core.supervisor import (
     SupervisorInputs,
@@ -153,6 +154,8 @@ def wait_for(predicate, timeout_s: float = 5.0) -> bool:
     return True
 
 
+@pytest.mark.live
+@rerun_on_stall
 def test_a_future_stamped_frame_holds_and_the_flippers_stay_at_the_trusted_measurement(node_and_peer):
     node, peer = node_and_peer
     pub = peer.declare_publisher(keys.sensors("guard"))
@@ -171,7 +174,9 @@ def test_a_future_stamped_frame_holds_and_the_flippers_stay_at_the_trusted_measu
         seq += 1
         send(frame(seq, 10.0 + seq * P, trusted_flippers))
         time.sleep(P)
-    assert node.core.state.supervisor.reason is HoldReason.NONE
+    if (reason := node.core.state.supervisor.reason).value in SCHEDULING_HOLDS:  # this loop went unscheduled
+        raise LiveStall(f"the test's own 200 Hz loop was descheduled: the agent held {reason.value}")
+    assert reason is HoldReason.NONE
     # the forgery: 10 s in the future, flippers at 1.5 rad, the robot "pitched up"
     send(frame(seq + 1, 10.0 + seq * P + 10.0, 1.5, pitch_accel=5.0))
     sup = node.core.state.supervisor

@@ -283,9 +283,11 @@ class AgentCore:
         return control.flippers_set(self.refs, target, FlipperRefs(est.flipper_front_rad, est.flipper_rear_rad))
 
     def _sync_incline(self) -> None:
-        """The estimator's θs for eq. (8): the armed stairs' inclination, 0 when disarmed."""
-        course = self.state.course
-        incline = course.plan.incline if course is not None else 0.0
+        """The estimator's θs for eq. (8): the armed stairs' inclination, else the stairs set
+        (so the heading error is reported on the flight in every phase, manual driving
+        included), 0 when none are set. Off the slope the estimator reports none whatever θs."""
+        course, stairs = self.state.course, self.state.stairs
+        incline = course.plan.incline if course is not None else stairs.incline if stairs is not None else 0.0
         if incline != self._incline_set:
             self.estimator.set_stairs_incline(incline)
             self._incline_set = incline
@@ -371,6 +373,7 @@ class AgentCore:
             supervisor=st.supervisor.status, hold_reason=st.supervisor.reason,
             controller=st.authority.holder or "", link_age_s=_finite(link),
             pause_reason=self.pause_reason(), recovery=self.recovery_modes(), hint=self.hint()[:m.MAX_HINT],
+            shock_g=None if self._newest_frame_t is None or not est.valid else _finite(est.shock_peak_g),
         )
 
     def pause_reason(self) -> PauseReason:
