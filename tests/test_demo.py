@@ -282,6 +282,18 @@ def test_headless_demo_climbs_up_and_down_and_leaves_no_process(tmp_path):
         check_both_missions(out, pids)
 
 
+def without_automatic_pauses(phases: list[str]) -> list[str]:
+    """The phase sequence less the supervisor's short pauses (a sensor gap on a busy machine: paused,
+    then the same phase again by itself, docs/safety.md); a pause that does not go back stays."""
+    out: list[str] = []
+    for p in phases:
+        if out and out[-1] == "paused" and len(out) >= 2 and out[-2] == p:
+            out.pop()  # paused → the phase it paused: as if it never paused
+        else:
+            out.append(p)
+    return out
+
+
 def check_both_missions(out: subprocess.CompletedProcess, pids: dict[str, int]) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     # the ascent's sim and agent, then the descent's: four processes, each reported with its PID
@@ -292,8 +304,8 @@ def check_both_missions(out: subprocess.CompletedProcess, pids: dict[str, int]) 
     assert out.stdout.count("COMPLETED: ") == 2, out.stdout
     # phase changes were printed as they happened, in the paper's order for each direction
     phases = re.findall(r"^(ascend|descend): t\+\s*[\d.]+ s → (\w+)", out.stdout, re.M)
-    up = [p for d, p in phases if d == "ascend"]
-    down = [p for d, p in phases if d == "descend"]
+    up = without_automatic_pauses([p for d, p in phases if d == "ascend"])
+    down = without_automatic_pauses([p for d, p in phases if d == "descend"])
     assert up == ["armed", "pitch_up_ascend", "normal_climbing_up", "pitch_down_ascend", "completed"], out.stdout
     assert down == ["armed", "descend_ready", "pitch_up_descend", "normal_climbing_down", "pitch_down_descend",
                     "completed"], out.stdout

@@ -246,8 +246,13 @@ def test_two_robots_ascend_behind_one_router_with_one_operator_and_a_monitor(tmp
     def attempt(i: int) -> None:
         net = deploy(tmp_path / f"attempt{i}", (R1, R2), seeds={R1: 1, R2: 2})
         try:
-            out = subprocess_run(stairpilot_argv("discover", "--zenoh-config", str(net.directory / "alice.json5")))
+            config = str(net.directory / "alice.json5")
+            out = subprocess_run(stairpilot_argv("discover", "--ids", "--zenoh-config", config))
             assert sorted(out.split()) == [R1, R2], out  # exactly both, through the router
+            states = subprocess_run(stairpilot_argv("discover", "--zenoh-config", config))
+            # each with its state, read through the router's access control (a granted robot's snapshot)
+            assert sorted(line.split()[0] for line in states.splitlines()) == [R1, R2], states
+            assert "idle" in states and "state unknown" not in states, states
             events = net.directory.parent / "monitor-events.jsonl"
             monitor = net._start(stairpilot_argv("monitor", "--zenoh-config", str(net.directory / "obs.json5"),
                                                  "--events", str(events)), "monitor")

@@ -130,7 +130,7 @@ def ros2_mission(tmp_path_factory):
             child.start()
         for child in (sim, driver, agent):
             child.wait_for_line("ready", READY_TIMEOUT_S)
-        assert wait_for_queryable(session, keys.command(RID, "abort"), 10.0)
+        assert wait_for_queryable(session, keys.operator_command(RID, "abort", OPERATOR_ID), 10.0)
         telemetry, events = Recorder(m.Telemetry), Recorder(m.Event)
         imu, frames = Counted(), Counted()
         truth, failures = TruthWatch(), FailureWatch()

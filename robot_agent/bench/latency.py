@@ -65,6 +65,9 @@ def _quantiles(values: list[float]) -> dict[str, float]:
             "max_ms": round(s[-1] * 1e3, 3), "mean_ms": round(statistics.fmean(s) * 1e3, 3), "n": len(s)}
 
 
+IMU_LSB_MPS2 = 0.0006  # one count of a ±2 g, 16-bit accelerometer (MPU-9250 class)
+
+
 class StandInDriver:
     """A level robot at rest for the agent: frames at ``rate_hz``, flippers follow their
     targets at once, belts integrate the commanded speeds. Records actuator arrivals."""
@@ -120,8 +123,11 @@ class StandInDriver:
                 self._tracks[0] += self._speeds[0] * period
                 self._tracks[1] += self._speeds[1] * period
                 left, right = self._tracks
-            self._pub.put(encode(SensorFrame(seq=k, stamp_s=time.monotonic(), accel_mps2=(0.0, 0.0, 9.80665),
-                                             gyro_radps=(0.0, 0.0, 0.0), track_left_m=left, track_right_m=right,
+            # a level robot's IMU, with a real sensor's least-significant-bit flicker: a frozen,
+            # bit-identical reading while the tracks move is what the agent holds for (imu_stuck)
+            lsb = IMU_LSB_MPS2 * ((k * 7) % 3 - 1)
+            self._pub.put(encode(SensorFrame(seq=k, stamp_s=time.monotonic(), accel_mps2=(lsb, 0.0, 9.80665 - lsb),
+                                             gyro_radps=(0.0, 0.0, lsb * 1e-3), track_left_m=left, track_right_m=right,
                                              flipper_front_rad=front, flipper_rear_rad=rear)))
             self._stop.wait(max(0.0, start + k * period - time.monotonic()))
 

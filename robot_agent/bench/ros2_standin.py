@@ -16,6 +16,7 @@ import time
 from typing import Any
 
 from shared.messages import ActuatorCommand, SensorFrame
+from robot_agent.bench.latency import IMU_LSB_MPS2
 
 STAND_IN_FLIPPER_RAD = 0.5  # the stand-in robot's flippers start here (rad), as StandInDriver's
 NODE_NAME = "stairpilot_bench_robot"
@@ -119,7 +120,9 @@ class StandInRosRobot(_StopWatch):
                 self._tracks[0] += self._speeds[0] * period
                 self._tracks[1] += self._speeds[1] * period
                 left, right = self._tracks
-            frame = SensorFrame(seq=k, stamp_s=k * period, accel_mps2=(0.0, 0.0, 9.80665), gyro_radps=(0.0, 0.0, 0.0),
+            lsb = IMU_LSB_MPS2 * ((k * 7) % 3 - 1)  # a real IMU's flicker: bit-identical readings hold (imu_stuck)
+            frame = SensorFrame(seq=k, stamp_s=k * period, accel_mps2=(lsb, 0.0, 9.80665 - lsb),
+                                gyro_radps=(0.0, 0.0, lsb * 1e-3),
                                 track_left_m=left, track_right_m=right, flipper_front_rad=front, flipper_rear_rad=rear)
             imu, js = self._M.robot_messages(frame, self._m, epoch_ns + round(k * period * 1e9))
             self._js.put(serialize(js, self._T.JOINT_STATE))
