@@ -138,7 +138,7 @@ class ConsoleApp(CommandActions, App[None]):
             robot_id=robot_id, alive=robot_id in self.link.robots() if robot_id else False,
             telemetry=sample.telemetry if sample else None, age_s=now - sample.received_s if sample else None,
             operator_id=self.operator, observer=self.observer, form=self.form, form_errors=self.form_errors,
-            sent=self.sent, level_tolerance_rad=self.robot.supervisor.level_tolerance,
+            sent=self.sent, level_tolerance_rad=self.robot.arming_tilt_limit(),
             stale_after_s=self.stale_after_s, just_armed=self.just_armed_s is not None,
         )
 

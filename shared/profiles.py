@@ -19,7 +19,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from shared.units import TO_SI
+from shared.units import G_MPS2, TO_SI
+
+# An accelerometer bias up to this many 1σ of the profile's imu.accel_bias on both horizontal
+# axes is believable (RobotProfile.arming_tilt_limit); beyond it the floor is taken as tilted.
+LEVEL_BIAS_SIGMAS = 3.0
 
 
 from shared.errors import UserError
@@ -234,6 +238,15 @@ class RobotProfile:
     failures: FailureLimits = text("ground-truth failure detection")
     sim: SimParams = text("simulator parameters")
     ros2: Ros2Mapping | None = optional_table("ROS 2 driver topics and joints (docs/ros2.md)")
+
+    def arming_tilt_limit(self) -> float:
+        """Largest apparent tilt (rad) at which a still robot may arm (and so calibrate level):
+        the floor's ``supervisor.level_tolerance`` plus the tilt an accelerometer bias the
+        profile calls believable shows — LEVEL_BIAS_SIGMAS × ``imu.accel_bias`` on both
+        horizontal axes — since a still robot on a level floor reads its bias as a tilt
+        (docs/estimation.md, "Level calibration"). Kenaf: 5° + 2.4° = 7.4°."""
+        bias = LEVEL_BIAS_SIGMAS * self.imu.accel_bias * math.sqrt(2.0)
+        return self.supervisor.level_tolerance + math.asin(min(1.0, bias / G_MPS2))
 
     def free_fall_margin_at(self, incline_rad: float) -> float:
         """h (m) for a stair inclination, linear between the profile's points, clamped."""

@@ -118,10 +118,14 @@ def test_arm_without_stairs_is_refused():
 
 
 def test_arm_not_level_names_the_figures():
-    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(7.0)))
-    assert ack.code is RefusalCode.NOT_LEVEL and "|pitch| 7.0° beyond 5.0°" in ack.text
-    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(roll=DEG(-6.0)))
-    assert ack.code is RefusalCode.NOT_LEVEL and "|roll| 6.0°" in ack.text
+    # the limit: the floor's level tolerance (5°) plus the tilt a believable accelerometer bias
+    # shows (3σ of 10 mg on both horizontal axes: 2.4°)
+    limit = KENAF.arming_tilt_limit()
+    assert math.degrees(limit) == pytest.approx(5.0 + math.degrees(math.asin(3 * 0.010 * math.sqrt(2))), abs=0.01)
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(8.0)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "|pitch| 8.0° beyond 7.4°" in ack.text
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(roll=DEG(-7.5)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "|roll| 7.5°" in ack.text
 
 
 def test_arm_with_stale_sensors_is_refused():

@@ -185,7 +185,7 @@ class AgentCore:
         """At arming the robot stands on a horizontal floor (paper §2.2): the estimator learns
         its accelerometer bias there (docs/estimation.md). Returns why not, or None."""
         calibrate = getattr(self.estimator, "calibrate_level", None)
-        return calibrate(self.robot.supervisor.level_tolerance) if calibrate is not None else None
+        return calibrate(self.robot.arming_tilt_limit()) if calibrate is not None else None
 
     def _sensors_problem(self, est: Estimate, t: float) -> str:
         if self._newest_frame_t is None:

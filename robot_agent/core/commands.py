@@ -159,7 +159,7 @@ def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
 
 
 def _level_problem(tick: Tick) -> str:
-    tol = tick.robot.supervisor.level_tolerance
+    tol = tick.robot.arming_tilt_limit()  # the floor's tolerance plus a believable IMU bias
     parts = [f"|{name}| {_deg(abs(v))} beyond {_deg(tol)}"
              for name, v in (("pitch", tick.pitch_rad), ("roll", tick.roll_rad)) if not abs(v) <= tol]
     return ", ".join(parts)

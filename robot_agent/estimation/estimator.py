@@ -8,6 +8,8 @@ filter is the Kalman one.
 from __future__ import annotations
 
 import math
+from collections import deque
+from collections.abc import Sequence
 from typing import Literal
 
 import msgspec
@@ -27,11 +29,27 @@ AttitudeFilterName = Literal["kalman", "madgwick"]
 ATTITUDE_FILTERS: tuple[AttitudeFilterName, ...] = ("kalman", "madgwick")
 DEFAULT_ATTITUDE_FILTER: AttitudeFilterName = "kalman"
 
-# Level calibration (see Estimator.calibrate_level): the accelerometer is
-# averaged with this time constant; the robot counts as still below these.
-LEVEL_AVERAGE_TAU_S = 0.5
-STILL_GYRO_RADPS = math.radians(2.0)
-STILL_ACCEL_MPS2 = 0.3  # |‖f‖ − g|
+# Level calibration (see Estimator.calibrate_level and docs/estimation.md). The
+# accelerometer is averaged over the last LEVEL_WINDOW_S of frames (at least
+# LEVEL_MIN_WINDOW_S of them); the stillness thresholds come from the profile's
+# sensor noise model (robot.imu, robot.encoders), with these factors:
+LEVEL_WINDOW_S = 2.0
+LEVEL_MIN_WINDOW_S = 0.25
+# Sample standard deviation per axis at most this many times the profile's white
+# noise (density · √rate): a sensor up to 5x noisier than its datasheet passes (the
+# simulator's "harsh" preset is 3x; over ≥ 50 samples the estimate is within 10 %),
+# the vibration of driving or the rocking of a pushed robot does not.
+STILL_NOISE_FACTOR = 5.0
+# Change of the mean between the window's halves, and how far the gyro mean and the
+# accelerometer's norm may sit from a still robot's, in standard errors of the mean
+# (white noise) and in 1σ of the profile's constant biases: a 3x noisier sensor is
+# then 5σ from a refusal, while a rotation of 0.3°/s over 2 s (a 0.6° change of
+# gravity's direction) is refused.
+STILL_DRIFT_FACTOR = 15.0
+STILL_BIAS_FACTOR = 15.0
+# Each track's encoder may count at most this many steps over the window: a still
+# robot counts none, one creeping at 1 mm/s counts 40 (0.05 mm steps, 2 s).
+STILL_TRACK_COUNTS = 4
 
 
 class Estimate(msgspec.Struct, frozen=True):
@@ -102,8 +120,8 @@ class Estimator:
         self._distance_mark_m = 0.0
         self.last = Estimate(valid=False)
         self._last_stamp_s: float | None = None
-        self._accel_mean: tuple[float, float, float] | None = None  # raw, averaged (τ above)
-        self._gyro_mean_abs = 0.0
+        # the last LEVEL_WINDOW_S of raw samples for the level calibration: (f, ω, tracks)
+        self._window: deque[tuple[float, ...]] = deque(maxlen=max(2, round(LEVEL_WINDOW_S * self.robot.imu.rate)))
         self._accel_bias = (0.0, 0.0, 0.0)  # from calibrate_level, subtracted from every sample
 
     def calibrate_level(self, max_tilt_rad: float) -> str | None:
@@ -111,19 +129,26 @@ class Estimator:
 
         The paper's environment has horizontal floors (§2.2) and every climb
         starts on one, so at arming the accelerometer should read (0, 0, g):
-        what it reads beyond that is its bias (a 10 mg bias alone tilts the
-        gravity reference by 0.57°, which no IMU-only filter can see). The
-        bias is subtracted from every later sample and the attitude set level.
-        Refused (returns the reason, changes nothing) when the averaged tilt
-        exceeds ``max_tilt_rad`` (the floor is not level: a bias that large
-        is not believable), or the robot is not still, or no frame arrived yet.
+        what it reads beyond that, averaged over the last LEVEL_WINDOW_S, is its
+        bias (a 10 mg bias alone tilts the gravity reference by 0.57°, which no
+        IMU-only filter can see). The bias is subtracted from every later sample
+        and the attitude set level. Refused (returns the reason, changes
+        nothing) when no frame arrived yet or fewer than LEVEL_MIN_WINDOW_S of
+        them, when the robot is not still (:meth:`stillness_problem`), or when
+        the averaged tilt exceeds ``max_tilt_rad`` (the floor is not level: a
+        bias that large is not believable).
         """
-        if self._accel_mean is None or not self.attitude_filter.initialised:
+        if not self._window or not self.attitude_filter.initialised:
             return "no IMU data yet"
-        ax, ay, az = self._accel_mean
+        need = max(2, round(LEVEL_MIN_WINDOW_S * self.robot.imu.rate))
+        if len(self._window) < need:
+            return (f"too few IMU samples to average: {len(self._window)} (at least {need}, "
+                    f"{LEVEL_MIN_WINDOW_S:g} s)")
+        still = self.stillness_problem()
+        if still:
+            return f"robot not still: {still}"
+        ax, ay, az = _column_means(self._window, 0, 3)
         norm = math.sqrt(ax * ax + ay * ay + az * az)
-        if self._gyro_mean_abs > STILL_GYRO_RADPS or abs(norm - G_MPS2) > STILL_ACCEL_MPS2:
-            return "robot not still"
         tilt = math.acos(max(-1.0, min(1.0, az / norm)))
         if tilt > max_tilt_rad:
             return f"robot not level: tilted {math.degrees(tilt):.1f}° (at most {math.degrees(max_tilt_rad):.1f}°)"
@@ -132,21 +157,69 @@ class Estimator:
         self.last = replace(self.last, pitch_rad=0.0, roll_rad=0.0)
         return None
 
+    def stillness_problem(self) -> str:
+        """Why the robot does not look still over the calibration window ("" if it does).
+
+        Thresholds from the profile's noise model (robot.imu, robot.encoders),
+        each a named factor over what a still robot's sensors show
+        (docs/estimation.md, "Level calibration"): σ_a, σ_g = noise density ·
+        √rate per sample; N samples; b_a, b_g the constant biases' 1σ.
+
+        * tracks: each encoder counted ≤ STILL_TRACK_COUNTS steps;
+        * accelerometer and gyro: sample standard deviation per axis ≤
+          STILL_NOISE_FACTOR · σ (vibration, rocking);
+        * accelerometer: the mean of the window's second half within
+          STILL_DRIFT_FACTOR · σ_a · √(4/N) of the first half's, per axis (a
+          slow rotation turns gravity);
+        * gyro: |mean| per axis ≤ STILL_BIAS_FACTOR · b_g + STILL_DRIFT_FACTOR ·
+          σ_g / √N (a steady turn);
+        * accelerometer: |‖mean‖ − g| ≤ STILL_BIAS_FACTOR · b_a ·√3 +
+          STILL_DRIFT_FACTOR · σ_a / √N (a sustained acceleration).
+        """
+        w, imu, enc = self._window, self.robot.imu, self.robot.encoders
+        n = len(w)
+        span = n / imu.rate
+        for i, side in ((6, "left"), (7, "right")):
+            moved = abs(w[-1][i] - w[0][i])
+            limit = STILL_TRACK_COUNTS * enc.track_resolution
+            if moved > limit + 1e-12:
+                return (f"{side} track moved {moved * 1000.0:.1f} mm in the last {span:.2f} s "
+                        f"(still: at most {limit * 1000.0:.2f} mm)")
+        sig_a = imu.accel_noise_density * math.sqrt(imu.rate)
+        sig_g = imu.gyro_noise_density * math.sqrt(imu.rate)
+        means = _column_means(w, 0, 6)
+        for i, axis in enumerate(("x", "y", "z", "x", "y", "z")):
+            sd = math.sqrt(sum((row[i] - means[i]) ** 2 for row in w) / (n - 1))
+            sig, what, unit, k = (sig_a, "accelerometer", "m/s²", 1.0) if i < 3 else \
+                (sig_g, "gyro", "°/s", math.degrees(1.0))
+            if sd > STILL_NOISE_FACTOR * sig:
+                return (f"{what} {axis} varies by {sd * k:.3g} {unit} (1σ over {span:.2f} s; still: at most "
+                        f"{STILL_NOISE_FACTOR * sig * k:.3g})")
+        half = n // 2
+        first = _column_means(list(w)[:half], 0, 3)
+        second = _column_means(list(w)[half:], 0, 3)
+        drift_limit = STILL_DRIFT_FACTOR * sig_a * math.sqrt(4.0 / n)
+        for i, axis in enumerate("xyz"):
+            if abs(second[i] - first[i]) > drift_limit:
+                return (f"accelerometer {axis} drifted {abs(second[i] - first[i]):.3g} m/s² within {span:.2f} s "
+                        f"(still: at most {drift_limit:.3g}): the robot is turning")
+        gyro_limit = STILL_BIAS_FACTOR * imu.gyro_bias + STILL_DRIFT_FACTOR * sig_g / math.sqrt(n)
+        for i, axis in enumerate("xyz"):
+            if abs(means[3 + i]) > gyro_limit:
+                return (f"gyro {axis} reads {math.degrees(means[3 + i]):.2f}°/s (still: within "
+                        f"±{math.degrees(gyro_limit):.2f}°/s)")
+        ax, ay, az = means[0:3]
+        off = abs(math.sqrt(ax * ax + ay * ay + az * az) - G_MPS2)
+        accel_limit = STILL_BIAS_FACTOR * imu.accel_bias * math.sqrt(3.0) + STILL_DRIFT_FACTOR * sig_a / math.sqrt(n)
+        if off > accel_limit:
+            return (f"accelerometer reads {off:.2f} m/s² off g (still: at most {accel_limit:.2f}): "
+                    "the robot is accelerating")
+        return ""
+
     @property
     def accel_bias(self) -> tuple[float, float, float]:
         """The accelerometer bias learnt by calibrate_level (m/s², body axes)."""
         return self._accel_bias
-
-    def _track_stillness(self, frame: SensorFrame, dt: float) -> None:
-        a = min(1.0, dt / LEVEL_AVERAGE_TAU_S)
-        fx, fy, fz = frame.accel_mps2
-        if self._accel_mean is None:
-            self._accel_mean = (fx, fy, fz)
-        else:
-            mx, my, mz = self._accel_mean
-            self._accel_mean = (mx + a * (fx - mx), my + a * (fy - my), mz + a * (fz - mz))
-        wx, wy, wz = frame.gyro_radps
-        self._gyro_mean_abs += a * (math.sqrt(wx * wx + wy * wy + wz * wz) - self._gyro_mean_abs)
 
     def set_stairs_incline(self, theta_s_rad: float) -> None:
         """θs (rad) of the flight for eq. (8); 0 clears it (no heading error)."""
@@ -167,9 +240,9 @@ class Estimator:
         if self._last_stamp_s is not None and t <= self._last_stamp_s:
             self.last = replace(self.last, valid=False)
             return self.last
-        dt = 0.0 if self._last_stamp_s is None else t - self._last_stamp_s
         self._last_stamp_s = t
-        self._track_stillness(frame, dt if dt > 0.0 else 1.0 / self.robot.imu.rate)
+        a, w = frame.accel_mps2, frame.gyro_radps
+        self._window.append((a[0], a[1], a[2], w[0], w[1], w[2], frame.track_left_m, frame.track_right_m))
         bx, by, bz = self._accel_bias
         if bx or by or bz:
             fx, fy, fz = frame.accel_mps2
@@ -195,3 +268,9 @@ class Estimator:
             yaw_rate_radps=yaw_rate,
         )
         return self.last
+
+
+def _column_means(rows: Sequence[tuple[float, ...]], start: int, stop: int) -> list[float]:
+    """Means of columns start..stop−1 of a sequence of rows."""
+    n = len(rows)
+    return [sum(row[i] for row in rows) / n for i in range(start, stop)]
