@@ -89,8 +89,9 @@ def test_eq18_closed_loop_on_the_top_edge_raises_the_pitch_to_the_slope():
         return bisect(gap, DEG(-5), DEG(80))
 
     # Here the pitch moves ~0.35 rad per rad of flipper, so the loop's time constant is
-    # (1 + K_p g) / (K_I g): ~9 s with the profile's K_I = 0.5, ~1.5 s with K_I = 3.
-    k_p, k_i = 1.5, 3.0
+    # (1 + K_p g) / (K_I g): ~9 s with K_I = 0.5, ~1.5 s with the profile's K_I = 3.
+    k_p, k_i = C.k_p_descend, C.k_i_descend
+    assert (k_p, k_i) == (1.5, 3.0)
     dt, state = 0.01, laws_descend.PIState()
     tf = laws_descend.descend_ready_front_angle(0.0, T.front, C.delta)
     pitch = plant(tf)
@@ -212,3 +213,94 @@ def test_eq27_is_where_the_corner_pulley_meets_the_stair_line():
     n = (-math.sin(stairs.incline), math.cos(stairs.incline))
     centre = (foot[0] + G.r_m * n[0], foot[1] + G.r_m * n[1])
     assert centre[1] == pytest.approx(G.r_m)  # tangent to the lower floor as well
+
+
+# ---------------------------------------------------------------- (25*), eq. (24) at the measured pitch
+
+
+def pivoted_on_top_edge_with_the_cog_over_it(stairs, pitch, tf):
+    """The body at ``pitch`` (rad), its ground line on the top edge, the CoG's vertical through the edge."""
+    c = rg.cog_offsets(KENAF, tf, T.rear)
+    d0 = c.c_l + c.c_h * math.tan(pitch) - G.l_m / 2  # eq. (11) at this pitch
+    return rg.pose_with_body_point_at((-d0, -G.r_m), sg.top_edge(stairs), pitch)
+
+
+@pytest.mark.parametrize("name,short", [("paper-30-200", 2.0), ("paper-45-200", 6.0)])
+def test_eq25_star_is_the_front_angle_that_reaches_the_floor_when_the_cog_is_over_the_edge(name, short):
+    # held `short` degrees below the slope (the PI not there yet, or the flipper too short at 45°)
+    stairs = load_stairs(name)
+    pitch = stairs.incline - DEG(short)
+    c = rg.cog_offsets(KENAF, T.front, T.rear)
+    tf = laws_descend.normal_descend_front_threshold_at_pitch(c.c_l, c.c_h, pitch, G)
+    assert tf is not None
+    pose = pivoted_on_top_edge_with_the_cog_over_it(stairs, pitch, tf)
+    # the front tip just touches the upper floor there (the CoG moves ~1 mm with the flipper)
+    assert rg.tip_lowest_points(KENAF, tf, T.rear, pose).front[1] == pytest.approx(top_floor(stairs), abs=0.003)
+    # at the slope itself it is eq. (24) as printed
+    at_slope = laws_descend.normal_descend_front_threshold_at_pitch(c.c_l, c.c_h, stairs.incline, G)
+    assert at_slope == laws_descend.normal_descend_front_threshold(c.c_l, c.c_h, stairs.incline, G)
+
+
+def test_eq25_star_does_not_fire_before_the_cog_passes_the_edge_where_the_printed_one_does():
+    """35°/150 mm, the body pivoted on the top edge 1° below the slope: slide it back along the
+    edge (the pivot at that pitch); the flipper angle that keeps its tip on the upper floor (from
+    the geometry) passes θf*(θp) only once the CoG's vertical is past the edge, but passes the
+    printed θf* (taken at θs) while the CoG is still 10 mm over the upper floor."""
+    stairs = stairs_from_values_(35, 150)
+    pitch = stairs.incline - DEG(1.0)
+    c = rg.cog_offsets(KENAF, T.front, T.rear)
+    printed = laws_descend.normal_descend_front_threshold(c.c_l, c.c_h, stairs.incline, G)
+    at_pitch = laws_descend.normal_descend_front_threshold_at_pitch(c.c_l, c.c_h, pitch, G)
+    d0 = c.c_l + c.c_h * math.tan(pitch) - G.l_m / 2
+    for shift, past in ((0.01, False), (0.005, False), (-0.005, True), (-0.01, True)):  # + = edge further back
+        pose = rg.pose_with_body_point_at((-d0 - shift, -G.r_m), sg.top_edge(stairs), pitch)
+        tf = bisect(lambda tf: rg.tip_lowest_points(KENAF, tf, T.rear, pose).front[1] - top_floor(stairs),
+                    DEG(-120), DEG(-20))
+        cog_x = rg.body_to_world(pose, rg.centre_of_gravity(KENAF, tf, T.rear))[0]
+        assert (cog_x < sg.top_edge(stairs)[0]) is past  # backing down: past = behind the edge
+        assert (tf > at_pitch) is past
+        assert tf > printed  # the printed threshold says "past" at every one of these positions
+
+
+def stairs_from_values_(incline, pitch):
+    from shared.profiles import stairs_from_values
+
+    return stairs_from_values(incline, pitch, 4)
+
+
+# ---------------------------------------------------------------- (S1) support hand-over rate
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.floats(DEG(-85), DEG(85)), st.floats(0.01, 0.2))
+def test_s1_turning_a_flipper_on_its_tip_moves_the_pivot_no_faster_than_the_drive(phi, speed):
+    # the tip rests on a floor; turn the flipper about it at the hand-over rate for one tick and
+    # measure how fast its pivot (the body part on it) rises or sinks
+    rate = laws_descend.support_handover_rate(-speed, G.l_f, phi, FL.max_rate)
+    dt = 1e-4
+    pivot_z = lambda a: -G.l_f * math.sin(a)  # pivot height over the tip centre, axis at a above horizontal
+    vz = abs(pivot_z(phi + rate * dt) - pivot_z(phi)) / dt
+    assert vz <= speed * 1.001
+    if rate < FL.max_rate:  # not capped by the servo: exactly the drive speed
+        assert vz == pytest.approx(speed, rel=1e-3)
+
+
+def test_s1_is_the_servo_rate_near_vertical_and_slow_near_horizontal():
+    v = C.descend_speed
+    assert laws_descend.support_handover_rate(v, G.l_f, DEG(-90), FL.max_rate) == FL.max_rate
+    flat = laws_descend.support_handover_rate(v, G.l_f, 0.0, FL.max_rate)
+    assert math.degrees(flat) == pytest.approx(math.degrees(abs(v) / G.l_f), abs=1e-9)  # 18.5°/s for Kenaf
+    assert flat < FL.max_rate / 3
+
+
+# ---------------------------------------------------------------- (S2) pitch-rate-limited speed
+
+
+def test_s2_slows_the_drive_in_proportion_when_the_pitch_falls_too_fast():
+    v, limit = -0.05, 0.05 / G.l_m
+    assert laws_descend.pitch_rate_limited_speed(v, -0.5 * limit, limit, 0.2) == v
+    # quasi-static: the pitch rate scales with the speed, so the new speed brings it to the limit
+    for rate in (-2 * limit, -3 * limit, 4 * limit):
+        slowed = laws_descend.pitch_rate_limited_speed(v, rate, limit, 0.2)
+        assert slowed / v * abs(rate) == pytest.approx(limit)
+    assert laws_descend.pitch_rate_limited_speed(v, -50 * limit, limit, 0.2) == pytest.approx(0.2 * v)

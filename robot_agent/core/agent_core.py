@@ -246,7 +246,8 @@ class AgentCore:
             target, self.control = control.climb_targets(phase, st.course, est.pitch_rad, landing, previous,
                                                          self.control, st.fsm.climb_t_s, self.dt)
             refs = control.limited(previous, target, self.robot, self.dt)
-            tracks = control.climb_tracks(phase, st.course, est.heading_error_rad, self.robot.tracks.max_speed)
+            tracks = control.climb_tracks(phase, st.course, est.heading_error_rad, self.robot.tracks.max_speed,
+                                          est.pitch_rate_radps)
         elif phase is Phase.MANUAL:
             tracks, refs = control.manual_command(self._fresh_manual(st, t), previous, self.robot, self.dt)
         else:  # idle, armed, completed, paused: stand still, flippers where they were sent

@@ -14,6 +14,7 @@ import math
 import msgspec
 
 from robot_agent.laws import common as laws
+from robot_agent.laws import descend as laws_descend
 from robot_agent.laws import phase_refs
 from robot_agent.core.fsm import Course
 from robot_agent.laws.common import FlipperRefs, TrackSpeeds
@@ -83,14 +84,49 @@ def climb_targets(phase: Phase, course: Course, pitch: float, landing: bool, pre
     out = phase_refs.flipper_refs(phase, plan, pitch)
     if out is None:
         raise ValueError(f"{phase.value} is not a climbing phase")
+    if course.shock_mitigation and course.geometry is not None and phase in HANDOVER_PHASES:
+        return handover_targets(course, previous, out[0], pitch, dt), state
     return out[0], state
 
 
-def climb_tracks(phase: Phase, course: Course, heading_error: float | None, max_speed: float) -> TrackSpeeds:
+# Descending, the body's support passes from one part to another at the start of these two
+# phases: from the front flipper on the upper floor to the main track on the flight (normal
+# climbing-down), and from the front flipper on an edge and the rear flipper on the lower floor
+# to the main track (pitch-down descend). There the flippers turn at the hand-over rate (eq. S1).
+HANDOVER_PHASES = frozenset({Phase.NORMAL_CLIMBING_UP, Phase.NORMAL_CLIMBING_DOWN, Phase.PITCH_DOWN_DESCEND})
+
+
+def handover_targets(course: Course, previous: FlipperRefs, target: FlipperRefs, pitch: float,
+                     dt: float) -> FlipperRefs:
+    """Descending, where the support changes hands: each flipper moves from its last reference
+    toward the phase's law at the hand-over rate (eq. S1: the body part on its pivot rises or
+    sinks no faster than the robot drives), so the body is lowered onto the main track, not
+    dropped. Not in the paper (docs/laws.md)."""
+    g, plan = course.geometry, course.plan
+    assert g is not None
+    max_rate = math.inf  # the servo's own limit is applied afterwards (limited())
+    front_rate = laws_descend.support_handover_rate(plan.speed, g.l_f, previous.front + pitch, max_rate)
+    rear_rate = laws_descend.support_handover_rate(plan.speed, g.l_r, previous.rear - pitch, max_rate)
+    return FlipperRefs(laws.rate_limit(previous.front, target.front, front_rate, dt),
+                       laws.rate_limit(previous.rear, target.rear, rear_rate, dt))
+
+
+# Pitch-down descend (eq. S2): the speed never falls below this share of the plan's.
+PITCH_DOWN_MIN_SPEED_FRACTION = 0.2
+
+
+def climb_tracks(phase: Phase, course: Course, heading_error: float | None, max_speed: float,
+                 pitch_rate: float = 0.0) -> TrackSpeeds:
     """Belt speeds (m/s) of a climbing phase: the plan's speed (+ up, − down, backward),
-    steered by eq. (6) in the normal phases only (ϕ is observable on the slope)."""
+    steered by eq. (6) in the normal phases only (ϕ is observable on the slope). In
+    pitch-down descend, with shock mitigation, slowed so that the pitch (rate pitch_rate,
+    rad/s, from the estimator) falls no faster than |v| / l_m (eq. S2)."""
     if phase in (Phase.NORMAL_CLIMBING_UP, Phase.NORMAL_CLIMBING_DOWN):
         return heading_corrected(course, heading_error, max_speed)
+    if phase is Phase.PITCH_DOWN_DESCEND and course.shock_mitigation and course.geometry is not None:
+        v = course.plan.speed
+        return straight(laws_descend.pitch_rate_limited_speed(
+            v, pitch_rate, abs(v) / course.geometry.l_m, PITCH_DOWN_MIN_SPEED_FRACTION))  # eq. (S2)
     return straight(course.plan.speed)
 
 

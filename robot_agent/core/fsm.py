@@ -30,7 +30,7 @@ from robot_agent.laws import common as laws
 from robot_agent.laws import phase_refs
 from robot_agent.laws.plan import Plan
 from shared.messages import Direction, Phase
-from shared.profiles import RobotProfile
+from shared.profiles import Geometry, RobotProfile
 
 # Landing after pitch-down ascend: once odometry puts the CoG this far past the
 # top edge (beyond the switch lead), the body rests on the upper floor and the
@@ -76,6 +76,7 @@ class Course:
     plan: Plan
     complete_m: float  # ascend: horizontal run, descend: travel after level (m), to be past the last edge
     shock_mitigation: bool = True  # False: eq. (5) through the pitch-down phases (the baseline)
+    geometry: Geometry | None = None  # the robot's: eq. (25*) at the measured pitch (None: eq. 25 as printed)
 
 
 def _outline_rear_x(robot: RobotProfile, theta_r: float) -> float:
@@ -150,7 +151,7 @@ def course_for(robot: RobotProfile, plan: Plan, shock_mitigation: bool = True) -
         need = ascend_completion_run(robot, plan, shock_mitigation)
     else:
         need = descend_completion_travel(robot, plan, shock_mitigation)
-    return Course(plan, need, shock_mitigation)
+    return Course(plan, need, shock_mitigation, robot.geometry)
 
 
 # ---------------------------------------------------------------- guards (named, pure)
@@ -194,8 +195,10 @@ def rear_dropped_past_top_edge(c: Course, s: Snapshot) -> bool:
 
 
 def cog_past_top_edge_on_slope(c: Course, s: Snapshot) -> bool:
-    """Eqs. (25)–(26): the front flipper rose past θf* and θp > θs − e_p."""
-    return phase_refs.pitch_up_descend_complete(c.plan, s.pitch_rad, s.flipper_front_rad)  # eqs. (25)-(26)
+    """Eqs. (25)–(26): the front flipper rose past θf* and θp > θs − e_p; with shock
+    mitigation θf* is taken at the measured pitch (eq. 25*, docs/laws.md)."""
+    geometry = c.geometry if c.shock_mitigation else None
+    return phase_refs.pitch_up_descend_complete(c.plan, s.pitch_rad, s.flipper_front_rad, geometry)  # eqs. (25)-(26)
 
 
 def rear_on_lower_floor(c: Course, s: Snapshot) -> bool:

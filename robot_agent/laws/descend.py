@@ -141,6 +141,23 @@ def normal_descend_front_threshold(c_l: float, c_h: float, theta_s: float, g: Ge
     return -theta_s + math.asin(arg)  # eq. (24)
 
 
+def normal_descend_front_threshold_at_pitch(c_l: float, c_h: float, theta_p: float, g: Geometry) -> float | None:
+    """θf*(θp) (rad): eq. (24) evaluated at the measured pitch θp (rad) instead of θs — the
+    front flipper angle that just reaches the upper floor when the CoG's vertical passes the
+    top edge with the body pivoted on it at θp. C_L, C_H in m. (Eq. 25*, not in the paper.)
+
+    Eq. (24) assumes the body already lies at θs when the CoG passes the edge. When the
+    PI of eq. (18) has not quite got there, or the front flipper is too short to lift the
+    body that far (Kenaf above ≈ 39°), the body pivots on the edge at a lower θp and its
+    front axle stands lower, y(θp) = (C_L + C_H tan θp) sin θp + r_m cos θp (eqs. 21–22 at
+    θp). The printed threshold is then passed before the CoG reaches the edge: with the
+    flipper near vertical, each degree of pitch short of θs moves θf* by about 5°. At
+    θp = θs this is eq. (24) exactly. None where the flipper cannot reach the floor (the
+    paper's rule for eq. 25).
+    """
+    return normal_descend_front_threshold(c_l, c_h, theta_p, g)  # eq. (24) at θp: eq. (25*)
+
+
 def pitch_up_descend_done(
     theta_f: float, theta_p: float, front_threshold: float | None, theta_s: float, e_p: float
 ) -> bool:
@@ -177,3 +194,46 @@ def pitch_down_descend_due(theta_p: float, critical_pitch: float, e_p: float) ->
     critical pitch of eq. (28) by the detection error e_p (rad), so after the
     switch the main track cannot land steeper than θs (no backward fall)."""
     return theta_p < critical_pitch - e_p  # eq. (29)
+
+
+# ---------------------------------------------------------------- support hand-over rate (S1, not in the paper)
+
+
+def support_handover_rate(speed: float, lever: float, lever_world_angle: float, max_rate: float) -> float:
+    """Largest flipper rate (rad/s) at which a flipper whose tip bears the body may turn while
+    the body's support passes from it to the main track (or back), so that the body part
+    on its pivot rises or sinks no faster than the robot drives. (Eq. S1, not in the paper.)
+
+    The tip rests on the stairs; turning the flipper by dθ moves its pivot vertically by
+    l cos φ dθ, φ (rad) the flipper axis above the world horizontal (front: θf + θp; rear,
+    going backward: θr − θp), l (m) the pivot-to-tip length. Holding that speed to the
+    drive speed |v| (m/s) gives ω = |v| / (l |cos φ|), capped at the servo's max_rate
+    (rad/s). Why |v|: the part then meets the surface below no faster than the robot
+    already moves, a stop the 20 ms shock filter sees as ≤ |v| / 20 ms at the part
+    (0.25 g at 50 mm/s), less at the centre of gravity; at the servo's full rate
+    (60°/s) the same hand-over lands the body at 0.9–1.1 g (docs/laws.md). Near vertical
+    (cos φ → 0) the pivot barely moves and the flipper may turn at the servo's rate.
+    """
+    c = abs(math.cos(lever_world_angle)) * lever
+    if c <= abs(speed) / max_rate:
+        return max_rate
+    return abs(speed) / c  # eq. (S1)
+
+
+def pitch_rate_limited_speed(speed: float, pitch_rate: float, max_pitch_rate: float, min_fraction: float) -> float:
+    """Belt speed (m/s, the plan's sign) in pitch-down descend that keeps the body's pitch
+    from falling faster than max_pitch_rate (rad/s). (Eq. S2, not in the paper.)
+
+    Leaving the lowest edge, the body turns nose-down about its rear contact on the lower
+    floor while the front slides down edge 1 and the riser; the pitch rate is the drive
+    speed times a factor of the geometry that grows as the front flipper's tip rolls off
+    the edge (Kenaf at 45°/400 mm: 29°/s at 50 mm/s just before the front main pulley
+    lands, 0.9 g). With max_pitch_rate = |v| / l_m the main track's front end sinks no
+    faster than the robot drives (the argument of eq. S1). The motion is quasi-static, so
+    the pitch rate scales with the speed: v · max_rate / |θ̇p| brings it back to the limit.
+    Never below min_fraction of the plan's speed, so that gyro noise cannot stall the robot.
+    """
+    rate = abs(pitch_rate)
+    if rate <= max_pitch_rate:
+        return speed
+    return speed * max(min_fraction, max_pitch_rate / rate)  # eq. (S2)

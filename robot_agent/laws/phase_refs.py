@@ -16,6 +16,7 @@ from robot_agent.laws.common import FlipperRefs, TrackSpeeds
 from robot_agent.laws.descend import PIState
 from robot_agent.laws.plan import AscendPlan, DescendPlan, Plan
 from shared.messages import Phase
+from shared.profiles import Geometry
 
 
 class NotPlanned(ValueError):
@@ -129,10 +130,16 @@ def descend_ready_complete(plan: Plan, pitch: float, was_tilted: bool) -> bool:
     return laws_descend.descend_ready_done(pitch, plan.e_p, was_tilted)
 
 
-def pitch_up_descend_complete(plan: Plan, pitch: float, front_angle: float) -> bool:
-    """→ normal climbing-down, eqs. (25)–(26); front_angle is the measured front flipper (rad)."""
+def pitch_up_descend_complete(plan: Plan, pitch: float, front_angle: float, geometry: Geometry | None = None) -> bool:
+    """→ normal climbing-down, eqs. (25)–(26); front_angle is the measured front flipper (rad).
+
+    With the robot's ``geometry`` the threshold of eq. (25) is taken at the measured pitch
+    (eq. 25*, :func:`robot_agent.laws.descend.normal_descend_front_threshold_at_pitch`);
+    without it, at θs as printed (the plan's ``normal_entry_front``)."""
     d = _descend(plan)
-    return laws_descend.pitch_up_descend_done(front_angle, pitch, d.normal_entry_front, plan.incline, plan.e_p)
+    threshold = d.normal_entry_front if geometry is None else \
+        laws_descend.normal_descend_front_threshold_at_pitch(plan.c_l, plan.c_h, pitch, geometry)  # eq. (25*)
+    return laws_descend.pitch_up_descend_done(front_angle, pitch, threshold, plan.incline, plan.e_p)
 
 
 def pitch_down_descend_due(plan: Plan, pitch: float) -> bool:
