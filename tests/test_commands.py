@@ -74,10 +74,17 @@ def test_set_stairs_accepts_the_paper_stairs_with_a_plan_preview():
 
 
 def test_set_stairs_refuses_a_pitch_that_breaks_l_ge_2p():
-    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.40, steps=4))
+    # 500 mm: too long to climb up (L = 780 mm allows at most 390) and down (l_m = 470 mm)
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.50, steps=4))
     assert ack.code is RefusalCode.INVALID_STAIRS
-    assert "breaks L >= 2p" in ack.text and "390 mm" in ack.text  # L = 780 mm allows at most 390
+    assert "breaks L >= 2p" in ack.text and "390 mm" in ack.text
+    assert "longer than the main track (l_m = 470 mm)" in ack.text
     assert ack.plan is not None and not ack.plan.feasible
+
+
+def test_set_stairs_accepts_a_pitch_only_one_direction_can_take_and_says_why():
+    new, ack, _notes = handle(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.40, steps=4), tick())
+    assert ack.accepted and "feasible to descend" in ack.text and "ascend: pitch 400 mm breaks L >= 2p" in ack.text
 
 
 def test_set_stairs_refuses_an_inclination_outside_the_robot_range():
@@ -268,6 +275,6 @@ def test_merged_preview_prefixes_the_refused_direction():
     from robot_agent.laws.plan import plan
 
     up = plan(KENAF, S30, Direction.ASCEND)
-    bad = plan(KENAF, dataclasses.replace(S30, pitch=0.45), Direction.DESCEND)
+    bad = plan(KENAF, dataclasses.replace(S30, pitch=0.50), Direction.DESCEND)
     p = commands.merged_preview(up, bad)
     assert p.feasible and p.reasons and all(r.startswith("descend: ") for r in p.reasons)

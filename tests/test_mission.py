@@ -131,5 +131,5 @@ def test_a_non_finite_imu_frame_holds():
 def test_stairs_the_plan_refuses_end_the_mission_refused():
     from shared.profiles import stairs_from_values
 
-    r = run_mission(MissionConfig(KENAF, stairs_from_values(30, 400, 4), Direction.ASCEND))
+    r = run_mission(MissionConfig(KENAF, stairs_from_values(30, 500, 4), Direction.ASCEND))
     assert r.outcome == "refused" and "breaks L >= 2p" in r.reason and r.duration_s == 0.0

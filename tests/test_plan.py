@@ -10,7 +10,7 @@ import pytest
 from robot_agent.laws import common as laws
 from robot_agent.laws import phase_refs
 from robot_agent.laws.descend import PIState
-from robot_agent.laws.plan import plan, support_margin
+from robot_agent.laws.plan import MAX_BACKWARD_ROCK_M, backward_rock, plan, support_margin
 from shared import robot_geometry as rg
 from shared import stair_geometry as sg
 from shared.cli import main
@@ -88,16 +88,64 @@ def test_dropping_eq25_is_noted_not_refused():
 def test_pitch_too_long_for_the_robot():
     p = plan(KENAF, stairs_from_values(30, 500, 4), Direction.ASCEND)
     assert not p.feasible and p.ascend is None
-    assert "pitch 500 mm breaks L >= 2p: L = 780 mm allows at most 390 mm" in p.reasons
+    assert any(r.startswith("pitch 500 mm breaks L >= 2p: L = 780 mm allows at most 390 mm") for r in p.reasons)
+    # climbing down, the bound is the main track: it alone spans a pitch when the flippers lift
+    p = plan(KENAF, stairs_from_values(30, 500, 4), Direction.DESCEND)
+    assert not p.feasible
+    assert p.reasons == ("pitch 500 mm is longer than the main track (l_m = 470 mm): climbing down, the robot "
+                         "rests on its main track alone when the flippers lift in the pitch-down phase (eqs. 3-4) "
+                         "and it must span a pitch; the pitch must be at most 470 mm",)
+    assert plan(KENAF, stairs_from_values(30, 470, 4), Direction.DESCEND).feasible
 
 
-def test_falling_backward_with_flippers_straight():
-    p = plan(KENAF, stairs_from_values(30, 350, 4), Direction.DESCEND)  # L >= 2p holds (350 <= 390)
-    assert not p.feasible and p.descend is None
-    assert len(p.reasons) == 1
+@pytest.mark.parametrize("incline,pitch", [(30, 350), (45, 300), (33, 340), (40, 350)])
+def test_ordinary_and_steep_building_stairs_are_accepted_both_ways(incline, pitch):
+    # the issue's cells: building stairs (≈ 30–33°, 330–350 mm) and 45°/300 mm; the CoG can pass
+    # behind the lowest edge here, but the rear drops less than the rock limit onto the tread
+    for direction in Direction:
+        p = plan(KENAF, stairs_from_values(incline, pitch, 4), direction)
+        assert p.feasible, (direction, p.reasons)
+
+
+def test_ascending_a_pitch_that_rocks_the_robot_too_far_is_refused_with_its_limit():
+    p = plan(KENAF, stairs_from_values(45, 350, 4), Direction.ASCEND)  # L >= 2p holds (350 <= 390)
+    assert not p.feasible and p.ascend is None
     (reason,) = p.reasons
-    assert "pitch 350 mm at 30.0° risks falling backward even with flippers straight" in reason
-    assert "338 mm" in reason
+    # from the geometry: the CoG's vertical meets the stair line M ahead of the rear end of the
+    # support; the lowest edge can be up to a pitch ahead of it, the tread under the rear end
+    # then lies (p − M) sin θs below the line
+    margin = support_margin(KENAF, DEG(45))
+    assert margin * 1000 == pytest.approx(297, abs=0.5)
+    rock = (0.350 - margin) * math.sin(DEG(45))
+    assert rock * 1000 == pytest.approx(37.7, abs=0.1) and rock > MAX_BACKWARD_ROCK_M
+    limit = margin + MAX_BACKWARD_ROCK_M / math.sin(DEG(45))
+    assert reason.startswith("pitch 350 mm at 45.0°, climbing up: at every step edge the robot rocks back")
+    assert f"passes {(0.350 - margin) * 1000:.0f} mm behind the lowest edge" in reason
+    assert f"its rear drops {rock * 1000:.0f} mm onto the tread below" in reason
+    assert reason.endswith(f"at 45.0° the pitch must be at most {limit * 1000:.0f} mm")
+    assert plan(KENAF, stairs_from_values(45, 350, 4), Direction.DESCEND).feasible  # no odometry switch down
+    assert plan(KENAF, stairs_from_values(45, limit * 1000 - 1, 4), Direction.ASCEND).feasible
+
+
+def test_the_rock_is_the_drop_onto_the_tread_in_the_geometry():
+    """Slide the robot along the stair line (flippers in line); where its CoG's vertical is behind
+    the lowest edge under it, turn it back about that edge until the rear end of the support
+    meets the tread below: the largest such drop is backward_rock."""
+    theta_s, stairs = DEG(40), stairs_from_values(40, 400, 12)
+    rear_end_body = (-(G.l_m / 2 + G.l_r * math.cos(T.rear)), -G.r_m)
+    worst = 0.0
+    for i in range(400):  # one pitch's worth of positions
+        s = 4 * stairs.pitch + stairs.pitch * i / 400
+        pose = rg.pose_with_body_point_at((0.0, -G.r_m), sg.stair_line_point(stairs, s), theta_s)
+        rear = rg.body_to_world(pose, rear_end_body)
+        front_end = G.l_m / 2 + G.l_f * math.cos(T.front)
+        under = [e for e in sg.edges(stairs) if rear_end_body[0] < rg.world_to_body(pose, e)[0] <= front_end]
+        lowest = min(under, key=lambda e: e[0])
+        cog = rg.body_to_world(pose, rg.centre_of_gravity(KENAF, T.front, T.rear))
+        if cog[0] < lowest[0]:  # behind it: the rear end comes down onto the tread below
+            worst = max(worst, rear[1] - sg.ground_height(stairs, rear[0]))
+    assert worst == pytest.approx(backward_rock(KENAF, theta_s, stairs.pitch), abs=0.002)
+    assert backward_rock(KENAF, theta_s, support_margin(KENAF, theta_s) - 0.001) == 0.0
 
 
 def test_support_margin_is_where_the_gravity_line_leaves_the_support():
@@ -186,9 +234,11 @@ def test_every_reason_is_listed_at_once():
     # 2. L >= 2p, with L the length of the tracks in line
     length = G.l_f + G.l_m + G.l_r
     assert length < 2 * stairs.pitch
-    long_pitch = f"pitch 500 mm breaks L >= 2p: L = {length * 1000:.0f} mm allows at most {length * 500:.0f} mm"
+    long_pitch = (f"pitch 500 mm breaks L >= 2p: L = {length * 1000:.0f} mm allows at most {length * 500:.0f} mm "
+                  "(climbing up, the robot would at times rest on a single step edge)")
     # 3. flippers in line on the stair line: where the CoG's vertical meets the stair line, measured
-    # from the rear flipper's tangent point; the lowest edge can lie a pitch ahead of that end
+    # from the rear flipper's tangent point; the lowest edge can lie a pitch ahead of that end, and
+    # the rear end then drops (p − margin) sin θs onto the tread below
     on_line = sg.stair_line_point(stairs, 0.0)  # body point (0, −r_m) here
     pose = rg.pose_with_body_point_at((0.0, -G.r_m), on_line, theta_s)
     cog = rg.body_to_world(pose, rg.centre_of_gravity(KENAF, T.front, T.rear))
@@ -209,10 +259,11 @@ def test_every_reason_is_listed_at_once():
     reasons = list(p.reasons)
     assert len(reasons) == 4, reasons
     assert steep in reasons and long_pitch in reasons
-    (fall,) = [r for r in reasons if "falling backward" in r]
-    assert fall.startswith("pitch 500 mm at 60.0° risks falling backward even with flippers straight")
-    assert f"only {margin_mm:.0f} mm ahead of the rear end of the support" in fall
-    assert f"the pitch must be under {margin_mm:.0f} mm at 60.0°" in fall
+    (fall,) = [r for r in reasons if "rocks back" in r]
+    rock_mm = (500 - margin_mm) * math.sin(theta_s)
+    assert fall.startswith("pitch 500 mm at 60.0°, climbing up: at every step edge the robot rocks back")
+    assert f"passes {500 - margin_mm:.0f} mm behind the lowest edge it rests on" in fall
+    assert f"its rear drops {rock_mm:.0f} mm onto the tread below" in fall
     (front,) = [r for r in reasons if "eq. 10" in r]
     assert front == (f"the front flipper ({G.l_f * 1000:.0f} mm) cannot put its tip {h * 1000:.0f} mm above the "
                      "upper floor when the centre of gravity passes the top edge (eq. 10 has no solution)")

@@ -6,7 +6,11 @@ new target by adding it to :data:`TARGETS`.
 
 Target ``missions``: the acceptance sweep (robot_agent.mission.lockstep): the paper's
 three stair conditions x ascend/descend x ``--seeds``, with completed counts
-and the shock figures (peak 20 ms acceleration, free fall) per condition.
+and the shock figures (peak 20 ms acceleration, free fall) per condition, on
+``--jobs`` processes.
+
+Target ``envelope``: plan vs physics over a grid of stairs (robot_agent.bench.envelope):
+JSON, a PNG heat map per direction and a table.
 
 Target ``latency``: abort latency from the client's ``abort()`` call to the
 stop command a stand-in driver receives, through a real ``stairpilot agent``
@@ -134,6 +138,7 @@ def bench_sim(args: argparse.Namespace) -> dict[str, Any]:
 
 
 PAPER_CONDITIONS = ("paper-30-200", "paper-30-300", "paper-45-200")  # the paper's §6.2 stairs, n = 4
+DEFAULT_MISSION_SEEDS = "0-19"
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -156,42 +161,45 @@ def _stats(values: list[float]) -> dict[str, float]:
 
 
 def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
-    """The acceptance sweep: every paper condition x both directions x the seeds, in lockstep."""
-    from robot_agent.mission.lockstep import MissionConfig, run_mission
+    """The acceptance sweep: every paper condition x both directions x the seeds, in lockstep,
+    on ``--jobs`` processes (robot_agent.bench.pool: the same results as one)."""
+    from robot_agent.bench.campaign import mission_summary
+    from robot_agent.bench.pool import parse_jobs, run_all
+    from robot_agent.mission.lockstep import MissionConfig
     from shared.messages import Direction
     from shared.profiles import load_robot, load_stairs
 
     robot = load_robot(args.robot)
-    seeds = parse_seeds(args.seeds)
+    seeds = parse_seeds(args.seeds or DEFAULT_MISSION_SEEDS)
+    jobs = parse_jobs(args.jobs)
     mitigation = not args.no_shock_mitigation
     conditions: list[dict[str, Any]] = []
     not_completed: list[dict[str, Any]] = []
-    rtfs: list[float] = []
-    cpu_rtfs: list[float] = []
     wall0 = time.perf_counter()
-    for name in PAPER_CONDITIONS:
-        stairs = load_stairs(name)
-        for direction in Direction:
-            results = []
-            for seed in seeds:
-                r = run_mission(MissionConfig(robot, stairs, direction, seed=seed, noise=args.noise,
-                                              shock_mitigation=mitigation))
-                results.append(r)
-                rtfs.append(r.realtime_factor)
-                cpu_rtfs.append(r.cpu_realtime_factor)
-                if r.outcome != "completed" or r.failures:
-                    not_completed.append({"stairs": name, "direction": direction.value, "seed": seed,
-                                          "outcome": r.outcome, "reason": r.reason})
-            shock_failures = sum(1 for r in results if any(f["mode"] == "excessive_shock" for f in r.failures))
-            conditions.append({
-                "stairs": name, "direction": direction.value, "missions": len(results),
-                "completed": sum(1 for r in results if r.outcome == "completed" and not r.failures),
-                "excessive_shock": shock_failures,
-                "peak_accel_g": _stats([r.peak_accel_g for r in results]),
-                "max_free_fall_mm": _stats([r.max_free_fall_mm for r in results]),
-                "duration_s": _stats([r.duration_s for r in results]),
-                "clearance_mm_min": min(r.clearance_mm for r in results),  # truth: outline past the last edge
-            })
+    groups = [(name, direction) for name in PAPER_CONDITIONS for direction in Direction]
+    configs = [MissionConfig(robot, load_stairs(name), direction, seed=seed, noise=args.noise,
+                             shock_mitigation=mitigation)
+               for name, direction in groups for seed in seeds]
+    summaries = run_all(mission_summary, configs, jobs, label="missions")
+    rtfs = [r["realtime_factor"] for r in summaries]
+    cpu_rtfs = [r["cpu_realtime_factor"] for r in summaries]
+    for g, (name, direction) in enumerate(groups):
+        results = summaries[g * len(seeds):(g + 1) * len(seeds)]
+        for seed, r in zip(seeds, results):
+            if r["outcome"] != "completed" or r["failures"]:
+                not_completed.append({"stairs": name, "direction": direction.value, "seed": seed,
+                                      "outcome": r["outcome"], "reason": r["reason"]})
+        shock_failures = sum(1 for r in results if any(f["mode"] == "excessive_shock" for f in r["failures"]))
+        clearances = [r["clearance_mm"] for r in results if r["clearance_mm"] is not None]
+        conditions.append({
+            "stairs": name, "direction": direction.value, "missions": len(results),
+            "completed": sum(1 for r in results if r["outcome"] == "completed" and not r["failures"]),
+            "excessive_shock": shock_failures,
+            "peak_accel_g": _stats([r["peak_accel_g"] for r in results]),
+            "max_free_fall_mm": _stats([r["max_free_fall_mm"] for r in results]),
+            "duration_s": _stats([r["duration_s"] for r in results]),
+            "clearance_mm_min": min(clearances) if clearances else None,  # truth: outline past the last edge
+        })
     return {
         "target": "missions",
         "robot": robot.name,
@@ -205,6 +213,7 @@ def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
         "realtime_factor_median": round(statistics.median(rtfs), 1),
         "cpu_realtime_factor_median": round(statistics.median(cpu_rtfs), 1),
         "realtime_factor_min": round(min(rtfs), 1),
+        "jobs": jobs,
         "wall_s": round(time.perf_counter() - wall0, 1),
     }
 
@@ -260,7 +269,15 @@ def bench_estimation(args: argparse.Namespace) -> dict[str, Any]:
     return run_estimation(robot=args.robot, seed=0, noise=args.noise)
 
 
+def bench_envelope(args: argparse.Namespace) -> dict[str, Any]:
+    """Plan vs physics over a grid of stairs (robot_agent.bench.envelope)."""
+    from robot_agent.bench.envelope import bench_envelope as run_envelope
+
+    return run_envelope(args)
+
+
 TARGETS: dict[str, Target] = {
+    "envelope": bench_envelope,
     "sim": bench_sim,
     "estimation": bench_estimation,
     "latency": bench_latency,
@@ -279,11 +296,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--aborts", type=int, default=200, help="latency: aborts to time (default 200)")
     parser.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
                         help="latency: the agent's actuator congestion control (default drop)")
-    parser.add_argument("--seeds", default="0-19", help="missions: seeds, e.g. 0-19 or 0,3,5-7 (default 0-19)")
+    parser.add_argument("--seeds", default=None,
+                        help="missions, envelope: seeds, e.g. 0-19 or 0,3,5-7 (default 0-19; envelope 0-4)")
     parser.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
-                        help="missions: sensor noise preset (default: default)")
+                        help="missions, envelope: sensor noise preset (default: default)")
     parser.add_argument("--no-shock-mitigation", action="store_true",
-                        help="missions: keep eq. (5) through the pitch-down phases (the paper's baseline)")
+                        help="missions, envelope: keep eq. (5) through the pitch-down phases (the paper's baseline)")
+    parser.add_argument("--jobs", default=None, metavar="N",
+                        help="missions, envelope: processes to run missions on (default: this machine's cores); "
+                             "the results do not depend on it")
+    parser.add_argument("--inclines", default="20-45:5", metavar="DEG",
+                        help="envelope: inclinations, from-to:step or a list (default 20-45:5)")
+    parser.add_argument("--pitches", default="150-400:50", metavar="MM",
+                        help="envelope: pitches, from-to:step or a list (default 150-400:50)")
+    parser.add_argument("--directions", default="both", metavar="ascend|descend|both",
+                        help="envelope: directions (default both)")
+    parser.add_argument("--steps", type=int, default=None, metavar="N", help="envelope: steps per flight (default 4)")
+    parser.add_argument("--baseline", action="store_true",
+                        help="envelope: also run the accepted cells without shock mitigation, for the shock ratio")
+    parser.add_argument("--out", default=None, metavar="FILE.json",
+                        help="envelope: where to write the JSON (default envelope-ROBOT.json)")
+    parser.add_argument("--png", default=None, metavar="FILE.png",
+                        help="envelope: where to write the heat map (default: the JSON's name, .png)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -292,8 +326,11 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise UserError(f"--duration {args.duration} is not allowed; expected a time > 0 s")
     result = TARGETS[args.target](args)
+    text = result.pop("text", None)  # a target's own table, printed instead of key: value lines
     if args.json:
         print(json.dumps(result))
+    elif text is not None:
+        print(text)
     else:
         for key, value in result.items():
             print(f"{key}: {value}")

@@ -23,6 +23,7 @@ One tick, in order (docs/autonomy.md):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import msgspec
 from msgspec.structs import replace
@@ -35,6 +36,7 @@ from robot_agent.estimation import Estimate, Estimator
 from robot_agent.estimation.estimator import frame_is_finite
 from robot_agent.core.fsm import Trigger
 from robot_agent.laws.common import FlipperRefs
+from robot_agent.laws.plan import Plan, plan
 from robot_agent.core.supervisor import (
     SupervisorInputs,
     SupervisorLimits,
@@ -43,8 +45,8 @@ from robot_agent.core.supervisor import (
     supervise,
 )
 from shared import messages as m
-from shared.messages import ActuatorCommand, EventKind, Phase, RefusalCode, Telemetry
-from shared.profiles import RobotProfile
+from shared.messages import ActuatorCommand, Direction, EventKind, Phase, RefusalCode, Telemetry
+from shared.profiles import RobotProfile, StairProfile
 
 
 class OperatorInputs(msgspec.Struct, frozen=True):
@@ -57,6 +59,9 @@ class OperatorInputs(msgspec.Struct, frozen=True):
 
 
 NO_INPUTS = OperatorInputs()
+# how the core plans stairs: robot_agent.laws.plan.plan on the agent; the lockstep runner's
+# physics-only mode (the envelope bench, never the agent or the console) passes plan_physics_only
+Planner = Callable[[RobotProfile, StairProfile, Direction], Plan]
 
 
 class AgentCore:
@@ -67,8 +72,9 @@ class AgentCore:
     """
 
     def __init__(self, robot: RobotProfile, *, robot_id: str = "robot", shock_mitigation: bool = True,
-                 estimator: Estimator | None = None) -> None:
+                 estimator: Estimator | None = None, planner: Planner = plan) -> None:
         self.robot = robot
+        self.planner = planner  # plan, always, on the agent (the node passes nothing)
         self.robot_id = robot_id
         self.shock_mitigation = shock_mitigation
         self.limits = SupervisorLimits.from_profile(robot)
@@ -127,7 +133,8 @@ class AgentCore:
 
         if inputs.commands:
             tick = commands.Tick(t, self.robot, self.limits, sup_in, est.pitch_rad, est.roll_rad,
-                                 est.distance_m, self._sensors_problem(est, t), abort, self.shock_mitigation)
+                                 est.distance_m, self._sensors_problem(est, t), abort, self.shock_mitigation,
+                                 self.planner)
             for cmd in inputs.commands:
                 new, ack, notes = commands.handle(st, cmd, tick)
                 if ack.accepted and isinstance(cmd, m.Arm):

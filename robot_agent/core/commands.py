@@ -11,6 +11,7 @@ other command in its tick, whatever the order in which they arrived.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import msgspec
@@ -57,6 +58,9 @@ class Tick(msgspec.Struct, frozen=True):
     sensors_problem: str = ""  # why the sensors are unusable for arming, "" when fresh and valid
     abort_this_tick: bool = False
     shock_mitigation: bool = True
+    # how stairs are planned: robot_agent.laws.plan.plan, always, on the agent; only the
+    # lockstep runner's physics-only mode (the envelope bench) passes plan_physics_only
+    planner: Callable[[RobotProfile, StairProfile, Direction], Plan] = plan
 
 
 class Note(NamedTuple):
@@ -141,7 +145,7 @@ def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
                                     name="operator")
     except ProfileError as exc:
         return refuse(state, cmd, RefusalCode.INVALID_STAIRS, f"set_stairs refused: {exc}")
-    up, down = plan(tick.robot, stairs, Direction.ASCEND), plan(tick.robot, stairs, Direction.DESCEND)
+    up, down = tick.planner(tick.robot, stairs, Direction.ASCEND), tick.planner(tick.robot, stairs, Direction.DESCEND)
     preview = merged_preview(up, down)
     shown = f"θs {_deg(stairs.incline)}, p {stairs.pitch * 1000:.0f} mm, n {stairs.steps}"
     if not preview.feasible:
@@ -178,7 +182,7 @@ def _arm(state: AgentState, cmd: m.Arm, tick: Tick) -> Outcome:
         problems.append((RefusalCode.NO_STAIRS, "no stairs are set (send set_stairs first)"))
     else:
         cached = state.plans.get(cmd.direction) if state.plans is not None else None
-        planned = cached if cached is not None else plan(tick.robot, state.stairs, cmd.direction)
+        planned = cached if cached is not None else tick.planner(tick.robot, state.stairs, cmd.direction)
         if not planned.feasible:
             problems.append((RefusalCode.INVALID_STAIRS, "; ".join(planned.reasons)))
     if tick.sensors_problem:

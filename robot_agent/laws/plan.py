@@ -132,14 +132,23 @@ def _mm(m: float) -> str:
     return f"{m * 1000.0:.0f} mm"
 
 
+# Ascending, the largest backward rock at each step edge (m, the drop of the rear onto the
+# tread below; backward_rock) the plan accepts. Measured with `stairpilot bench envelope`
+# (docs/laws.md, "Feasibility"): Kenaf completed every seed with ≥ 59 mm of clearance up to
+# 24 mm of rock (40°/350 mm), and failed (belt slip fooled eq. 14's odometry switch) or ended
+# with < 30 mm from 37 mm of rock up (45°/350 mm, 35°/400 mm).
+MAX_BACKWARD_ROCK_M = 0.030
+
+
 def support_margin(robot: RobotProfile, theta_s: float) -> float:
     """How far (m, along the stair line) the CoG's vertical falls ahead of the rear end
     of the support, flippers in line (eq. 5), body on the stair line at θs (rad).
 
     The rear end is the rear tip pulley's tangent point, l_m/2 + l_r cos Δr behind
     the body origin; the vertical meets the line C_H tan θs behind the CoG. The
-    lowest contact edge can lie up to one pitch ahead of the rear end, so the
-    robot cannot fall backward anywhere on the flight only if this exceeds p.
+    lowest edge the robot rests on lies between 0 and one pitch ahead of the rear
+    end; where it lies more than this margin ahead, the CoG is behind it and the
+    robot rocks back onto the tread below (:func:`backward_rock`).
     """
     g = robot.geometry
     t = taper_angles(robot)
@@ -147,6 +156,27 @@ def support_margin(robot: RobotProfile, theta_s: float) -> float:
     cog_foot = g.l_m / 2.0 - c.c_l - c.c_h * math.tan(theta_s)
     rear_end = -(g.l_m / 2.0 + g.l_r * math.cos(t.rear))
     return cog_foot - rear_end
+
+
+def backward_rock(robot: RobotProfile, theta_s: float, pitch: float) -> float:
+    """Largest drop (m, vertical) of the robot's rear onto a tread when, on the flight with its
+    flippers in line, its CoG passes behind the lowest edge it rests on (0 if it never does).
+
+    The lowest edge under the robot is u (0 < u ≤ p) ahead of the rear end of the support;
+    with the support margin M (:func:`support_margin`) the CoG is behind that edge when
+    u > M, and the body then turns back about the edge until the rear end meets the tread
+    below it, which lies (p − u) sin θs under the stair line there (treads are horizontal,
+    the line rises at θs from the edge behind). The worst case is u just over M:
+    (p − M) sin θs. Not a fall: the tread catches the rear at once (a few degrees of
+    pitch) — but ascending, each rock makes the belts slip and odometry overstate the
+    climb, which eq. (14)'s switch relies on.
+    """
+    return max(0.0, pitch - support_margin(robot, theta_s)) * math.sin(theta_s)
+
+
+def max_pitch_for_rock(robot: RobotProfile, theta_s: float, rock: float) -> float:
+    """The pitch (m) at which :func:`backward_rock` reaches ``rock`` (m) at θs (rad)."""
+    return support_margin(robot, theta_s) + rock / math.sin(theta_s)
 
 
 def _fixed_point(step: Callable[[float], float | None], start: float) -> float | None:
@@ -174,7 +204,7 @@ class _Checks:
             )
 
 
-def _basic_checks(robot: RobotProfile, stairs: StairProfile, ck: _Checks) -> bool:
+def _basic_checks(robot: RobotProfile, stairs: StairProfile, direction: Direction, ck: _Checks) -> bool:
     """Checks that need no law; False if the stairs are too degenerate to plan at all."""
     g, c = robot.geometry, robot.controller
     ts, p, n = stairs.incline, stairs.pitch, stairs.steps
@@ -188,15 +218,25 @@ def _basic_checks(robot: RobotProfile, stairs: StairProfile, ck: _Checks) -> boo
             f"inclination {_deg(ts)} is outside this robot's range {_deg(c.incline_min)} to {_deg(c.incline_max)}"
         )
     length = g.l_f + g.l_m + g.l_r
-    if length < 2.0 * p:
-        ck.reasons.append(f"pitch {_mm(p)} breaks L >= 2p: L = {_mm(length)} allows at most {_mm(length / 2.0)}")
-    margin = support_margin(robot, ts)
-    if margin <= p:
+    if direction is Direction.ASCEND:
+        if length < 2.0 * p:
+            ck.reasons.append(
+                f"pitch {_mm(p)} breaks L >= 2p: L = {_mm(length)} allows at most {_mm(length / 2.0)} "
+                f"(climbing up, the robot would at times rest on a single step edge)")
+        rock = backward_rock(robot, ts, p)
+        if rock > MAX_BACKWARD_ROCK_M:
+            behind = p - support_margin(robot, ts)
+            ck.reasons.append(
+                f"pitch {_mm(p)} at {_deg(ts)}, climbing up: at every step edge the robot rocks back (its centre "
+                f"of gravity passes {_mm(behind)} behind the lowest edge it rests on, its rear drops {_mm(rock)} "
+                f"onto the tread below) and its belts slip, so odometry overstates the climb (eq. 14); the rock "
+                f"must stay within {_mm(MAX_BACKWARD_ROCK_M)}: at {_deg(ts)} the pitch must be at most "
+                f"{_mm(max_pitch_for_rock(robot, ts, MAX_BACKWARD_ROCK_M))}")
+    elif p > g.l_m:
         ck.reasons.append(
-            f"pitch {_mm(p)} at {_deg(ts)} risks falling backward even with flippers straight: the centre of "
-            f"gravity's vertical meets the stair line only {_mm(margin)} ahead of the rear end of the support, "
-            f"and the lowest contact edge can be up to one pitch ahead of it (the pitch must be under {_mm(margin)} at {_deg(ts)})"
-        )
+            f"pitch {_mm(p)} is longer than the main track (l_m = {_mm(g.l_m)}): climbing down, the robot "
+            f"rests on its main track alone when the flippers lift in the pitch-down phase (eqs. 3-4) and it "
+            f"must span a pitch; the pitch must be at most {_mm(g.l_m)}")
     return n >= 1
 
 
@@ -299,21 +339,42 @@ def _plan_descend(robot: RobotProfile, stairs: StairProfile, ck: _Checks) -> Des
 
 def plan(robot: RobotProfile, stairs: StairProfile, direction: Direction) -> Plan:
     """Check the stairs against the robot and, if they are feasible, plan the climb."""
+    return _plan(robot, stairs, direction, enforce=True)
+
+
+def plan_physics_only(robot: RobotProfile, stairs: StairProfile, direction: Direction) -> Plan:
+    """Engineering only: the plan with its refusals not enforced, for the envelope bench's
+    physics-only runs (``MissionConfig(plan_checks=False)`` in the lockstep runner).
+
+    Every reason :func:`plan` would refuse with is kept, prefixed "not enforced: ", among
+    the notes; the plan is feasible whenever its laws could be computed at all (a flight
+    of stairs, eq. 10 solvable, eq. 13 meets the floor, eq. 28 fires). No command, wire
+    message, console or CLI flag reaches this function (tests/test_envelope.py checks).
+    """
+    return _plan(robot, stairs, direction, enforce=False)
+
+
+def _plan(robot: RobotProfile, stairs: StairProfile, direction: Direction, *, enforce: bool) -> Plan:
     c, t = robot.controller, taper_angles(robot)
     cog = cog_offsets(robot, t.front, t.rear)
     ck = _Checks(robot)
     ascend = descend = None
-    if _basic_checks(robot, stairs, ck):
+    if _basic_checks(robot, stairs, direction, ck):
         _common_angle_checks(stairs.incline, t.front, t.rear, robot, ck)
         if direction is Direction.ASCEND:
             ascend = _plan_ascend(robot, stairs, ck)
         else:
             descend = _plan_descend(robot, stairs, ck)
-    feasible = not ck.reasons
+    reasons, notes = tuple(ck.reasons), tuple(ck.notes)
+    if not enforce:
+        computed = (ascend if direction is Direction.ASCEND else descend) is not None
+        notes = tuple(f"not enforced: {r}" for r in reasons) + notes
+        reasons = () if computed else reasons
+    feasible = not reasons
     return Plan(
         feasible=feasible,
-        reasons=tuple(ck.reasons),
-        notes=tuple(ck.notes),
+        reasons=reasons,
+        notes=notes,
         direction=direction,
         incline=stairs.incline,
         pitch=stairs.pitch,

@@ -26,6 +26,7 @@ import numpy as np
 
 from robot_agent.core.agent_core import NO_INPUTS, AgentCore, OperatorInputs
 from robot_agent.drivers.sim import Simulator
+from robot_agent.laws.plan import plan, plan_physics_only
 from robot_agent.mission.judge import FailureSeen, MissionJudge, Outcome
 from shared import messages as m
 from shared.messages import Direction, Phase
@@ -151,6 +152,13 @@ class MissionConfig:
     faults: tuple[Fault, ...] = ()
     heading_error_rad: float | None = None  # None: drawn from the seed (HEADING_SPREAD_DEG)
     trace_every: int = 0  # keep a telemetry sample every N ticks (0: none)
+    # The flight the simulator builds when it differs from the one the operator enters
+    # (``stairs``): another incline or pitch, other frictions. None: the entered one.
+    sim_stairs: StairProfile | None = None
+    # Engineering only (the envelope bench; no CLI flag or wire message sets it): False plans
+    # with robot_agent.laws.plan.plan_physics_only, whose refusals are not enforced, to see
+    # what the physics does on stairs the plan refuses.
+    plan_checks: bool = True
 
 
 @dataclass
@@ -196,7 +204,8 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
         raise ValueError(f"noise {cfg.noise!r} unknown; allowed: {', '.join(HEADING_SPREAD_DEG)}")
     wall0, cpu0 = time.perf_counter(), time.process_time()
     robot = cfg.robot
-    sim = Simulator(robot, cfg.stairs, seed=cfg.seed, noise=cfg.noise)
+    built = cfg.sim_stairs if cfg.sim_stairs is not None else cfg.stairs
+    sim = Simulator(robot, built, seed=cfg.seed, noise=cfg.noise)
     heading = cfg.heading_error_rad if cfg.heading_error_rad is not None else initial_heading_error(cfg.seed, cfg.noise)
     placement = "ascend" if cfg.direction is Direction.ASCEND else "descend"
     frame = sim.reset(cfg.seed, placement=placement, heading_error_rad=heading,
@@ -208,7 +217,8 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
             sim.inject_imu_nonfinite(f.t_s)
     script = cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction)
     op = ScriptedOperator(script, cfg.faults, OPERATOR_ID, ROBOT_ID)
-    core = AgentCore(robot, robot_id=ROBOT_ID, shock_mitigation=cfg.shock_mitigation)
+    core = AgentCore(robot, robot_id=ROBOT_ID, shock_mitigation=cfg.shock_mitigation,
+                     planner=plan if cfg.plan_checks else plan_physics_only)
 
     phases: list[dict[str, Any]] = [{"phase": core.phase.value, "t_s": 0.0}]
     acks: list[m.Ack] = []
@@ -265,7 +275,7 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
         realtime_factor=round(t / wall, 1) if wall > 0 else 0.0,
         cpu_realtime_factor=round(t / cpu, 1) if cpu > 0 else 0.0,
         hold_t_s=judge.hold_t_s,
-        clearance_mm=round(clearance_past_last_edge(robot, cfg.stairs, cfg.direction, truth) * 1000.0, 1),
+        clearance_mm=round(clearance_past_last_edge(robot, built, cfg.direction, truth) * 1000.0, 1),
         trace=trace,
         acks=acks,
         events=events,
