@@ -53,6 +53,10 @@ def test_stairs_the_plan_refuses_exit_2_with_the_reason(args, words, capsys):
     (["--stairs", "nowhere"], "no stair profile named 'nowhere'"),
     (["--stairs", "paper-30-200", "--incline", "30"], "not both"),
     (["--incline", "30"], "missing: --pitch, --steps"),
+    (["--stairs", "paper-30-200", "--actual-incline", "85"], "--actual-incline 85 is not allowed; expected 1 to 80 degrees"),
+    (["--stairs", "paper-30-200", "--actual-pitch", "two"], "--actual-pitch must be a number of millimetres"),
+    (["--stairs", "paper-30-200", "--nosing-friction", "0"], "--nosing-friction 0 is not allowed; expected 0.01 to 10"),
+    (["--stairs", "paper-30-200", "--tread-friction", "inf"], "--tread-friction must be a finite number"),
 ])
 def test_bad_arguments_exit_2_with_one_line(args, words, capsys):
     code = main(["mission", "--direction", "ascend", *args])
@@ -65,3 +69,28 @@ def test_a_bad_direction_is_refused_in_one_line():
     out = cli("--stairs", "paper-30-200", "--direction", "sideways")
     assert out.returncode == 2 and "--direction must be ascend or descend" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_the_simulated_flight_can_differ_from_the_entered_one():
+    import argparse
+
+    from robot_agent.mission import cli as mission_cli
+    from robot_agent.mission.lockstep import run_mission
+
+    parser = argparse.ArgumentParser()
+    mission_cli.add_arguments(parser)
+    args = parser.parse_args(["--stairs", "paper-30-200", "--direction", "descend", "--actual-pitch", "210",
+                              "--nosing-friction", "1.2"])
+    cfg = mission_cli.config_from_args(args)
+    entered, built = cfg.stairs, cfg.sim_stairs
+    assert entered.pitch == pytest.approx(0.200) and built.pitch == pytest.approx(0.210)
+    assert built.incline == entered.incline and built.steps == entered.steps
+    assert built.nosing_friction == pytest.approx(1.2) and built.tread_friction == entered.tread_friction
+    # the operator's stairs go to the agent, the built ones to the simulator (its clearance, too)
+    r = run_mission(cfg)
+    set_stairs = next(a for a in r.acks if "stairs set" in a.text)
+    assert "p 200 mm" in set_stairs.text
+    assert r.outcome == "completed", r.reason
+    assert "simulated flight: θs 30.0°, p 210 mm, nosing μ 1.2" in mission_cli.format_result(cfg, r)
+    plain = parser.parse_args(["--stairs", "paper-30-200", "--direction", "ascend"])
+    assert mission_cli.config_from_args(plain).sim_stairs is None

@@ -8,6 +8,7 @@ one-line reason). ``--json`` prints one JSON object with exactly the keys of
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 
@@ -38,6 +39,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="sensor noise and start heading spread (default: default)")
     p.add_argument("--no-shock-mitigation", action="store_true",
                    help="keep eq. (5)'s flipper angles through the pitch-down phases (the paper's baseline)")
+    sim = p.add_argument_group("the simulated flight, where it differs from the one entered (--stairs or "
+                               "--incline/--pitch/--steps)")
+    sim.add_argument("--actual-incline", metavar="DEG", help="inclination θs the simulator builds, in degrees")
+    sim.add_argument("--actual-pitch", metavar="MM", help="pitch p the simulator builds, in millimetres")
+    sim.add_argument("--nosing-friction", metavar="μ", help="friction of the simulated step nosings (default 1.5)")
+    sim.add_argument("--tread-friction", metavar="μ", help="friction of the simulated treads and floors (default 0.74)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--timeout", default=str(DEFAULT_TIMEOUT_S), metavar="S",
                    help=f"simulated seconds before giving up (default {DEFAULT_TIMEOUT_S:g})")
@@ -60,7 +67,47 @@ def config_from_args(args: argparse.Namespace) -> MissionConfig:
     robot = profiles.load_robot(args.robot)
     stairs = stairs_from_args(args)
     return MissionConfig(robot, stairs, direction, seed=seed, noise=args.noise,
-                         shock_mitigation=not args.no_shock_mitigation, timeout_s=timeout)
+                         shock_mitigation=not args.no_shock_mitigation, timeout_s=timeout,
+                         sim_stairs=simulated_stairs(args, stairs))
+
+
+# --flag -> (StairProfile field, its unit as typed, the file unit the field takes)
+SIMULATED_FLAGS = {
+    "--actual-incline": ("incline", "degrees"),
+    "--actual-pitch": ("pitch", "millimetres"),
+    "--nosing-friction": ("nosing_friction", "μ"),
+    "--tread-friction": ("tread_friction", "μ"),
+}
+
+
+def simulated_stairs(args: argparse.Namespace, entered: profiles.StairProfile) -> profiles.StairProfile | None:
+    """The flight the simulator builds: the entered one with the --actual-*/--*-friction values
+    (None if no such flag is given). Each value is checked against the stair profile's field
+    range; a bad one is one line naming the flag."""
+    given = {flag: getattr(args, flag[2:].replace("-", "_"), None) for flag in SIMULATED_FLAGS}
+    given = {flag: raw for flag, raw in given.items() if raw is not None}
+    if not given:
+        return None
+    values = {"incline": math.degrees(entered.incline), "pitch": entered.pitch * 1000.0,
+              "nosing_friction": entered.nosing_friction, "tread_friction": entered.tread_friction}
+    for flag, raw in given.items():
+        field, unit = SIMULATED_FLAGS[flag]
+        value = number(flag, raw, unit)
+        lo, hi = _field_range(field)
+        if not lo <= value <= hi:
+            raise UserError(f"{flag} {raw} is not allowed; expected {lo:g} to {hi:g}"
+                            + ("" if unit == "μ" else f" {unit}"))
+        values[field] = value
+    parts = [f"{flag[2:]} {raw}" for flag, raw in given.items()]
+    return profiles.stairs_from_values(
+        values["incline"], values["pitch"], entered.steps, width_mm=entered.width * 1000.0, riser=entered.riser,
+        tread_friction=values["tread_friction"], nosing_friction=values["nosing_friction"],
+        name=f"{entered.name} as built ({', '.join(parts)})")
+
+
+def _field_range(name: str) -> tuple[float, float]:
+    f = next(f for f in dataclasses.fields(profiles.StairProfile) if f.name == name)
+    return f.metadata["lo"], f.metadata["hi"]
 
 
 def format_result(cfg: MissionConfig, r: MissionResult) -> str:
@@ -69,7 +116,12 @@ def format_result(cfg: MissionConfig, r: MissionResult) -> str:
     head = (f"{cfg.robot.name} {cfg.direction.value} on {s.name} (θs {math.degrees(s.incline):.0f}°, "
             f"p {s.pitch * 1000:.0f} mm, n {s.steps}), seed {cfg.seed}, noise {cfg.noise}"
             + ("" if cfg.shock_mitigation else ", no shock mitigation"))
-    lines = [head, f"{r.outcome.upper()}: {r.reason}"]
+    lines = [head]
+    if cfg.sim_stairs is not None:
+        b = cfg.sim_stairs
+        lines.append(f"simulated flight: θs {math.degrees(b.incline):.1f}°, p {b.pitch * 1000:.0f} mm, "
+                     f"nosing μ {b.nosing_friction:g}, tread μ {b.tread_friction:g}")
+    lines.append(f"{r.outcome.upper()}: {r.reason}")
     if r.outcome == "refused":
         return "\n".join(lines)
     lines.append("phases: " + " → ".join(f"{p['phase']} ({p['t_s']:.1f} s)" for p in r.phases))

@@ -229,11 +229,11 @@ def _rerun_args(text: str, recording_id: str) -> tuple[list[str], list[str]]:
 def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfig, robot_id: str,
                    zenoh_flags: list[str], log_dir: Path) -> ChildProcess:
     """Start the simulator and the agent (stopped when ``stack`` closes); the simulator is returned."""
-    if args.stairs:
+    if args.stairs and cfg.sim_stairs is None:
         stairs_arg = args.stairs
-    else:
+    else:  # the simulator builds the flight as it is (--actual-*, --*-friction), not as entered
         stairs_file = log_dir / "stairs.toml"
-        stairs_file.write_text(stairs_toml(cfg.stairs))
+        stairs_file.write_text(stairs_toml(cfg.sim_stairs if cfg.sim_stairs is not None else cfg.stairs))
         stairs_arg = str(stairs_file)
     heading = cfg.heading_error_rad if cfg.heading_error_rad is not None else initial_heading_error(cfg.seed, cfg.noise)
     agent_rerun, sim_rerun = _rerun_args(args.rerun, f"mission-{robot_id}")
