@@ -315,8 +315,8 @@ def picture(result: dict[str, Any], path: Path) -> None:
 
     dirs, inclines, pitches = result["directions"], result["inclines_deg"], result["pitches_mm"]
     by_key = {(r["direction"], r["incline_deg"], r["pitch_mm"]): r for r in result["cells"]}
-    fig, axes = plt.subplots(1, len(dirs), figsize=(1.25 * len(pitches) * len(dirs) + 1.5, 0.75 * len(inclines) + 2.2),
-                             squeeze=False)
+    width = max(9.0, 0.95 * len(pitches) * len(dirs) + 1.5)
+    fig, axes = plt.subplots(1, len(dirs), figsize=(width, 0.75 * len(inclines) + 2.6), squeeze=False)
     for ax, d in zip(axes[0], dirs):
         for yi, t in enumerate(inclines):
             for xi, p in enumerate(pitches):
@@ -345,8 +345,8 @@ def picture(result: dict[str, Any], path: Path) -> None:
     handles = [Patch(color=_COLOURS[k], label=v) for k, v in VERDICTS.items()]
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle(f"plan vs physics: n = {result['steps']}, {len(result['seeds'])} seeds per cell, "
-                 f"noise {result['noise']}; worst 20 ms peak / least clearance", fontsize=9)
-    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
+                 f"noise {result['noise']}; worst 20 ms peak / least clearance past the last edge", fontsize=9)
+    fig.tight_layout(rect=(0, 0.12, 1, 0.94))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
