@@ -81,13 +81,13 @@ def test_preview_of_the_papers_stairs_shows_eq9_threshold_as_incline_minus_detec
 
 def test_reasons_of_the_agents_merged_preview_are_split_by_direction():
     good = plan(KENAF, stairs_from_values(30.0, 200.0, 4), Direction.ASCEND)
-    bad = plan(KENAF, stairs_from_values(30.0, 370.0, 4), Direction.DESCEND)
+    bad = plan(KENAF, stairs_from_values(30.0, 500.0, 4), Direction.DESCEND)
     preview = merged_preview(good, bad)  # the agent's own merge: refused descend reasons are prefixed
     assert fmt.feasible_for(preview, Direction.ASCEND)
     assert not fmt.feasible_for(preview, Direction.DESCEND)
     reasons = fmt.reasons_for(preview, Direction.DESCEND)
     assert reasons and all(not r.startswith("descend: ") for r in reasons)
-    assert any("falling backward" in r for r in reasons)
+    assert any("longer than the main track" in r for r in reasons)
     assert fmt.reasons_for(preview, Direction.ASCEND) == []
 
 

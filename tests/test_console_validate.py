@@ -56,11 +56,11 @@ def test_the_form_names_every_bad_field_at_once():
 
 
 def test_fields_each_fine_can_still_make_stairs_the_plan_refuses():
-    # 340 mm passes the pitch field (≤ 390 mm) but at 30° the robot could fall backward
-    form, errors = check_form("30", "340", "4", "ascend", KENAF)
+    # 350 mm passes the pitch field (≤ 390 mm) but at 45° the robot rocks back at every edge
+    form, errors = check_form("45", "350", "4", "ascend", KENAF)
     assert errors == {}
     preview = local_preview(KENAF, form)
-    assert not preview.feasible and any("falling backward" in r for r in preview.reasons)
+    assert not preview.feasible and any("rocks back" in r for r in preview.reasons)
     assert local_preview(KENAF, check_form("30", "200", "4", "ascend", KENAF)[0]).feasible
 
 
