@@ -112,7 +112,7 @@ def test_kenaf_is_converted_to_si_once():
     assert p.encoders.track_slip == pytest.approx(0.02, rel=1e-12)  # 2 %
     assert p.supervisor.stale_imu_periods == 3 and isinstance(p.supervisor.stale_imu_periods, int)
     h = [m.h for m in p.controller.free_fall_margin]
-    assert h == pytest.approx([0.050, 0.080], rel=1e-12)
+    assert h == pytest.approx([0.050, 0.080, 0.030], rel=1e-12)  # §6.2's two points, its line at 20°
 
 
 def test_paper_stairs_are_in_si():
@@ -142,7 +142,8 @@ def test_profiles_are_frozen():
         (45.0, 80.0),  # §6.2 point
         (37.5, 65.0),  # half way: linear
         (33.0, 56.0),  # a fifth of the way
-        (10.0, 50.0),  # below the first point: clamped
+        (25.0, 40.0),  # between the 20° point (the paper's line extended) and 30°
+        (10.0, 30.0),  # below the lowest point: clamped
         (60.0, 80.0),  # above the last point: clamped
     ],
 )
