@@ -331,7 +331,7 @@ def picture(result: dict[str, Any], path: Path) -> None:
                         c = r["min_clearance_mm"]
                         body = f"{r['peak_accel_g_max']:.2f} g\n{'—' if c is None else f'{c:.0f} mm'}"
                     if r["completed"] < r["missions"]:
-                        body += f"\n{r['completed']}/{r['missions']}"
+                        body += f"\n{r['completed']}/{r['missions']} completed"
                     weight = "bold" if r["plan"] == "accepted" and r["peak_accel_g_max"] > SHOCK_GOAL_G else "normal"
                     ax.text(xi, yi, body, ha="center", va="center", fontsize=7, weight=weight)
         ax.set_xlim(-0.5, len(pitches) - 0.5)
