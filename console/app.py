@@ -171,7 +171,7 @@ class ConsoleApp(CommandActions, App[None]):
             telemetry=sample.telemetry if sample else None, age_s=now - sample.received_s if sample else None,
             operator_id=self.operator, observer=self.observer, open_loopback=self.open_loopback,
             form=self.form, form_errors=self.form_errors,
-            sent=self.sent, level_tolerance_rad=self.robot.supervisor.level_tolerance,
+            sent=self.sent, level_tolerance_rad=self.robot.arming_tilt_limit(),
             stale_after_s=self.stale_after_s, just_armed=self.just_armed_s is not None,
         )
 

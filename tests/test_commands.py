@@ -77,13 +77,21 @@ def test_set_stairs_accepts_the_paper_stairs_with_a_plan_preview():
 
 
 def test_set_stairs_refuses_a_pitch_that_breaks_l_ge_2p():
-    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.40, steps=4))
+    # 500 mm: too long to climb up (L = 780 mm allows at most 390) and down (l_m = 470 mm)
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.50, steps=4))
     assert ack.code is RefusalCode.INVALID_STAIRS
-    assert "breaks L >= 2p" in ack.text and "390 mm" in ack.text  # L = 780 mm allows at most 390
+    assert "breaks L >= 2p" in ack.text and "390 mm" in ack.text
+    assert "longer than the main track (l_m = 470 mm)" in ack.text
     assert ack.plan is not None and not ack.plan.feasible
-    # the same reason for both directions: once in the text, unprefixed, and in each part
-    assert ack.text.count("breaks L >= 2p") == 1 and "ascend: " not in ack.text
-    assert all(any("breaks L >= 2p" in r for r in part.reasons) for part in (ack.plan.ascend, ack.plan.descend))
+    # each direction's own reason, in its own part: L >= 2p limits climbing up, l_m climbing down
+    assert any("breaks L >= 2p" in r for r in ack.plan.ascend.reasons)
+    assert any("longer than the main track" in r for r in ack.plan.descend.reasons)
+    assert not any("breaks L >= 2p" in r for r in ack.plan.descend.reasons)
+
+
+def test_set_stairs_accepts_a_pitch_only_one_direction_can_take_and_says_why():
+    new, ack, _notes = handle(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.40, steps=4), tick())
+    assert ack.accepted and "feasible to descend" in ack.text and "ascend: pitch 400 mm breaks L >= 2p" in ack.text
 
 
 def test_set_stairs_refuses_an_inclination_outside_the_robot_range():
@@ -124,10 +132,14 @@ def test_arm_without_stairs_is_refused():
 
 
 def test_arm_not_level_names_the_figures():
-    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(7.0)))
-    assert ack.code is RefusalCode.NOT_LEVEL and "|pitch| 7.0° beyond 5.0°" in ack.text
-    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(roll=DEG(-6.0)))
-    assert ack.code is RefusalCode.NOT_LEVEL and "|roll| 6.0°" in ack.text
+    # the limit: the floor's level tolerance (5°) plus the tilt a believable accelerometer bias
+    # shows (3σ of 10 mg on both horizontal axes: 2.4°)
+    limit = KENAF.arming_tilt_limit()
+    assert math.degrees(limit) == pytest.approx(5.0 + math.degrees(math.asin(3 * 0.010 * math.sqrt(2))), abs=0.01)
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(8.0)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "|pitch| 8.0° beyond 7.4°" in ack.text
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(roll=DEG(-7.5)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "|roll| 7.5°" in ack.text
 
 
 def test_arm_with_stale_sensors_is_refused():

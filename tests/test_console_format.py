@@ -122,13 +122,13 @@ def test_reasons_of_the_agents_merged_preview_are_each_directions_own():
         "normal front flipper (eq. 5)", "normal rear flipper (eq. 5)"]
 
 
-def test_reasons_shared_by_both_refused_directions_are_shown_for_each():
-    stairs = stairs_from_values(30.0, 370.0, 4)  # at 30° a 370 mm pitch risks a backward fall
+def test_each_refused_direction_shows_its_own_reasons():
+    # 500 mm: climbing up, L = 780 mm spans at most 390 mm; climbing down, longer than the main track (470 mm)
+    stairs = stairs_from_values(30.0, 500.0, 4)
     preview = merged_preview(plan(KENAF, stairs, Direction.ASCEND), plan(KENAF, stairs, Direction.DESCEND))
-    for direction in Direction:
-        assert not fmt.feasible_for(preview, direction)
-        (reason,) = fmt.reasons_for(preview, direction)
-        assert "falling backward" in reason
+    assert not fmt.feasible_for(preview, Direction.ASCEND) and not fmt.feasible_for(preview, Direction.DESCEND)
+    assert any("L >= 2p" in r for r in fmt.reasons_for(preview, Direction.ASCEND))
+    assert any("longer than the main track" in r for r in fmt.reasons_for(preview, Direction.DESCEND))
 
 
 def test_values_that_are_not_stairs_have_no_plan_and_say_why():
@@ -137,6 +137,18 @@ def test_values_that_are_not_stairs_have_no_plan_and_say_why():
     assert not fmt.feasible_for(preview, Direction.ASCEND) and fmt.preview_rows(preview, Direction.ASCEND) == []
     (reason,) = fmt.reasons_for(preview, Direction.ASCEND)
     assert "steps" in reason
+
+
+def test_reasons_of_the_agents_merged_preview_are_split_by_direction():
+    good = plan(KENAF, stairs_from_values(30.0, 200.0, 4), Direction.ASCEND)
+    bad = plan(KENAF, stairs_from_values(30.0, 500.0, 4), Direction.DESCEND)
+    preview = merged_preview(good, bad)  # the agent's own merge: refused descend reasons are prefixed
+    assert fmt.feasible_for(preview, Direction.ASCEND)
+    assert not fmt.feasible_for(preview, Direction.DESCEND)
+    reasons = fmt.reasons_for(preview, Direction.DESCEND)
+    assert reasons and all(not r.startswith("descend: ") for r in reasons)
+    assert any("longer than the main track" in r for r in reasons)
+    assert fmt.reasons_for(preview, Direction.ASCEND) == []
 
 
 def test_stairs_summary_reads_as_the_confirm_question_wants():

@@ -100,10 +100,11 @@ def test_changing_the_form_after_sending_asks_to_send_again():
 def test_refused_stairs_and_an_infeasible_direction_block_arming():
     v = ready(sent=replace(ready().sent, accepted=False))
     assert "refused" in failed(v)["stairs"]
-    bad_form = StairsForm(math.radians(30.0), 0.37, 4, Direction.ASCEND)
+    # 45° / 350 mm: climbing up, the robot rocks back at every edge further than the 30 mm the plan allows
+    bad_form = StairsForm(math.radians(45.0), 0.35, 4, Direction.ASCEND)
     preview = local_preview(KENAF, bad_form)
-    v = ready(form=bad_form, sent=SentStairs(bad_form.incline_rad, 0.37, 4, True, preview, ""))
-    assert "falling backward" in failed(v)["plan"]
+    v = ready(form=bad_form, sent=SentStairs(bad_form.incline_rad, 0.35, 4, True, preview, ""))
+    assert "rocks back" in failed(v)["plan"]
 
 
 def test_the_robots_preview_is_read_for_the_direction_in_the_form():

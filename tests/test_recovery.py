@@ -26,6 +26,21 @@ def set_estimate(rig: Rig, **values) -> None:
     rig.est.est = msgspec.structs.replace(rig.est.est, **values)
 
 
+def settle(rig: Rig) -> list[m.ActuatorCommand]:
+    """Tick until the recovery's flippers are set (control.SETTLE_*: at most SETTLE_TIMEOUT_S); the
+    tracks stand all that time. With the descent hand-over law (eq. S1) the flippers of a climb held
+    early in a phase are still on their way to its angles, so setting them takes ticks."""
+    from robot_agent.core.control import SETTLE_TIMEOUT_S
+
+    out = []
+    for _ in range(round(SETTLE_TIMEOUT_S / 0.005) + 10):
+        if not rig.core.state.fsm.settling:
+            break
+        out.append(rig.tick())
+    assert not rig.core.state.fsm.settling and all(o.track_left_mps == 0.0 for o in out[:-1])  # the last drives
+    return out
+
+
 def held_on_the_flight(direction=Direction.ASCEND, travel=0.3) -> Rig:
     """Climbing, then in normal climbing with the body at θs − 0.4° (29.6°) and the flippers in
     line (eq. 5), `travel` m into it; aborted by the rig's operator, and reset."""
@@ -137,7 +152,8 @@ def test_continue_takes_up_the_held_phase_with_its_progress_in_two_steps():
     rig.tick(rig.cmd(m.Start))
     assert rig.phase is Phase.NORMAL_CLIMBING_UP and rig.core.state.held is None
     assert rig.core.state.fsm.climb_travel0_m == pytest.approx(travel0)  # the switch of eq. (14) where it was
-    out = rig.ticks(3)  # flippers in line already (the perfect servo): settled at once, then driving
+    settle(rig)  # flippers to the phase's angles first (the perfect servo follows the references)
+    out = rig.ticks(3)  # then driving
     assert out[-1].track_left_mps > 0.0 and not rig.core.state.fsm.settling
 
 
@@ -161,6 +177,7 @@ def test_retreat_from_normal_climbing_up_descends_from_where_it_is():
     assert rig.core.acks[0].accepted, rig.core.acks[0].text
     rig.tick(rig.cmd(m.Start))
     assert rig.phase is Phase.NORMAL_CLIMBING_DOWN and rig.core.state.fsm.direction is Direction.DESCEND
+    settle(rig)
     out = rig.ticks(5)
     assert out[-1].track_left_mps < 0.0  # backward, down the flight
 
@@ -171,6 +188,7 @@ def test_a_retreat_from_a_descent_drives_up_again():
     assert rig.core.acks[0].accepted, rig.core.acks[0].text
     rig.tick(rig.cmd(m.Start))
     assert rig.phase is Phase.NORMAL_CLIMBING_UP and rig.core.state.fsm.direction is Direction.ASCEND
+    settle(rig)
     assert rig.ticks(5)[-1].track_left_mps > 0.0
 
 

@@ -25,6 +25,7 @@ One tick, in order (docs/autonomy.md):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import msgspec
 from msgspec.structs import replace
@@ -39,6 +40,7 @@ from robot_agent.estimation import Estimate, Estimator
 from robot_agent.estimation.estimator import frame_is_finite
 from robot_agent.core.fsm import Trigger
 from robot_agent.laws.common import FlipperRefs
+from robot_agent.laws.plan import Plan, plan
 from robot_agent.core.supervisor import (
     SupervisorInputs,
     SupervisorLimits,
@@ -47,8 +49,8 @@ from robot_agent.core.supervisor import (
     supervise,
 )
 from shared import messages as m
-from shared.messages import AT_REST_PHASES, ActuatorCommand, ArmMode, EventKind, PauseReason, Phase, RefusalCode, Telemetry
-from shared.profiles import RobotProfile
+from shared.messages import AT_REST_PHASES, ActuatorCommand, ArmMode, Direction, EventKind, PauseReason, Phase, RefusalCode, Telemetry
+from shared.profiles import RobotProfile, StairProfile
 
 
 class OperatorInputs(msgspec.Struct, frozen=True):
@@ -61,6 +63,9 @@ class OperatorInputs(msgspec.Struct, frozen=True):
 
 
 NO_INPUTS = OperatorInputs()
+# how the core plans stairs: robot_agent.laws.plan.plan on the agent; the lockstep runner's
+# physics-only mode (the envelope bench, never the agent or the console) passes plan_physics_only
+Planner = Callable[[RobotProfile, StairProfile, Direction], Plan]
 
 
 class AgentCore:
@@ -75,8 +80,10 @@ class AgentCore:
     """
 
     def __init__(self, robot: RobotProfile, *, robot_id: str = "robot", shock_mitigation: bool = True,
-                 estimator: Estimator | None = None, stamps_on_agent_clock: bool = False) -> None:
+                 estimator: Estimator | None = None, stamps_on_agent_clock: bool = False,
+                 planner: Planner = plan) -> None:
         self.robot = robot
+        self.planner = planner  # plan, always, on the agent (the node passes nothing)
         self.robot_id = robot_id
         self.shock_mitigation = shock_mitigation
         self.limits = SupervisorLimits.from_profile(robot)
@@ -146,7 +153,8 @@ class AgentCore:
 
         if inputs.commands:
             tick = commands.Tick(t, self.robot, self.limits, sup_in, est.pitch_rad, est.roll_rad,
-                                 est.distance_m, self._sensors_problem(est, t), bool(abort_by), self.shock_mitigation)
+                                 est.distance_m, self._sensors_problem(est, t), bool(abort_by), self.shock_mitigation,
+                                 self.planner)
             for cmd in inputs.commands:
                 new, ack, notes = commands.handle(st, cmd, tick)
                 if ack.accepted and isinstance(cmd, m.Arm) and cmd.mode is ArmMode.START:
@@ -235,7 +243,7 @@ class AgentCore:
         """At arming the robot stands on a horizontal floor (paper §2.2): the estimator learns
         its accelerometer bias there (docs/estimation.md). Returns why not, or None."""
         calibrate = getattr(self.estimator, "calibrate_level", None)
-        return calibrate(self.robot.supervisor.level_tolerance) if calibrate is not None else None
+        return calibrate(self.robot.arming_tilt_limit()) if calibrate is not None else None
 
     def _sensors_problem(self, est: Estimate, t: float) -> str:
         if self._newest_frame_t is None:
@@ -314,7 +322,8 @@ class AgentCore:
             target, self.control = control.climb_targets(phase, st.course, est.pitch_rad, landing, previous,
                                                          self.control, st.fsm.climb_t_s, self.dt)
             refs = control.limited(previous, target, self.robot, self.dt)
-            tracks = control.climb_tracks(phase, st.course, est.heading_error_rad, self.robot.tracks.max_speed)
+            tracks = control.climb_tracks(phase, st.course, est.heading_error_rad, self.robot.tracks.max_speed,
+                                          est.pitch_rate_radps)
             if st.fsm.settling:  # a continue or retreat: flippers first, then drive
                 tracks = control.STOPPED
         elif phase is Phase.MANUAL:

@@ -42,6 +42,7 @@ from robot_agent.mission.faults import (
     StuckImu,
     describe,
 )
+from robot_agent.laws.plan import plan, plan_physics_only
 from robot_agent.mission.judge import FailureSeen, MissionJudge, Outcome
 from shared import messages as m
 from shared.messages import Direction, Phase
@@ -245,6 +246,13 @@ class MissionConfig:
     trace_every: int = 0  # keep a telemetry sample every N ticks (0: none)
     after_hold: m.ArmMode | None = None  # recover from a hold: ArmMode.CONTINUE or RETREAT (None: the hold ends it)
     recover_after_s: float = RECOVER_AFTER_S  # the operator watches a hold this long before recovering
+    # The flight the simulator builds when it differs from the one the operator enters
+    # (``stairs``): another incline or pitch, other frictions. None: the entered one.
+    sim_stairs: StairProfile | None = None
+    # Engineering only (the envelope bench; no CLI flag or wire message sets it): False plans
+    # with robot_agent.laws.plan.plan_physics_only, whose refusals are not enforced, to see
+    # what the physics does on stairs the plan refuses.
+    plan_checks: bool = True
 
 
 @dataclass
@@ -299,7 +307,8 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
         raise ValueError(f"noise {cfg.noise!r} unknown; allowed: {', '.join(HEADING_SPREAD_DEG)}")
     wall0, cpu0 = time.perf_counter(), time.process_time()
     robot = cfg.robot
-    sim = Simulator(robot, cfg.stairs, seed=cfg.seed, noise=cfg.noise)
+    built = cfg.sim_stairs if cfg.sim_stairs is not None else cfg.stairs
+    sim = Simulator(robot, built, seed=cfg.seed, noise=cfg.noise)
     heading = cfg.heading_error_rad if cfg.heading_error_rad is not None else initial_heading_error(cfg.seed, cfg.noise)
     placement = "ascend" if cfg.direction is Direction.ASCEND else "descend"
     frame = sim.reset(cfg.seed, placement=placement, heading_error_rad=heading,
@@ -313,7 +322,8 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
     stalls = sorted((f for f in cfg.faults if isinstance(f, AgentStall)), key=lambda f: f.t_s)
     script = cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction)
     op = ScriptedOperator(script, cfg.faults, OPERATOR_ID, ROBOT_ID, cfg.after_hold, cfg.recover_after_s)
-    core = AgentCore(robot, robot_id=ROBOT_ID, shock_mitigation=cfg.shock_mitigation, stamps_on_agent_clock=True)
+    core = AgentCore(robot, robot_id=ROBOT_ID, shock_mitigation=cfg.shock_mitigation, stamps_on_agent_clock=True,
+                     planner=plan if cfg.plan_checks else plan_physics_only)
 
     phases: list[dict[str, Any]] = [{"phase": core.phase.value, "t_s": 0.0}]
     acks: list[m.Ack] = []
@@ -414,7 +424,7 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
         realtime_factor=round(t / wall, 1) if wall > 0 else 0.0,
         cpu_realtime_factor=round(t / cpu, 1) if cpu > 0 else 0.0,
         hold_t_s=judge.hold_t_s,
-        clearance_mm=round(clearance_past_last_edge(robot, cfg.stairs, cfg.direction, truth) * 1000.0, 1),
+        clearance_mm=round(clearance_past_last_edge(robot, built, cfg.direction, truth) * 1000.0, 1),
         trace=trace,
         acks=acks,
         events=events,
