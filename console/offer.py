@@ -45,6 +45,11 @@ def offered(action: str, v: ConsoleView, robots_alive: int = 1) -> bool:
         return phase is not Phase.SAFE_HOLD and not local_refusal("manual_override", v)
     if name == "drive":
         return not local_refusal("drive", v)
+    if name == "arm_recovery":  # continue / retreat: only when the robot offers it (after a hold on the flight)
+        mode = action.split("(", 1)[1].strip("')\"") if "(" in action else ""
+        tel = v.telemetry
+        return (not v.observer and tel is not None and v.in_control
+                and any(getattr(r, "value", r) == mode for r in tel.recovery))
     if name == "next_robot":
         return robots_alive > 1 and not v.in_control
     return name != "leave_form"  # Esc: the footer says it only while a field has focus

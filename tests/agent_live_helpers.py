@@ -139,6 +139,13 @@ def start_live(start_child: Callable[..., ChildProcess], open_session: Callable[
     live.record()
     fresh = wait_until(lambda: (t := latest(live.telemetry)) is not None and t.link_age_s < 0.05, 10.0)
     assert fresh, f"the agent's telemetry shows no fresh sensor frames: {latest(live.telemetry)}"
+    # the level calibration averages the last LEVEL_WINDOW_S of frames before it lets an arm through:
+    # wait (on the agent's own stamps) until that much has arrived
+    from robot_agent.estimation.estimator import LEVEL_WINDOW_S
+
+    first = latest(live.telemetry).stamp_s
+    settled = wait_until(lambda: latest(live.telemetry).stamp_s - first >= LEVEL_WINDOW_S + 0.1, 10.0)
+    assert settled, "the agent's telemetry stopped"
     return live
 
 

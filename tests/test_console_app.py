@@ -561,7 +561,7 @@ async def test_armed_the_footer_offers_start_and_disarm_and_d_disarms(zenoh_pair
         await pilot.pause(0.1)
         assert "not ARMED; nothing to disarm" in app.result_text and not robot.of(Disarm)
         robot.state = telemetry(phase=Phase.ARMED, direction=Direction.ASCEND, armed=True)
-        await until(pilot, lambda: "disarm" in keys.shown_text and "start" in keys.shown_text, "the armed keys")
+        await until(pilot, lambda: "disarm" in keys.shown_text and "start" in keys.shown_text, f"the armed keys ({keys.shown_text!r})")
         robot.after["disarm"] = telemetry(phase=Phase.IDLE)
         await pilot.press("D")
         await until(pilot, lambda: robot.of(Disarm), "a Disarm query")

@@ -59,7 +59,10 @@ def run(args: argparse.Namespace) -> int:
     with session_from_args(args) as session:
         if not args.watch:
             found = discover(session, args.timeout)
-            states = fetch_states(session, None, args.timeout) if found and not args.ids else {}
+            # one query per robot found, never a wildcard: behind a router's access control a
+            # client may read only the states of the robots it is granted, each by its own key
+            states = {} if args.ids else {rid: st for rid in found
+                                          for st in fetch_states(session, rid, args.timeout).values()}
             for robot_id in found:
                 if args.ids:
                     print(robot_id)

@@ -279,14 +279,20 @@ def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfi
 
 
 def wait_for_link(session: zenoh.Session, client: StairpilotClient, robot_id: str) -> None:
-    """Until the agent serves commands and its telemetry shows fresh sensor frames; UserError if not."""
+    """Until the agent serves commands and its telemetry shows fresh sensor frames, for as long as
+    its level calibration averages (LEVEL_WINDOW_S: an arm before that is refused); UserError if not."""
+    from robot_agent.estimation.estimator import LEVEL_WINDOW_S
+
     if not client.wait_until_served(LINK_TIMEOUT_S):
         raise UserError(f"no agent serves robot {robot_id!r} (nothing answers on its command keys)")
-    deadline = time.monotonic() + LINK_TIMEOUT_S
+    deadline = time.monotonic() + LINK_TIMEOUT_S + LEVEL_WINDOW_S
+    first: float | None = None  # the agent's stamp of the first telemetry with fresh frames
     while time.monotonic() < deadline:
         sample = client.latest_telemetry()
         if sample is not None and sample.telemetry.link_age_s < FRESH_LINK_S:
-            return
+            first = sample.telemetry.stamp_s if first is None else first
+            if sample.telemetry.stamp_s - first >= LEVEL_WINDOW_S + 0.1:
+                return
         time.sleep(POLL_S)
     raise UserError(f"robot {robot_id!r}: the agent's telemetry shows no fresh sensor frames "
                     f"within {LINK_TIMEOUT_S:g} s (is its driver running?)")
