@@ -26,6 +26,7 @@ from typing import Any
 import pytest
 from agent_live_helpers import Recorder, latest, wait_until
 from live_stall import SCHEDULING_HOLDS, LiveStall
+from test_demo import without_automatic_pauses
 
 from robot_agent.mission.live import FailureWatch, TruthWatch, drive
 from robot_agent.mission.lockstep import OPERATOR_ID, RESULT_KEYS, MissionConfig
@@ -178,8 +179,9 @@ def test_a_idle_10_s_supervisor_ok_then_a_full_ascent_with_every_imu_sample_a_fr
     if r.outcome != "completed" and _holds(run.events) & SCHEDULING_HOLDS:
         stalled(f"{r.outcome}: {r.reason}; sim: {run.sim}; driver: {run.driver}")
     assert r.outcome == "completed", f"{r.outcome}: {r.reason}; {run.driver}"
-    assert [p["phase"] for p in r.phases] == ["idle", "armed", "pitch_up_ascend", "normal_climbing_up",
-                                              "pitch_down_ascend", "completed"]
+    # a short automatic pause (a sensor gap under a busy machine) goes on by itself: not a phase change
+    assert without_automatic_pauses([p["phase"] for p in r.phases]) == [
+        "idle", "armed", "pitch_up_ascend", "normal_climbing_up", "pitch_down_ascend", "completed"]
     assert r.failures == [] and r.peak_accel_g < 2.0  # the truth topic: no ground-truth failure
     d = counts_of(run.driver)
     # every IMU sample the mock sent while the driver listened (received + lost by attachment seq)

@@ -170,15 +170,15 @@ def test_a_future_stamped_frame_holds_and_the_flippers_stay_at_the_trusted_measu
 
     t0 = time.monotonic()
     seq = 0
-    while time.monotonic() - t0 < 0.3:  # real frames, paced like a driver's
+    while time.monotonic() - t0 < 0.3:  # real frames, paced and stamped like a driver's (its clock)
         seq += 1
-        send(frame(seq, 10.0 + seq * P, trusted_flippers))
+        send(frame(seq, 10.0 + (time.monotonic() - t0), trusted_flippers))
         time.sleep(P)
     if (reason := node.core.state.supervisor.reason).value in SCHEDULING_HOLDS:  # this loop went unscheduled
         raise LiveStall(f"the test's own 200 Hz loop was descheduled: the agent held {reason.value}")
     assert reason is HoldReason.NONE
     # the forgery: 10 s in the future, flippers at 1.5 rad, the robot "pitched up"
-    send(frame(seq + 1, 10.0 + seq * P + 10.0, 1.5, pitch_accel=5.0))
+    send(frame(seq + 1, 10.0 + (time.monotonic() - t0) + 10.0, 1.5, pitch_accel=5.0))
     sup = node.core.state.supervisor
     assert sup.holding and sup.reason is HoldReason.UNTRUSTED_SENSOR_STREAM
     cmd = node.core.refs

@@ -65,6 +65,7 @@ def _quantiles(values: list[float]) -> dict[str, float]:
             "max_ms": round(s[-1] * 1e3, 3), "mean_ms": round(statistics.fmean(s) * 1e3, 3), "n": len(s)}
 
 
+ARM_RETRY_S = 3.0  # how long a trial retries an arm refused for the level calibration (its window is 2 s)
 IMU_LSB_MPS2 = 0.0006  # one count of a ±2 g, 16-bit accelerometer (MPU-9250 class)
 
 
@@ -243,8 +244,15 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         failed: list[str] = []
         for i in range(aborts):
             beat()
-            steps = ([client.reset] if i else []) + [lambda: client.arm(Direction.ASCEND), client.start]
-            results = [step() for step in steps]
+            results = [client.reset()] if i else []
+            # the level calibration needs LEVEL_WINDOW_S of still frames after the last trial's drive:
+            # arm again until it does (bounded), as an operator at the console would
+            armed = client.arm(Direction.ASCEND)
+            deadline = time.monotonic() + ARM_RETRY_S
+            while not armed.accepted and "level calibration" in armed.describe() and time.monotonic() < deadline:
+                _wait(lambda: False, 0.1, beat)
+                armed = client.arm(Direction.ASCEND)
+            results += [armed, client.start()]
             bad = [r.describe() for r in results if not r.accepted]
             if bad or not _wait(lambda: all(e.moving for e in ends), TRIAL_TIMEOUT_S, beat):
                 failed.append("; ".join(bad) or "the tracks were never commanded to move")
