@@ -74,6 +74,7 @@ EVENT_CATEGORIES = {
     EventKind.REFUSAL: Category.COMMAND,
     EventKind.CONTROL: Category.NOTE,
     EventKind.INFO: Category.NOTE,
+    EventKind.PAUSE: Category.HOLD,  # an automatic pause and its end: beside the holds, under "phases and holds"
 }
 
 
@@ -117,7 +118,8 @@ def iso_time(epoch_s: float) -> str:
 
 
 def robot_entry(event: Event, received_epoch_s: float) -> Entry:
-    return Entry(received_epoch_s, "robot", EVENT_CATEGORIES[event.kind], fmt.event_line(event, received_epoch_s),
+    return Entry(received_epoch_s, "robot", EVENT_CATEGORIES.get(event.kind, Category.NOTE),
+                 fmt.event_line(event, received_epoch_s),
                  event=event)
 
 

@@ -78,3 +78,10 @@ def test_a_file_that_cannot_be_written_never_stops_the_log(tmp_path):
     assert "cannot write the session log" in j.write_error
     j.add(console_entry("still logged", 2.0))
     assert [e.text.endswith("still logged") for e in j.entries] == [True]
+
+
+def test_every_event_kind_has_a_category_so_no_event_can_stop_the_console():
+    from console.journal import EVENT_CATEGORIES
+    from shared.messages import EventKind
+
+    assert set(EVENT_CATEGORIES) == set(EventKind)  # a new kind (e.g. pause) must be placed, not crash the log
