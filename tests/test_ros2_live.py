@@ -27,6 +27,7 @@ import pytest
 from agent_live_helpers import Recorder, latest, wait_until
 from live_stall import SCHEDULING_HOLDS, LiveStall
 from test_demo import without_automatic_pauses
+from test_mission_live import processes_mentioning
 
 from robot_agent.mission.live import FailureWatch, TruthWatch, drive
 from robot_agent.mission.lockstep import OPERATOR_ID, RESULT_KEYS, MissionConfig
@@ -49,20 +50,6 @@ FRAMES_RATIO_MIN = 0.99
 TOPICS = ("/stairpilot/telemetry", "/stairpilot/events", "/stairpilot/sensor_frames", "/stairpilot/actuator_commands")
 # the mock robot's Imu on its rmw_zenoh data key, written out (not taken from the code under test)
 IMU_KEY = "0/imu/data/sensor_msgs::msg::dds_::Imu_/RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b"
-
-
-def processes_mentioning(text: str) -> list[int]:
-    """Pids whose command line contains ``text`` (children left behind would show here)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
-            if text in cmdline:
-                found.append(int(entry.name))
-    return found
 
 
 def stalled(text: str) -> None:
