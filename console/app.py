@@ -120,6 +120,10 @@ class ConsoleApp(CommandActions, App[None]):
         for line in self.start_lines:
             self._log(line, "bold")
 
+    @on(MainScreen.FocusMoved)
+    def _focus_moved(self) -> None:
+        self._refresh_if_up()
+
     def _open_journal(self) -> None:
         session = {"operator": self.operator, "observer": self.observer, "robot_id": self.pinned_robot,
                    "robot_profile": self.robot.name, "pid": os.getpid()}

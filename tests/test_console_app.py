@@ -498,8 +498,9 @@ async def test_a_stair_profile_fills_the_form_and_an_edit_makes_it_free_values(z
         main.query_one("#pitch").focus()
         await pilot.press("backspace")
         await until(pilot, lambda: form.preset is None, "free values after an edit")
+        await until(pilot, lambda: "send stairs" in main.query_one("#keys").shown_text, "the field's keys")
         keys = main.query_one("#keys").shown_text
-        assert "Enter" in keys and "send stairs" in keys and "Esc" in keys and "arm" not in keys  # typing here
+        assert "Enter" in keys and "Esc" in keys and "arm" not in keys  # typing here
         await pilot.press("escape")
         await until(pilot, lambda: "help" in main.query_one("#keys").shown_text, "the command keys back")
 

@@ -78,8 +78,17 @@ class MainScreen(Screen):
     class Ready(Message):
         """The widgets are mounted: the app may start drawing and talking."""
 
+    class FocusMoved(Message):
+        """Focus entered or left a field: the footer's keys change meaning at once, not at the next redraw."""
+
     def on_mount(self) -> None:
         self.post_message(self.Ready())
+
+    def on_descendant_focus(self) -> None:
+        self.post_message(self.FocusMoved())
+
+    def on_descendant_blur(self) -> None:
+        self.post_message(self.FocusMoved())
 
     def compose(self) -> ComposeResult:
         yield LinkBar(id="link")
