@@ -14,15 +14,21 @@ from collections.abc import Callable
 import zenoh
 
 from console import format as fmt
+from console import slope
+from console.journal import Category
+from console.manual import DRIVE_KEYS
 from console.model import SentStairs, local_refusal
 from console.screens.confirm import StartConfirm
 from console.ui_messages import CommandFinished
 from console.validate import StairsForm
 from shared.client import StairpilotClient
 from shared.command_result import CommandResult, Outcome
-from shared.messages import Phase
+from shared.messages import ArmMode, Phase
 
 OUTCOME_KIND = {Outcome.ACCEPTED: "accepted", Outcome.REFUSED: "refused"}
+# Commands whose lines belong with the phases and holds in the log (the "phases and holds" filter):
+# they stop or restart the robot, and who sent them matters afterwards.
+SAFETY_LOG_COMMANDS = frozenset({"abort", "pause", "resume", "reset"})
 
 
 class CommandActions:
@@ -43,7 +49,11 @@ class CommandActions:
             self._result("local", f"{tag}: already sent, waiting for the robot's answer")
             return
         self.in_flight[tag] = carries
-        self._result("pending", f"{tag}: sent to {client.robot_id}, waiting for its answer")
+        if tag in SAFETY_LOG_COMMANDS:
+            self._result("pending", f"{tag.upper() if tag == 'abort' else tag}: sent by you ({self.operator}) to "
+                                    f"{client.robot_id}, waiting for its answer", Category.HOLD)
+        else:
+            self._result("pending", f"{tag}: sent to {client.robot_id}, waiting for its answer")
 
         def send() -> None:  # a worker thread: block on the query, post the result back
             try:
@@ -65,6 +75,7 @@ class CommandActions:
             return
         kind = OUTCOME_KIND.get(r.outcome, "failed")
         text = r.describe()
+        category = Category.HOLD if r.command in SAFETY_LOG_COMMANDS else None
         if r.command == "set_stairs" and carried is not None:
             plan = r.ack.plan if r.ack is not None else None
             if r.outcome in (Outcome.ACCEPTED, Outcome.REFUSED):
@@ -75,13 +86,16 @@ class CommandActions:
             self._ask_start()
             return
         elif r.command == "abort":
-            text = (f"ABORT accepted: {r.text}" if r.accepted
-                    else f"ABORT NOT CONFIRMED ({r.describe()}): press F9 again, or stop the robot by other means")
+            if r.accepted:
+                self.notes.on_own_abort()
+            text = (f"ABORT accepted (sent by you, {self.operator}): {r.text}" if r.accepted
+                    else f"ABORT NOT CONFIRMED (sent by you, {self.operator}; {r.describe()}): press F9 again, "
+                         "or stop the robot by other means")
         elif r.command == "reset" and r.accepted:
             text += " · nothing moves: arm and start again to climb"
         elif r.command == "manual_override":
             self.manual.release()
-        self._result(kind, text)
+        self._result(kind, text, category)
         self._refresh_if_up()
 
     def action_abort(self) -> None:
@@ -105,6 +119,17 @@ class CommandActions:
         direction = v.direction
         self._command("arm", lambda c: c.arm(direction))
 
+    def action_arm_recovery(self, mode: str) -> None:
+        """[g] continue / [b] retreat: after the reset of a hold on the flight, arm that recovery;
+        the start is confirmed in the same dialog as a climb's."""
+        which = ArmMode(mode)
+        why = local_refusal(f"arm_{which.value}", self._snapshot())
+        if why:
+            self._result("local", f"{why} (not sent)")
+            return
+        self._command("arm", (lambda c: c.arm_continue()) if which is ArmMode.CONTINUE else (lambda c: c.arm_retreat()),
+                      check=False)
+
     def _ask_start(self) -> None:
         if isinstance(self.screen, StartConfirm):
             return
@@ -124,13 +149,17 @@ class CommandActions:
             self._command("start", lambda c: c.start())
         elif start is False and self._snapshot().phase is Phase.ARMED:
             self._result("info", f"start cancelled: the robot stays ARMED (it disarms by itself after "
-                                 f"{self.robot.supervisor.auto_disarm:.0f} s); [a] to start, F9 to abort")
+                                 f"{self.robot.supervisor.auto_disarm:.0f} s); [a] to start, [D] to disarm now")
 
     def action_control(self) -> None:
         if self.view.in_control:
             self._command("release_control", lambda c: c.release_control())
         else:
             self._command("take_control", lambda c: c.take_control())
+
+    def action_disarm(self) -> None:
+        """Armed, not started: back to idle now (the robot would disarm by itself after its auto-disarm)."""
+        self._command("disarm", lambda c: c.disarm())
 
     def action_pause(self) -> None:
         self._command("pause", lambda c: c.pause())
@@ -155,6 +184,12 @@ class CommandActions:
             self._result("local", why)
             return
         now = self.clock()
+        turning = DRIVE_KEYS[key][0].yaw != 0
+        new_run = self.manual.key != key or not self.manual.deadman.held(now)  # not a key repeat
+        if turning and new_run and v.telemetry is not None:
+            warning = slope.turn_warning(v.telemetry, v.level_tolerance_rad, self.robot.failures.heading_limit)
+            if warning:
+                self._result("warning", warning, Category.HOLD)
         self.manual.press(key, now)
         client = self.link.client
         if client is not None:

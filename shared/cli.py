@@ -21,12 +21,13 @@ from shared.errors import UserError
 # name -> (module, one-line help). Declaration order is the order in --help.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "profiles": ("shared.profiles_cli", "list and show robot and stair profiles"),
-    "bench": ("robot_agent.bench.cli", "benchmarks: sim, lockstep, missions, latency, estimation"),
+    "bench": ("robot_agent.bench.cli", "benchmarks: sim, lockstep, missions, latency, estimation, envelope, recovery"),
     "discover": ("console.monitor.discover_cli", "list the robots whose agent is alive on zenoh"),
     "plan": ("robot_agent.laws.plan_cli", "check stairs against a robot and show the plan"),
     "mission": ("robot_agent.mission.cli", "run a scripted stair mission on the simulated robot"),
     "console": ("console.cli", "open the operator console (Textual TUI)"),
     "sim": ("robot_agent.drivers.sim.cli", "run the simulated robot as a zenoh driver node (real time)"),
+    "driver": ("robot_agent.drivers.ros2.cli", "run a real robot's hardware driver: ros2 (a ROS 2 robot over rmw_zenoh)"),
     "agent": ("robot_agent.node.cli", "run the robot agent (autonomy core) as a zenoh node"),
     "monitor": ("console.monitor.cli", "headless remote monitoring: status line per second, events, recording"),
     "demo": ("console.demo.cli", "start the simulated robot and agent, and open the console on them"),
@@ -62,8 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     module.add_arguments(parser)
     logs.add_log_arguments(parser)
     args = parser.parse_args(argv[1:])
-    logs.setup(args.log_level)
     try:
+        logs.setup(args.log_level)
         return int(module.run(args) or 0)
     except UserError as exc:
         print(f"stairpilot {name}: error: {exc}", file=sys.stderr)

@@ -9,7 +9,7 @@ command carries the operator's (or observer's) name in its key, so the
 router's access control can allow operator alice's certificate only the keys
 with ``<name>`` = alice: ``op/<name>/heartbeat``, ``op/<name>/manual``,
 ``cmd/<command>/<name>``. The agent subscribes and serves them with the
-``any_operator_*`` wildcards.
+``any_operator_*`` wildcards and acts for the name in the key (:func:`operator_of`).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ SIM_STATUS = "sim/status"
 SIM_FAILURES = "sim/failures"  # ground-truth failures the simulator judged (GroundTruthFailure)
 TELEMETRY = "telemetry"
 EVENTS = "events"
+STATE = "state"  # queryable: the robot's state now (RobotState), for late joiners
 COMMAND = "cmd"  # queryables: stairpilot/<id>/cmd/<command name>
 HEARTBEAT = "operator/heartbeat"
 MANUAL = "operator/manual"
@@ -95,19 +96,33 @@ def events(robot_id: str) -> str:
     return key(robot_id, EVENTS)
 
 
+def state(robot_id: str) -> str:
+    """``stairpilot/<id>/state``: the agent's queryable snapshot of the robot's state."""
+    return key(robot_id, STATE)
+
+
+# The unbound keys of schema 1 (no name in the key). Nothing serves or subscribes them any more:
+# the client and the agent use the operator-bound keys below, and the router's access control
+# allows them to no one. Kept so that tests can show both (tests/test_router_acl.py).
+
+
 def command(robot_id: str, name: str) -> str:
+    """Legacy ``cmd/<name>`` (unbound): nobody serves it; use :func:`operator_command`."""
     return key(robot_id, f"{COMMAND}/{name}")
 
 
 def all_commands(robot_id: str) -> str:
+    """Legacy ``cmd/*`` (unbound); the agent serves :func:`any_operator_command`."""
     return key(robot_id, f"{COMMAND}/*")
 
 
 def heartbeat(robot_id: str) -> str:
+    """Legacy ``operator/heartbeat`` (unbound): nobody subscribes; use :func:`operator_heartbeat`."""
     return key(robot_id, HEARTBEAT)
 
 
 def manual(robot_id: str) -> str:
+    """Legacy ``operator/manual`` (unbound): nobody subscribes; use :func:`operator_manual`."""
     return key(robot_id, MANUAL)
 
 
@@ -148,6 +163,32 @@ def any_operator_command(robot_id: str) -> str:
     return key(robot_id, f"{COMMAND}/*/*")
 
 
+AGENT_PAIRING = "hw/agent"  # liveliness: stairpilot/<id>/hw/agent/<key id>, the agent's signing key
+KEY_ID_PATTERN = re.compile(r"^[0-9a-f]{64}$")  # an Ed25519 public key, hex
+
+
+def agent_pairing(robot_id: str, key_id: str) -> str:
+    """``stairpilot/<id>/hw/agent/<key id>``: the liveliness token by which an agent offers its
+    drivers the public key its actuator commands are signed with (shared.security.hwlink).
+    Under ``hw/``: robot-local, denied at the router."""
+    if not isinstance(key_id, str) or not KEY_ID_PATTERN.match(key_id):
+        raise ValueError(f"key id {key_id!r} is not allowed; use 64 lowercase hex digits")
+    return key(robot_id, f"{AGENT_PAIRING}/{key_id}")
+
+
+def any_agent_pairing(robot_id: str) -> str:
+    """What a driver watches (liveliness, with history): every agent's pairing token for its robot."""
+    return key(robot_id, f"{AGENT_PAIRING}/*")
+
+
+def pairing_key_id_of(key_expr: str) -> str | None:
+    """The key id in a pairing token's key, or None when the key is not one (or not concrete)."""
+    parts = str(key_expr).split("/")
+    if len(parts) != 5 or robot_id_of(key_expr) is None or "/".join(parts[2:4]) != AGENT_PAIRING:
+        return None
+    return parts[4] if KEY_ID_PATTERN.match(parts[4]) else None
+
+
 def hardware(robot_id: str) -> str:
     """``stairpilot/<id>/hw/**``: every hardware-boundary key of this robot."""
     return key(robot_id, f"{HARDWARE}/**")
@@ -173,6 +214,7 @@ def operator_of(key_expr: str) -> str | None:
 ALL_ALIVE = f"{ROOT}/*/{ALIVE}"
 ALL_TELEMETRY = f"{ROOT}/*/{TELEMETRY}"  # every robot's (monitor)
 ALL_EVENTS = f"{ROOT}/*/{EVENTS}"
+ALL_STATES = f"{ROOT}/*/{STATE}"
 ALL_SIM_FAILURES = f"{ROOT}/*/{SIM_FAILURES}"
 
 

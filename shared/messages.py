@@ -29,9 +29,13 @@ __all__ = [
     "ID_RULE",
     "WireError",
     "Phase",
+    "AT_REST_PHASES",
+    "STALE_AFTER_S",
     "Direction",
     "SupervisorState",
     "HoldReason",
+    "PauseReason",
+    "ArmMode",
     "EventKind",
     "RefusalCode",
     "EVENT_CODES",
@@ -42,6 +46,8 @@ __all__ = [
     "FAILURE_MODES",
     "FailureMode",
     "GroundTruthFailure",
+    "StairsInUse",
+    "RobotState",
     "SetStairs",
     "Arm",
     "Start",
@@ -52,8 +58,11 @@ __all__ = [
     "TakeControl",
     "ReleaseControl",
     "ManualOverride",
+    "Disarm",
     "Command",
     "COMMANDS",
+    "AscendPreview",
+    "DescendPreview",
     "PlanPreview",
     "Ack",
     "Heartbeat",
@@ -61,8 +70,9 @@ __all__ = [
     "MESSAGE_TYPES",
 ]  # and encode, decode, ... from shared.wire, loaded on first use (__getattr__ at the end)
 
-SCHEMA_VERSION = 1
-MAX_PAYLOAD_BYTES = 8192  # msgpack on zenoh; the largest real message (an Ack with a plan) is < 2 kB
+SCHEMA_VERSION = 2  # 2: typed PlanPreview, GroundTruthFailure, RobotState, Telemetry.pause_reason/recovery/hint, Arm.mode,
+# HoldReason imu_stuck and untrusted_sensor_stream, session_id and seq on commands, session_id on heartbeats and setpoints
+MAX_PAYLOAD_BYTES = 8192  # msgpack on zenoh; the largest real message (an Ack with a plan) is < 4 kB
 MAX_JSON_BYTES = 4 * MAX_PAYLOAD_BYTES  # one JSON line in a file: floats and escapes grow in text
 
 # robot_id, operator_id, request_id: safe in logs, file names and zenoh key chunks.
@@ -116,6 +126,12 @@ class Phase(str, enum.Enum):
     SAFE_HOLD = "safe_hold"
 
 
+# Phases in which the robot neither moves nor is armed: the only ones in which the stairs may
+# change and an arm may begin, and in which the supervisor's ``armed_or_moving`` is False. One
+# set for the FSM, the agent's commands, the console's pre-arm checks and the demo's settle.
+AT_REST_PHASES = frozenset({Phase.IDLE, Phase.COMPLETED})
+
+
 class Direction(str, enum.Enum):
     ASCEND = "ascend"
     DESCEND = "descend"
@@ -131,12 +147,38 @@ class HoldReason(str, enum.Enum):
 
     NONE = "none"
     ABORT = "abort"
+    UNTRUSTED_SENSOR_STREAM = "untrusted_sensor_stream"  # frames whose stamps go back or run ahead
     SENSOR_NONFINITE = "sensor_nonfinite"
+    IMU_STUCK = "imu_stuck"  # bit-identical IMU readings for N frames while the tracks move
     SENSOR_STALE = "sensor_stale"
     ATTITUDE_LIMIT = "attitude_limit"
     HEARTBEAT_LOST = "heartbeat_lost"
     FLIPPER_TRACKING = "flipper_tracking"
     LOOP_OVERRUN = "loop_overrun"
+
+
+class PauseReason(str, enum.Enum):
+    """Why motion is paused without a hold (docs/safety.md, "Graded responses").
+
+    ``operator``: an operator's pause; only the holder's resume goes on.
+    ``sensor_gap`` and ``loop_overrun``: a short, harmless interruption the
+    supervisor judged; the climb goes on by itself once it is over, and it
+    becomes a latched hold (``sensor_stale``, ``loop_overrun``) past the grace time.
+    """
+
+    NONE = "none"
+    OPERATOR = "operator"
+    SENSOR_GAP = "sensor_gap"
+    LOOP_OVERRUN = "loop_overrun"
+
+
+class ArmMode(str, enum.Enum):
+    """What an ``Arm`` arms: a climb from a landing, or a recovery after a hold on the flight
+    (docs/autonomy.md, "Continue or retreat")."""
+
+    START = "start"  # a climb from the landing, level (the usual two steps)
+    CONTINUE = "continue"  # finish the climb that was held, from where the robot is
+    RETREAT = "retreat"  # go back to the landing the held climb started from
 
 
 class EventKind(str, enum.Enum):
@@ -146,6 +188,7 @@ class EventKind(str, enum.Enum):
     RESET = "reset"
     CONTROL = "control"
     INFO = "info"
+    PAUSE = "pause"  # an automatic pause began or ended (code: its PauseReason)
 
 
 class RefusalCode(str, enum.Enum):
@@ -165,10 +208,15 @@ class RefusalCode(str, enum.Enum):
     HOLD_ACTIVE = "hold_active"
     NO_DEADMAN = "no_deadman"
     UNKNOWN_COMMAND = "unknown_command"
+    NO_RECOVERY = "no_recovery"  # arm continue/retreat: no held climb to recover, or its place is unknown
+    REPLAYED = "replayed"  # this session's seq did not advance, or the request id was seen before
+    IDENTITY_MISMATCH = "identity_mismatch"  # the body's operator_id is not the name in the key
 
 
-# Event.code: a HoldReason or RefusalCode value where one applies, else "".
-EVENT_CODES = frozenset({""} | {h.value for h in HoldReason} | {r.value for r in RefusalCode})
+# Event.code: a HoldReason, PauseReason or RefusalCode value where one applies, else "".
+EVENT_CODES = frozenset({""} | {h.value for h in HoldReason} | {p.value for p in PauseReason}
+                        | {r.value for r in RefusalCode})
+MAX_HINT = 200  # characters of Telemetry.hint
 
 
 class _Wire(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -207,6 +255,12 @@ class ActuatorCommand(_Wire, kw_only=True):
 # ---------------------------------------------------------------- agent -> world
 
 
+# Telemetry older than this (s since it arrived, on the receiver's clock) is STALE: the console
+# disables arming and every moving command, the monitor and the demo's settle say so. One limit
+# for every receiver; several telemetry periods, well within supervisor.heartbeat_timeout_s.
+STALE_AFTER_S = 0.5
+
+
 class Telemetry(_Wire, kw_only=True):
     """Agent -> consoles and monitors: the robot's state at one control tick."""
 
@@ -233,6 +287,12 @@ class Telemetry(_Wire, kw_only=True):
     hold_reason: HoldReason
     controller: str  # operator id holding control, "" for none (an id or "", see ID_RULE)
     link_age_s: float  # age of the newest sensor frame at this tick
+    pause_reason: PauseReason = PauseReason.NONE  # why motion is paused without a hold; none when not
+    recovery: list[ArmMode] = msgspec.field(default_factory=list)  # continue/retreat offered after a hold on the flight
+    hint: Annotated[str, msgspec.Meta(max_length=MAX_HINT)] = ""  # what the operator can do next, for people
+    # the largest 20 ms mean body acceleration (g) of the last 0.5 s, from the IMU and the attitude
+    # estimate (the simulator's excessive_shock judge measures the same on ground truth); None: not measured
+    shock_g: float | None = None
 
 
 class Event(_Wire, kw_only=True):
@@ -246,6 +306,38 @@ class Event(_Wire, kw_only=True):
     phase: Phase
     text: str
     code: str = ""  # a HoldReason or RefusalCode value, where one applies (EVENT_CODES)
+
+
+class StairsInUse(_Wire, kw_only=True):
+    """The stairs the agent accepted (the last set_stairs it took), SI."""
+
+    incline_rad: float  # θs
+    pitch_m: float  # p
+    steps: Int64  # n
+
+
+class RobotState(_Wire, kw_only=True):
+    """Agent -> whoever asks (the ``state`` queryable): the robot's state now, for those who join late.
+
+    What a console or monitor that was there all along knows from telemetry and
+    the events: the phase and, in words, why the robot is in it (a hold's or a
+    pause's reason), the stairs in use and who holds control. Taken from the
+    agent's newest tick.
+    """
+
+    schema: int = SCHEMA_VERSION
+    robot_id: str
+    stamp_s: float  # robot time (the agent's clock) of the tick this state is from
+    event_seq: Seq  # seq of the newest event the agent had published by then; 0 before any
+    phase: Phase
+    direction: Direction | None
+    armed: bool
+    supervisor: SupervisorState
+    hold_reason: HoldReason
+    hold_text: str  # the supervisor's reason in words while it holds, else ""
+    phase_text: str  # the text of the event that began this phase, e.g. "normal_climbing_up → paused: paused by op-a"
+    stairs: StairsInUse | None  # None until the agent accepted stairs
+    controller: str  # operator id holding control, "" for none
 
 
 # ---------------------------------------------------------------- simulator ground truth -> tests, monitors
@@ -275,11 +367,20 @@ class GroundTruthFailure(_Wire, kw_only=True):
 
 
 class _Command(_Wire, kw_only=True, tag_field="command"):
-    """Operator -> agent, as the payload of a zenoh query; the ``command`` field is the tag."""
+    """Operator -> agent, as the payload of a zenoh query; the ``command`` field is the tag.
+
+    ``operator_id`` must be the name in the query's key (``cmd/<command>/<name>``, the
+    name the router's access control binds to a certificate); ``session_id`` and ``seq``
+    are the sending client's session and its counter, strictly increasing within the
+    session: the agent refuses a command that does not advance it, or whose
+    ``request_id`` it has seen, as ``replayed`` (docs/security.md).
+    """
 
     schema: int = SCHEMA_VERSION
     request_id: str
     operator_id: str
+    session_id: str  # the client session's random id
+    seq: Seq  # the session's counter: strictly increasing over its commands, heartbeats, setpoints
 
 
 class SetStairs(_Command, tag="set_stairs"):
@@ -291,7 +392,12 @@ class SetStairs(_Command, tag="set_stairs"):
 
 
 class Arm(_Command, tag="arm"):
-    direction: Direction
+    """Arm a climb. ``mode`` start: ``direction`` is required (the climb from this landing).
+    continue / retreat: ``direction`` may be null (the held climb decides: continue keeps its
+    direction, retreat reverses it); if given it must be the direction the robot will drive."""
+
+    direction: Direction | None
+    mode: ArmMode = ArmMode.START
 
 
 class Start(_Command, tag="start"):
@@ -326,21 +432,72 @@ class ManualOverride(_Command, tag="manual_override"):
     enable: bool
 
 
-Command = SetStairs | Arm | Start | Pause | Resume | Abort | Reset | TakeControl | ReleaseControl | ManualOverride
+class Disarm(_Command, tag="disarm"):
+    """Armed but not started: back to idle now, rather than at the auto-disarm."""
+
+
+Command = (SetStairs | Arm | Start | Pause | Resume | Abort | Reset | TakeControl | ReleaseControl | ManualOverride
+           | Disarm)
 
 # command tag (the ``command`` field and the last key chunk, keys.command) -> its Struct
 COMMANDS: dict[str, type[_Command]] = {
     c.__struct_config__.tag: c  # type: ignore[misc]
-    for c in (SetStairs, Arm, Start, Pause, Resume, Abort, Reset, TakeControl, ReleaseControl, ManualOverride)
+    for c in (SetStairs, Arm, Start, Pause, Resume, Abort, Reset, TakeControl, ReleaseControl, ManualOverride,
+              Disarm)
 }
 
 
+class _DirectionPreview(_Wire, kw_only=True):
+    """One direction's plan of the stairs: feasible or why not, and what it will use (SI).
+
+    The normal climbing references exist for any stairs the plan could look at; a
+    value that needs the direction's laws is None when that direction is refused.
+    """
+
+    feasible: bool
+    reasons: list[str]  # why this direction is refused, each a sentence with its figures; [] when feasible
+    speed_mps: float  # main track speed, + = forward (ascend), - = backward (descend)
+    normal_front_rad: float  # front flipper in normal climbing, Δf, eq. (5)
+    normal_rear_rad: float  # rear flipper in normal climbing, Δr, eq. (5)
+
+
+class AscendPreview(_DirectionPreview, kw_only=True):
+    """Climbing up: thresholds and references of eqs. (9)-(14)."""
+
+    pitch_up_exit_pitch_rad: float | None  # pitch-up → normal climbing at pitch θs − e_p, eq. (9)
+    h_m: float | None  # free-fall margin h, eq. (10)
+    pitch_down_front_rad: float | None  # pitch-down front flipper, eq. (10)
+    pitch_down_rear_rad: float | None  # pitch-down rear flipper, eq. (12)
+    switch_distance_m: float | None  # normal → pitch-down at this travel, eq. (14)
+
+
+class DescendPreview(_DirectionPreview, kw_only=True):
+    """Climbing down: thresholds and references of eqs. (17)-(29)."""
+
+    ready_rear_rad: float | None  # descend-ready rear flipper θde, eq. (17)
+    ready_level_pitch_rad: float | None  # descend-ready → pitch-up at pitch −e_p, eq. (20)
+    normal_entry_pitch_rad: float | None  # pitch-up → normal climbing-down at pitch θs − e_p, eq. (26)
+    critical_pitch_rad: float | None  # eq. (28)
+    pitch_down_pitch_rad: float | None  # normal → pitch-down below this pitch, eq. (29)
+
+
 class PlanPreview(_Wire, kw_only=True):
-    """What the agent will do with the stairs it accepted (degrees/mm are for display only)."""
+    """What the agent will do with the stairs (SI; degrees/mm are for display only).
+
+    ``ascend`` and ``descend`` are each direction's plan, None for a direction not
+    planned (the console's local preview plans one; stairs that are not even stairs,
+    none). ``feasible`` is either direction's; ``reasons`` is every reason of a
+    refused direction, prefixed with it (``"descend: ..."``) unless both share it:
+    the list the Ack's text gives. Read a direction's own from its part.
+    """
 
     feasible: bool
     reasons: list[str]
-    values: dict[str, float]  # named thresholds and angles, SI
+    incline_rad: float  # θs
+    pitch_m: float  # p
+    steps: Int64  # n
+    ascend: AscendPreview | None
+    descend: DescendPreview | None
 
 
 class Ack(_Wire, kw_only=True):
@@ -360,8 +517,9 @@ class Heartbeat(_Wire, kw_only=True):
     """Operator -> agent: this console is alive (its loss holds the robot)."""
 
     schema: int = SCHEMA_VERSION
-    operator_id: str
-    seq: Seq
+    operator_id: str  # must be the name in the key (op/<name>/heartbeat)
+    session_id: str  # the client session's random id
+    seq: Seq  # strictly increasing within the session; a beat that does not advance is ignored
     stamp_s: float  # the client's monotonic clock; the agent judges age on arrival
 
 
@@ -369,8 +527,9 @@ class ManualSetpoint(_Wire, kw_only=True):
     """Manual drive, valid only while ``deadman`` is held and the setpoint is fresh."""
 
     schema: int = SCHEMA_VERSION
-    operator_id: str
-    seq: Seq
+    operator_id: str  # must be the name in the key (op/<name>/manual)
+    session_id: str  # the client session's random id
+    seq: Seq  # strictly increasing within the session
     deadman: bool
     speed_mps: float  # main track speed, + = forward
     yaw_rate_radps: float  # + = turn left
@@ -385,6 +544,7 @@ MESSAGE_TYPES: tuple[Any, ...] = (
     Telemetry,
     Event,
     GroundTruthFailure,
+    RobotState,
     *COMMANDS.values(),
     Command,
     Ack,

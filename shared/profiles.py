@@ -19,7 +19,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from shared.units import TO_SI
+from shared.units import G_MPS2, TO_SI
+
+# An accelerometer bias up to this many 1σ of the profile's imu.accel_bias on both horizontal
+# axes is believable (RobotProfile.arming_tilt_limit); beyond it the floor is taken as tilted.
+LEVEL_BIAS_SIGMAS = 3.0
 
 
 from shared.errors import UserError
@@ -43,6 +47,19 @@ def text(doc: str) -> Any:
 def optional_table(doc: str) -> Any:
     """A table the file may leave out: then the field is None."""
     return field(default=None, metadata={"doc": doc, "optional": True})
+
+
+def field_range(cls: type, name: str) -> tuple[Any, Any]:
+    """The allowed range (lo, hi) of a numeric profile field, in its file unit, as its
+    :func:`spec` declares it: what the loader and :func:`stairs_from_values` check, so that a
+    form can check the same, e.g. ``field_range(StairProfile, "pitch") == (10, 3000)`` (mm).
+
+    KeyError for a field that does not exist or is not numeric.
+    """
+    for f in dataclasses.fields(cls):
+        if f.name == name and "lo" in f.metadata:
+            return f.metadata["lo"], f.metadata["hi"]
+    raise KeyError(f"{cls.__name__} has no numeric profile field {name!r}")
 
 
 # ---------------------------------------------------------------- robot profile
@@ -154,6 +171,8 @@ class Supervisor:
     control_rate: float = spec("hz", 1, 2000, "agent control loop rate")
     heartbeat_timeout: float = spec("s", 0.05, 60, "operator heartbeat loss that holds")
     stale_imu_periods: int = spec("count", 1, 100, "sensor data older than this many IMU periods is stale")
+    sensor_grace: float = spec("s", 0, 10, "a sensor gap or loop stall up to this long pauses; longer holds")
+    imu_stuck_frames: int = spec("count", 2, 10000, "bit-identical IMU frames while the tracks move that hold")
     pitch_limit: float = spec("deg", 1, 90, "|pitch| beyond this (debounced) holds")
     roll_limit: float = spec("deg", 1, 90, "|roll| beyond this (debounced) holds")
     attitude_debounce: float = spec("s", 0, 10, "how long an attitude limit must be exceeded")
@@ -234,6 +253,15 @@ class RobotProfile:
     failures: FailureLimits = text("ground-truth failure detection")
     sim: SimParams = text("simulator parameters")
     ros2: Ros2Mapping | None = optional_table("ROS 2 driver topics and joints (docs/ros2.md)")
+
+    def arming_tilt_limit(self) -> float:
+        """Largest apparent tilt (rad) at which a still robot may arm (and so calibrate level):
+        the floor's ``supervisor.level_tolerance`` plus the tilt an accelerometer bias the
+        profile calls believable shows — LEVEL_BIAS_SIGMAS × ``imu.accel_bias`` on both
+        horizontal axes — since a still robot on a level floor reads its bias as a tilt
+        (docs/estimation.md, "Level calibration"). Kenaf: 5° + 2.4° = 7.4°."""
+        bias = LEVEL_BIAS_SIGMAS * self.imu.accel_bias * math.sqrt(2.0)
+        return self.supervisor.level_tolerance + math.asin(min(1.0, bias / G_MPS2))
 
     def free_fall_margin_at(self, incline_rad: float) -> float:
         """h (m) for a stair inclination, linear between the profile's points, clamped."""

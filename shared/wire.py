@@ -49,6 +49,7 @@ from shared.messages import (
     SCHEMA_VERSION,
     Ack,
     Command,
+    RobotState,
     Telemetry,
     WireError,
 )
@@ -57,9 +58,9 @@ __all__ = ["WireError", "encode", "encode_trusted", "decode", "decode_command", 
 
 T = TypeVar("T")
 
-_ID_FIELDS = ("robot_id", "operator_id", "request_id")
+_ID_FIELDS = ("robot_id", "operator_id", "request_id", "session_id")
 # (message type, field) whose id may also be "": nobody holds control; an unreadable command.
-_EMPTY_ID_ALLOWED = frozenset({(Telemetry, "controller"), (Ack, "request_id")})
+_EMPTY_ID_ALLOWED = frozenset({(Telemetry, "controller"), (RobotState, "controller"), (Ack, "request_id")})
 _MSGPACK_ENCODER = msgspec.msgpack.Encoder()
 _JSON_ENCODER = msgspec.json.Encoder()
 _MSGPACK_DECODERS = {t: msgspec.msgpack.Decoder(t) for t in MESSAGE_TYPES}
@@ -215,7 +216,7 @@ def _full_check(msg: Any) -> None:
         allowed = ", ".join(sorted(c for c in EVENT_CODES if c))
         raise WireError(
             f"bad {name} message: field `$.code` = {msg.code!r} is not allowed; "
-            f'use "" or a hold reason or refusal code: {allowed}'
+            f'use "" or a hold reason, pause reason or refusal code: {allowed}'
         )
     for field in rules.floats:
         value = getattr(msg, field)

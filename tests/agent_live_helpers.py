@@ -67,7 +67,8 @@ class Live:
     def record(self) -> None:
         s, rid = self.session, self.robot_id
         for rec, key in ((self.telemetry, keys.telemetry(rid)), (self.events, keys.events(rid)),
-                         (self.actuators, keys.actuators(rid)), (self.heartbeats, keys.heartbeat(rid))):
+                         (self.actuators, keys.actuators(rid)),
+                         (self.heartbeats, keys.any_operator_heartbeat(rid))):
             self.declared.append(s.declare_subscriber(key, rec.on_sample))
         self.declared.append(s.declare_subscriber(keys.truth(rid), self._on_truth))
 
@@ -128,7 +129,8 @@ def start_live(start_child: Callable[..., ChildProcess], open_session: Callable[
     agent = start_child(realtime_prefix() + stairpilot_argv("agent", *flags, *agent_args), name=f"agent-{robot_id}")
     for child in (c for c in (sim, agent) if c is not None):
         child.wait_for_line(r"ready", READY_TIMEOUT_S)
-    assert wait_for_queryable(session, keys.command(robot_id, "abort"), 10.0)
+    # any operator's name: the agent serves cmd/*/* (a querier's declaration sends nothing)
+    assert wait_for_queryable(session, keys.operator_command(robot_id, "abort", "helper"), 10.0)
     live = Live(port, robot_id, session, agent, sim)
     if sim is None:  # a level robot at rest that follows its flipper targets (robot_agent.bench.latency)
         live.driver = start_child(realtime_prefix() + [sys.executable, "-m", "robot_agent.bench.latency", "standin", str(port),
@@ -137,6 +139,13 @@ def start_live(start_child: Callable[..., ChildProcess], open_session: Callable[
     live.record()
     fresh = wait_until(lambda: (t := latest(live.telemetry)) is not None and t.link_age_s < 0.05, 10.0)
     assert fresh, f"the agent's telemetry shows no fresh sensor frames: {latest(live.telemetry)}"
+    # the level calibration averages the last LEVEL_WINDOW_S of frames before it lets an arm through:
+    # wait (on the agent's own stamps) until that much has arrived
+    from robot_agent.estimation.estimator import LEVEL_WINDOW_S
+
+    first = latest(live.telemetry).stamp_s
+    settled = wait_until(lambda: latest(live.telemetry).stamp_s - first >= LEVEL_WINDOW_S + 0.1, 10.0)
+    assert settled, "the agent's telemetry stopped"
     return live
 
 
@@ -184,10 +193,15 @@ def wait_until(predicate: Callable[[], bool], timeout_s: float) -> bool:
 
 
 def phases_of(events: list[m.Event]) -> list[str]:
-    """The phase sequence the agent's phase events tell, repeated phases folded."""
+    """The phase sequence the agent's phase events tell, repeated phases folded; an automatic
+    pause (a sensor gap or loop overrun on a busy machine, which goes on by itself) is left out."""
     out: list[str] = []
     for ev in events:
-        if ev.kind is m.EventKind.PHASE and (not out or out[-1] != ev.phase.value):
+        if ev.kind is not m.EventKind.PHASE:
+            continue
+        if ev.phase is m.Phase.PAUSED and ev.code in (m.PauseReason.SENSOR_GAP.value, m.PauseReason.LOOP_OVERRUN.value):
+            continue
+        if not out or out[-1] != ev.phase.value:
             out.append(ev.phase.value)
     return out
 

@@ -13,6 +13,7 @@ import pytest
 
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
 from robot_agent.core.commands import StairsPlan, plan_stairs
+from robot_agent.estimation.estimator import LEVEL_WINDOW_S
 from robot_agent.node.agent_node import AgentNode
 from robot_agent.node.planner import PLAN_TIMEOUT_S, StairsPlanner
 from shared import keys
@@ -27,8 +28,8 @@ OP = "op"
 
 
 def set_stairs(rid: str = "s-1", incline_deg: float = 30.0, pitch_m: float = 0.2, steps: int = 4) -> m.SetStairs:
-    return m.SetStairs(request_id=rid, operator_id=OP, incline_rad=math.radians(incline_deg), pitch_m=pitch_m,
-                       steps=steps)
+    return m.SetStairs(request_id=rid, operator_id=OP, session_id="s1", seq=2, incline_rad=math.radians(incline_deg),
+                       pitch_m=pitch_m, steps=steps)
 
 
 def level_frame(seq: int, t: float) -> m.SensorFrame:
@@ -50,9 +51,9 @@ def wait_for(predicate, timeout_s: float = 10.0) -> bool:
 
 def core_with_control() -> AgentCore:
     core = AgentCore(ROBOT, robot_id="r")
-    beat = m.Heartbeat(operator_id=OP, seq=0, stamp_s=0.0)
-    core.step(level_frame(1, 0.0), OperatorInputs(commands=(m.TakeControl(request_id="t", operator_id=OP),),
-                                                  heartbeats=(beat,)), 0.0)
+    beat = m.Heartbeat(operator_id=OP, session_id="s1", seq=0, stamp_s=0.0)
+    take = m.TakeControl(request_id="t", operator_id=OP, session_id="s1", seq=1)
+    core.step(level_frame(1, 0.0), OperatorInputs(commands=(take,), heartbeats=(beat,)), 0.0)
     return core
 
 
@@ -127,10 +128,13 @@ def test_without_a_worker_or_past_the_timeout_the_core_plans():
 
 def in_control_at_rest(node: AgentNode, client: StairpilotClient) -> None:
     """Take control; clear a hold the start-up may have caused on a loaded machine (the planner's
-    interpreter starting can make the loop miss ticks, which holds loop_overrun)."""
+    interpreter starting can make the loop miss ticks, which holds loop_overrun); wait until the
+    level calibration has its window of frames (an arm before it is refused)."""
     assert wait_for(lambda: client.take_control().accepted)
-    assert wait_for(lambda: node.core.phase is not Phase.SAFE_HOLD or (client.reset() and False), 10.0), \
-        node.core.state.supervisor.reason
+    assert wait_for(lambda: time.monotonic() - node.frames_since >= LEVEL_WINDOW_S + 0.2, 15.0)
+    tried: list[str] = []
+    assert wait_for(lambda: node.core.phase is not Phase.SAFE_HOLD or tried.append(client.reset().describe()), 10.0), \
+        (node.core.state.supervisor.reason, node.core.state.supervisor.detail, tried[-3:])
 
 
 @contextlib.contextmanager
@@ -171,6 +175,7 @@ def running_node(zenoh_pair):
                threading.Thread(target=driver, daemon=True)]
     for th in threads:
         th.start()
+    node.frames_since = time.monotonic()  # the test's own note: when the frames began
     yield node, operator_session
     stop.set()
     frames.set()
@@ -220,13 +225,11 @@ def test_commands_after_a_set_stairs_wait_for_it_an_abort_does_not(running_node)
     assert wait_for(lambda: node.planner.ready, 60.0)
     with StairpilotClient(peer, "speed", OP) as client, beating(client):
         in_control_at_rest(node, client)
-        results: list = []
-        lock = threading.Lock()
+        results: dict[str, object] = {}
 
         def send(fn) -> None:
             r = fn()
-            with lock:
-                results.append(r.command)
+            results[r.command] = r
 
         first = threading.Thread(target=send, args=(lambda: client.set_stairs(math.radians(30.0), 0.2, 4),))
         first.start()
@@ -235,7 +238,10 @@ def test_commands_after_a_set_stairs_wait_for_it_an_abort_does_not(running_node)
         second.start()
         first.join(5.0)
         second.join(5.0)
-    assert results == ["set_stairs", "arm"]  # answered in the order sent
+    # the arm, sent while the set_stairs was planned, reached the core after it (an arm before
+    # any stairs is refused): both accepted
+    assert results["set_stairs"].accepted, results["set_stairs"].describe()
+    assert results["arm"].accepted, results["arm"].describe()
     assert node.core.phase is Phase.ARMED  # the arm saw the stairs the set_stairs set
 
 

@@ -1,6 +1,8 @@
-"""Campaigns (robot_agent.bench.campaign): the same per-mission results in this process, in a
-pool of worker processes and on a Dask cluster (a LocalCluster of two worker processes on
-loopback); results in task order; progress only on a terminal."""
+"""Campaigns (robot_agent.bench.pool over robot_agent.bench.campaign.mission_summary): the same
+per-mission results in this process, in a pool of worker processes and on a Dask cluster (a
+LocalCluster of two worker processes on loopback); results in task order; a failing task stops
+the campaign with its own error; progress (done, elapsed, time left) only on a terminal; the
+campaign's floor (perfect scaling) beside its wall time."""
 
 from __future__ import annotations
 
@@ -11,15 +13,17 @@ import sys
 
 import pytest
 
-from robot_agent.bench.campaign import (
-    TerminalProgress,
-    auto_progress,
+from robot_agent.bench.campaign import deterministic, mission_summary
+from robot_agent.bench.pool import (
+    Progress,
     default_jobs,
-    mission_tasks,
-    run_campaign,
-    run_mission_task,
-    without_timing,
+    executor_text,
+    parse_scheduler,
+    run_all,
+    scaling_floor,
 )
+from robot_agent.mission.lockstep import MissionConfig
+from shared.errors import UserError
 from shared.messages import Direction
 from shared.profiles import load_robot, load_stairs
 
@@ -40,50 +44,68 @@ def fails_on_three(x: int) -> int:
     return x
 
 
-def short_missions():
-    # 12 s of a descent and an ascent: long enough to leave the floor, short enough for a test
-    from dataclasses import replace
+def short_missions() -> list[MissionConfig]:
+    # 12 s of an ascent and a descent: long enough to leave the floor, short enough for a test
+    stairs = load_stairs("paper-30-200")
+    return [MissionConfig(KENAF, stairs, d, seed=seed, timeout_s=12.0) for d in Direction for seed in (0, 5)]
 
-    tasks = mission_tasks(KENAF, [load_stairs("paper-30-200")], seeds=[0, 5])
-    return [replace(t, timeout_s=12.0) for t in tasks]
+
+class Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
 
 
 def test_results_come_back_in_task_order_wherever_they_ran():
     tasks = list(range(8))
-    assert run_campaign(slow_square, tasks, jobs=1) == [x * x for x in tasks]
-    assert run_campaign(slow_square, tasks, jobs=3) == [x * x for x in tasks]
+    assert run_all(slow_square, tasks, 1) == [x * x for x in tasks]
+    assert run_all(slow_square, tasks, 3) == [x * x for x in tasks]
 
 
 def test_a_failing_task_stops_the_campaign_with_its_own_error():
     with pytest.raises(ValueError, match="task three fails"):
-        run_campaign(fails_on_three, range(6), jobs=2)
-    with pytest.raises(ValueError, match="jobs = 0"):
-        run_campaign(fails_on_three, range(6), jobs=0)
+        run_all(fails_on_three, range(6), 2)
+    with pytest.raises(ValueError, match="task three fails"):
+        run_all(fails_on_three, range(6), 1)
 
 
-def test_progress_is_reported_after_every_task():
-    seen: list[tuple[int, int]] = []
-    run_campaign(slow_square, range(5), jobs=2, progress=lambda done, total: seen.append((done, total)))
-    assert seen == [(i, 5) for i in range(1, 6)]
+def test_progress_is_reported_after_every_task_on_a_terminal_only():
+    tty, pipe = Tty(), io.StringIO()
+    run_all(slow_square, range(5), 2, label="bench missions", stream=tty)
+    run_all(slow_square, range(5), 2, label="bench missions", stream=pipe)
+    assert pipe.getvalue() == ""  # a pipe or a log file stays clean
+    lines = tty.getvalue().split("\r")[1:]
+    assert [line.split(" done")[0] for line in lines] == [f"bench missions: {i}/5" for i in range(1, 6)]
+    assert tty.getvalue().endswith("\n")
 
 
-def test_the_progress_line_is_drawn_on_a_terminal_only():
-    class Tty(io.StringIO):
-        def isatty(self) -> bool:
-            return True
-
-    assert auto_progress("x", io.StringIO()) is None  # a pipe or a log file stays clean
+def test_the_progress_line_says_elapsed_and_time_left():
     clock = iter([0.0, 10.0, 20.0, 40.0]).__next__
     tty = Tty()
-    line = TerminalProgress("bench missions", tty, clock=clock)
-    line(1, 4)
-    line(2, 4)
-    line(4, 4)
+    line = Progress("bench missions", 4, tty, clock=clock)
+    line.step()
+    line.step()
+    line.step()
     out = tty.getvalue()
-    assert "\rbench missions: 1/4 done, 10 s elapsed, about 30 s left" in out
-    assert "2/4 done, 20 s elapsed, about 20 s left" in out
-    assert out.endswith("4/4 done, 40 s elapsed\033[K\n")
-    assert isinstance(auto_progress("x", tty), TerminalProgress)
+    assert "\rbench missions: 1/4 done, 0:10 elapsed, ~0:30 left" in out
+    assert "\rbench missions: 2/4 done, 0:20 elapsed, ~0:20 left" in out
+    assert "\rbench missions: 3/4 done, 0:40 elapsed, ~0:13 left" in out
+
+
+def test_the_floor_is_perfect_scaling_of_the_missions_own_times():
+    assert scaling_floor([10.0, 20.0, 30.0, 20.0], 2, 50.0) == {
+        "missions_serial_s": 80.0, "ideal_wall_s": 40.0, "parallel_efficiency": 0.8}
+    assert scaling_floor([10.0], 0, 12.0)["ideal_wall_s"] is None  # a Dask cluster of unknown size
+    assert executor_text(2, 6, None) == ("2 processes", 2)
+    assert executor_text(4, 1, None) == ("this process", 1)
+    assert executor_text(2, 6, "tcp://127.0.0.1:8786") == ("dask tcp://127.0.0.1:8786", 0)
+
+
+@pytest.mark.parametrize("text", ["127.0.0.1:8786", "tcp://127.0.0.1", "http://127.0.0.1:8786", "tcp://:8786",
+                                  "tcp://127.0.0.1:port"])
+def test_a_bad_scheduler_address_is_one_line(text):
+    with pytest.raises(UserError, match="--scheduler"):
+        parse_scheduler(text)
+    assert parse_scheduler("tcp://127.0.0.1:8786") == "tcp://127.0.0.1:8786"
 
 
 def test_default_jobs_is_the_cores_this_process_may_use():
@@ -95,10 +117,10 @@ def test_default_jobs_is_the_cores_this_process_may_use():
 @pytest.mark.slow
 def test_missions_in_worker_processes_equal_missions_here():
     tasks = short_missions()
-    here = run_campaign(run_mission_task, tasks, jobs=1)
-    pool = run_campaign(run_mission_task, tasks, jobs=2)
-    assert [without_timing(r) for r in pool] == [without_timing(r) for r in here]
-    assert [(r["direction"], r["seed"]) for r in here] == [("ascend", 0), ("ascend", 5), ("descend", 0), ("descend", 5)]
+    here = run_all(mission_summary, tasks, 1)
+    pool = run_all(mission_summary, tasks, 2)
+    assert [deterministic(r) for r in pool] == [deterministic(r) for r in here]
+    assert all(r["wall_s"] > 0 and r["cpu_s"] > 0 for r in pool)  # each mission's own times, for the floor
 
 
 @pytest.fixture
@@ -117,9 +139,18 @@ def local_cluster():
 def test_missions_on_a_dask_cluster_equal_missions_here(local_cluster):
     assert local_cluster.scheduler_address.startswith("tcp://127.0.0.1:")
     tasks = short_missions()
-    here = run_campaign(run_mission_task, tasks, jobs=1)
-    dask = run_campaign(run_mission_task, tasks, scheduler=local_cluster.scheduler_address)
-    assert [without_timing(r) for r in dask] == [without_timing(r) for r in here]
+    here = run_all(mission_summary, tasks, 1)
+    dask = run_all(mission_summary, tasks, 1, scheduler=local_cluster.scheduler_address)
+    assert [deterministic(r) for r in dask] == [deterministic(r) for r in here]
+
+
+def test_no_scheduler_at_the_address_is_one_line(monkeypatch):
+    pytest.importorskip("distributed")
+    from shared.proc import free_port
+
+    monkeypatch.setattr("robot_agent.bench.pool.DASK_CONNECT_TIMEOUT_S", 0.5)
+    with pytest.raises(UserError, match="no Dask scheduler answered"):
+        run_all(slow_square, [1, 2], 1, scheduler=f"tcp://127.0.0.1:{free_port()}")
 
 
 def bench_missions(*flags: str) -> dict:
@@ -135,7 +166,8 @@ def test_bench_missions_on_a_dask_scheduler_gives_the_per_mission_results_of_one
     dask = bench_missions("--scheduler", local_cluster.scheduler_address)
     alone = bench_missions("--jobs", "1")
     assert dask["executor"] == f"dask {local_cluster.scheduler_address}" and alone["executor"] == "this process"
-    assert [without_timing(r) for r in dask["per_mission"]] == [without_timing(r) for r in alone["per_mission"]]
+    assert alone["ideal_wall_s"] == alone["missions_serial_s"] > 0 and dask["ideal_wall_s"] is None
+    assert [deterministic(r) for r in dask["per_mission"]] == [deterministic(r) for r in alone["per_mission"]]
     assert dask["conditions"] == alone["conditions"] and dask["missions"] == 6
     assert [(r["stairs"], r["direction"]) for r in alone["per_mission"]] == [
         (s, d.value) for s in ("paper-30-200", "paper-30-300", "paper-45-200") for d in Direction]
@@ -144,4 +176,18 @@ def test_bench_missions_on_a_dask_scheduler_gives_the_per_mission_results_of_one
 def test_bench_missions_refuses_bad_jobs_and_an_absent_scheduler_in_one_line():
     out = subprocess.run([sys.executable, "-m", "shared.cli", "bench", "missions", "--jobs", "0"],
                          capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "--jobs 0 is not allowed" in out.stderr and "Traceback" not in out.stderr
+    assert out.returncode == 2 and "--jobs '0' is not allowed" in out.stderr and "Traceback" not in out.stderr
+    out = subprocess.run([sys.executable, "-m", "shared.cli", "bench", "missions", "--scheduler", "localhost"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "--scheduler 'localhost' is not allowed" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_bench_missions_help_describes_its_own_flags():
+    out = subprocess.run([sys.executable, "-m", "shared.cli", "bench", "missions", "--help"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0
+    for flag in ("--seeds", "--jobs", "--scheduler", "--per-mission", "--noise", "--no-shock-mitigation"):
+        assert flag in out.stdout
+    for other in ("--aborts", "--inclines", "--runs", "--conditions"):  # other targets' flags
+        assert other not in out.stdout

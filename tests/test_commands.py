@@ -10,7 +10,6 @@ import math
 
 import pytest
 
-from robot_agent.core import commands
 from robot_agent.core import fsm
 from robot_agent.core.authority import Authority
 from robot_agent.core.commands import AgentState, Tick, handle
@@ -30,7 +29,8 @@ _n = iter(range(10**6))
 
 
 def cmd(cls, operator_id=OP, **kw):
-    return cls(request_id=f"r{next(_n)}", operator_id=operator_id, **kw)
+    n = next(_n)
+    return cls(request_id=f"r{n}", operator_id=operator_id, session_id="s1", seq=n, **kw)
 
 
 def tick(t=1.0, pitch=0.0, roll=0.0, problem="", abort=False, heartbeat=1.0, armed_or_moving=False):
@@ -66,18 +66,32 @@ def test_set_stairs_accepts_the_paper_stairs_with_a_plan_preview():
     _, ack, _ = handle(in_control(), cmd(m.SetStairs, incline_rad=S30.incline, pitch_m=S30.pitch, steps=4), tick())
     assert st.stairs.incline == pytest.approx(S30.incline) and st.stairs.steps == 4
     assert ack.plan is not None and ack.plan.feasible and ack.plan.reasons == []
-    # the preview holds both directions' thresholds, SI, names ending in their unit
-    assert "switch_distance_m" in ack.plan.values and "critical_pitch_rad" in ack.plan.values
-    assert ack.plan.values["ascend_speed_mps"] > 0 > ack.plan.values["descend_speed_mps"]
+    # the preview holds both directions' plans, typed, SI: the stairs as sent, §6.2's speeds
+    pv = ack.plan
+    assert (pv.incline_rad, pv.pitch_m, pv.steps) == (pytest.approx(DEG(30)), pytest.approx(0.2), 4)
+    assert pv.ascend.feasible and pv.ascend.speed_mps == pytest.approx(0.05)  # 50 mm/s forward
+    assert pv.descend.feasible and pv.descend.speed_mps == pytest.approx(-0.05)  # 50 mm/s backward
+    assert pv.ascend.switch_distance_m > 0 and pv.descend.critical_pitch_rad > 0
     assert "feasible to ascend and descend" in ack.text
     assert wire.decode(wire.encode(ack), m.Ack) == ack  # fits on the wire
 
 
 def test_set_stairs_refuses_a_pitch_that_breaks_l_ge_2p():
-    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.40, steps=4))
+    # 500 mm: too long to climb up (L = 780 mm allows at most 390) and down (l_m = 470 mm)
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.50, steps=4))
     assert ack.code is RefusalCode.INVALID_STAIRS
-    assert "breaks L >= 2p" in ack.text and "390 mm" in ack.text  # L = 780 mm allows at most 390
+    assert "breaks L >= 2p" in ack.text and "390 mm" in ack.text
+    assert "longer than the main track (l_m = 470 mm)" in ack.text
     assert ack.plan is not None and not ack.plan.feasible
+    # each direction's own reason, in its own part: L >= 2p limits climbing up, l_m climbing down
+    assert any("breaks L >= 2p" in r for r in ack.plan.ascend.reasons)
+    assert any("longer than the main track" in r for r in ack.plan.descend.reasons)
+    assert not any("breaks L >= 2p" in r for r in ack.plan.descend.reasons)
+
+
+def test_set_stairs_accepts_a_pitch_only_one_direction_can_take_and_says_why():
+    new, ack, _notes = handle(in_control(), cmd(m.SetStairs, incline_rad=DEG(30), pitch_m=0.40, steps=4), tick())
+    assert ack.accepted and "feasible to descend" in ack.text and "ascend: pitch 400 mm breaks L >= 2p" in ack.text
 
 
 def test_set_stairs_refuses_an_inclination_outside_the_robot_range():
@@ -118,10 +132,14 @@ def test_arm_without_stairs_is_refused():
 
 
 def test_arm_not_level_names_the_figures():
-    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(7.0)))
-    assert ack.code is RefusalCode.NOT_LEVEL and "|pitch| 7.0° beyond 5.0°" in ack.text
-    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(roll=DEG(-6.0)))
-    assert ack.code is RefusalCode.NOT_LEVEL and "|roll| 6.0°" in ack.text
+    # the limit: the floor's level tolerance (5°) plus the tilt a believable accelerometer bias
+    # shows (3σ of 10 mg on both horizontal axes: 2.4°)
+    limit = KENAF.arming_tilt_limit()
+    assert math.degrees(limit) == pytest.approx(5.0 + math.degrees(math.asin(3 * 0.010 * math.sqrt(2))), abs=0.01)
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(pitch=DEG(8.0)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "|pitch| 8.0° beyond 7.4°" in ack.text
+    ack = refused(with_stairs(), cmd(m.Arm, direction=Direction.ASCEND), tick(roll=DEG(-7.5)))
+    assert ack.code is RefusalCode.NOT_LEVEL and "|roll| 7.5°" in ack.text
 
 
 def test_arm_with_stale_sensors_is_refused():
@@ -150,6 +168,8 @@ def test_stairs_feasible_one_way_only_arm_that_way_only():
     s45 = load_stairs("paper-45-200")
     st, ack, _ = handle(in_control(), cmd(m.SetStairs, incline_rad=s45.incline, pitch_m=s45.pitch, steps=4), t)
     assert ack.accepted and "feasible to descend" in ack.text and "ascend: pitch-down ascend front" in ack.text
+    assert not ack.plan.ascend.feasible and ack.plan.descend.feasible and ack.plan.feasible
+    assert ack.plan.ascend.reasons[0].startswith("pitch-down ascend front flipper (eq. 10) needs -8")
     ack = refused(st, cmd(m.Arm, direction=Direction.ASCEND), t)
     assert ack.code is RefusalCode.INVALID_STAIRS and "outside the flipper range" in ack.text
     _, ack, _ = handle(st, cmd(m.Arm, direction=Direction.DESCEND), t)
@@ -170,6 +190,17 @@ def test_start_only_when_armed():
     assert ack.code is RefusalCode.NOT_ARMED and "not armed" in ack.text
     st, ack, _ = handle(armed(), cmd(m.Start), tick())
     assert ack.accepted and st.fsm.phase is Phase.PITCH_UP_ASCEND
+
+
+def test_disarm_only_when_armed_back_to_idle_with_no_course():
+    ack = refused(with_stairs(), cmd(m.Disarm))
+    assert ack.code is RefusalCode.NOT_ARMED and "not armed" in ack.text
+    st, ack, notes = handle(armed(), cmd(m.Disarm), tick())
+    assert ack.accepted and st.fsm.phase is Phase.IDLE and not st.fsm.armed and st.course is None
+    assert st.stairs is not None  # the stairs stay set: arm again to climb
+    assert [n.text for n in notes if n.kind is EventKind.PHASE] == ["armed → idle: disarmed by op"]
+    ack = refused(armed(), cmd(m.Disarm, operator_id="other"))
+    assert ack.code is RefusalCode.NOT_IN_CONTROL
 
 
 def test_pause_only_while_climbing_and_resume_only_when_paused():
@@ -260,10 +291,10 @@ def test_an_unknown_command_is_refused_by_name():
     assert "set_stairs" in ack.text  # lists the known ones
 
 
-def test_merged_preview_prefixes_the_refused_direction():
-    from robot_agent.laws.plan import plan
-
-    up = plan(KENAF, S30, Direction.ASCEND)
-    bad = plan(KENAF, dataclasses.replace(S30, pitch=0.45), Direction.DESCEND)
-    p = commands.merged_preview(up, bad)
-    assert p.feasible and p.reasons and all(r.startswith("descend: ") for r in p.reasons)
+def test_the_largest_plan_preview_fits_on_the_wire():
+    # a Kenaf whose flippers reach only -30°: both directions refused with flipper-range reasons,
+    # each reason in the Ack's text, its merged reasons and its direction's part
+    robot = dataclasses.replace(KENAF, flippers=dataclasses.replace(KENAF.flippers, angle_min=DEG(-30)))
+    t = msgspec.structs.replace(tick(), robot=robot)
+    ack = refused(in_control(), cmd(m.SetStairs, incline_rad=DEG(51), pitch_m=3.0, steps=200), t)
+    assert ack.plan is not None and len(wire.encode(ack)) < m.MAX_PAYLOAD_BYTES

@@ -46,6 +46,12 @@ def pilot_idle_threshold(monkeypatch):
     monkeypatch.setattr(textual._wait, "SLEEP_IDLE", textual._wait.SLEEP_GRANULARITY / 2)
 
 
+@pytest.fixture(autouse=True)
+def state_home(tmp_path, monkeypatch):
+    """The session logs go under this test's own XDG_STATE_HOME, never the user's."""
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+
+
 class LiveRobot:
     """A simulated robot on the paper's 30°/200 mm stairs and its agent, on their own port."""
 
@@ -63,7 +69,7 @@ class LiveRobot:
         self._stack.callback(self.check.declare_subscriber(keys.events(robot_id), self.events.on_sample).undeclare)
         self.settled = 0  # events before this index happened before the robot was last brought to rest
         assert wait_for_token(self.check, keys.alive(robot_id), WAIT_S)
-        assert wait_for_queryable(self.check, keys.command(robot_id, "abort"), WAIT_S)
+        assert wait_for_queryable(self.check, keys.operator_command(robot_id, "abort", "op-check"), WAIT_S)
 
     def _start(self, what: str, *args: str, log_dir) -> ChildProcess:
         argv = realtime_prefix() + stairpilot_argv(what, "--robot-id", self.robot_id, "--zenoh-port", str(self.port), *args)

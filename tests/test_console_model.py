@@ -9,8 +9,9 @@ import pytest
 
 from console.model import ConsoleView, Link, SentStairs, arm_allowed, local_refusal, prearm_checks
 from console.validate import StairsForm, local_preview
-from shared.messages import Direction, HoldReason, Phase, SupervisorState, Telemetry
-from shared.profiles import load_robot
+from robot_agent.laws.plan import merged_preview, plan
+from shared.messages import ArmMode, Direction, HoldReason, Phase, SupervisorState, Telemetry
+from shared.profiles import load_robot, stairs_from_values
 
 KENAF = load_robot("kenaf")
 ME = "op-a"
@@ -99,10 +100,24 @@ def test_changing_the_form_after_sending_asks_to_send_again():
 def test_refused_stairs_and_an_infeasible_direction_block_arming():
     v = ready(sent=replace(ready().sent, accepted=False))
     assert "refused" in failed(v)["stairs"]
-    bad_form = StairsForm(math.radians(30.0), 0.37, 4, Direction.ASCEND)
+    # 45° / 350 mm: climbing up, the robot rocks back at every edge further than the 30 mm the plan allows
+    bad_form = StairsForm(math.radians(45.0), 0.35, 4, Direction.ASCEND)
     preview = local_preview(KENAF, bad_form)
-    v = ready(form=bad_form, sent=SentStairs(bad_form.incline_rad, 0.37, 4, True, preview, ""))
-    assert "falling backward" in failed(v)["plan"]
+    v = ready(form=bad_form, sent=SentStairs(bad_form.incline_rad, 0.35, 4, True, preview, ""))
+    assert "rocks back" in failed(v)["plan"]
+
+
+def test_the_robots_preview_is_read_for_the_direction_in_the_form():
+    # Kenaf at 30° with a 10 mm pitch: up is fine; down, eq. (28)'s critical pitch (1.9°) is under e_p
+    stairs = stairs_from_values(30.0, 10.0, 4)
+    preview = merged_preview(plan(KENAF, stairs, Direction.ASCEND), plan(KENAF, stairs, Direction.DESCEND))
+    up = StairsForm(math.radians(30.0), 0.010, 4, Direction.ASCEND)
+    sent = SentStairs(up.incline_rad, up.pitch_m, up.steps, True, preview, "stairs set; feasible to ascend")
+    assert arm_allowed(ready(form=up, sent=sent))
+    down = ready(form=replace(up, direction=Direction.DESCEND), sent=sent)
+    assert not arm_allowed(down)
+    assert failed(down)["plan"] == ("descend refused: the switch to pitch-down descend would never fire: "
+                                    "eq. (28) gives critical pitch 1.9°, not above e_p = 2.9° (eq. 29)")
 
 
 def test_invalid_form_blocks_sending_the_stairs_with_the_fields_message():
@@ -131,3 +146,15 @@ def test_moving_commands_need_a_fresh_link_but_control_requests_do_not():
     stale = ready(age_s=2.0)
     assert "fresh link" in local_refusal("manual_override", stale)
     assert local_refusal("take_control", stale) == ""
+
+
+def test_continue_and_retreat_are_sent_only_when_the_robot_offers_them_idle():
+    offered = [ArmMode.CONTINUE, ArmMode.RETREAT]
+    on_flight = ready(telemetry=telemetry(pitch_rad=math.radians(29.6), recovery=offered))
+    assert local_refusal("arm_continue", on_flight) == "" and local_refusal("arm_retreat", on_flight) == ""
+    assert "not level" in local_refusal("arm", on_flight)  # a climb from a landing
+    held = ready(telemetry=telemetry(phase=Phase.SAFE_HOLD, supervisor=SupervisorState.HOLD, recovery=offered))
+    assert "reset first [R], then [g] continue" in local_refusal("arm_continue", held)
+    assert "offers no retreat" in local_refusal("arm_retreat", ready())
+    observer = replace(on_flight, observer=True)
+    assert "observer console" in local_refusal("arm_continue", observer)

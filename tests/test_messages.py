@@ -12,6 +12,8 @@ import zenoh
 from shared import messages as m
 from shared.wire import WireError, decode, decode_command, decode_json, encode, encode_json
 
+SESSION = "9f3c2a7e5b1d4c8fa0e6b2d4c6a8e0f1"  # a client session id (shared.client: uuid4 hex)
+
 SAMPLES: dict[type, msgspec.Struct] = {
     m.SensorFrame: m.SensorFrame(
         seq=7, stamp_s=1.25, accel_mps2=(0.1, -0.2, 9.81), gyro_radps=(0.0, 0.01, -0.02),
@@ -33,18 +35,37 @@ SAMPLES: dict[type, msgspec.Struct] = {
         robot_id="kenaf-1", seq=4, stamp_s=2.0, kind=m.EventKind.HOLD, phase=m.Phase.SAFE_HOLD,
         text="operator abort", code="abort",
     ),
-    m.SetStairs: m.SetStairs(
-        request_id="r-1", operator_id="alice", incline_rad=0.52, pitch_m=0.2, steps=4
+    m.RobotState: m.RobotState(
+        robot_id="kenaf-1", stamp_s=2.0, event_seq=4, phase=m.Phase.SAFE_HOLD, direction=m.Direction.ASCEND,
+        armed=True, supervisor=m.SupervisorState.HOLD, hold_reason=m.HoldReason.ABORT,
+        hold_text="abort from alice", phase_text="pitch_up_ascend → safe_hold: abort",
+        stairs=m.StairsInUse(incline_rad=0.52, pitch_m=0.2, steps=4), controller="",
     ),
-    m.Arm: m.Arm(request_id="r-2", operator_id="alice", direction=m.Direction.DESCEND),
-    m.ManualOverride: m.ManualOverride(request_id="r-3", operator_id="alice", enable=True),
+    m.SetStairs: m.SetStairs(
+        request_id="r-1", operator_id="alice", session_id=SESSION, seq=1, incline_rad=0.52, pitch_m=0.2, steps=4
+    ),
+    m.Arm: m.Arm(request_id="r-2", operator_id="alice", session_id=SESSION, seq=2, direction=m.Direction.DESCEND),
+    m.ManualOverride: m.ManualOverride(request_id="r-3", operator_id="alice", session_id=SESSION, seq=3,
+                                       enable=True),
     m.Ack: m.Ack(
         request_id="r-1", command="set_stairs", accepted=True, code=m.RefusalCode.NONE, text="ok",
-        plan=m.PlanPreview(feasible=True, reasons=[], values={"theta_f_rad": 0.4, "h_m": 0.05}),
+        plan=m.PlanPreview(
+            feasible=True, reasons=["descend: too steep"], incline_rad=0.52, pitch_m=0.2, steps=4,
+            ascend=m.AscendPreview(
+                feasible=True, reasons=[], speed_mps=0.05, normal_front_rad=0.18, normal_rear_rad=0.18,
+                pitch_up_exit_pitch_rad=0.47, h_m=0.05, pitch_down_front_rad=-0.89, pitch_down_rear_rad=-0.29,
+                switch_distance_m=0.54,
+            ),
+            descend=m.DescendPreview(  # refused: the values of its laws are None
+                feasible=False, reasons=["too steep"], speed_mps=-0.05, normal_front_rad=0.18,
+                normal_rear_rad=0.18, ready_rear_rad=None, ready_level_pitch_rad=None,
+                normal_entry_pitch_rad=None, critical_pitch_rad=None, pitch_down_pitch_rad=None,
+            ),
+        ),
     ),
-    m.Heartbeat: m.Heartbeat(operator_id="alice", seq=9, stamp_s=12.5),
+    m.Heartbeat: m.Heartbeat(operator_id="alice", session_id=SESSION, seq=9, stamp_s=12.5),
     m.ManualSetpoint: m.ManualSetpoint(
-        operator_id="alice", seq=1, deadman=True, speed_mps=0.1, yaw_rate_radps=0.0,
+        operator_id="alice", session_id=SESSION, seq=10, deadman=True, speed_mps=0.1, yaw_rate_radps=0.0,
         flipper_front_rate_radps=0.2, flipper_rear_rate_radps=-0.2,
     ),
 }
@@ -87,7 +108,7 @@ def test_commands_decode_to_their_own_class_through_the_union():
     for type_ in (m.SetStairs, m.Arm, m.ManualOverride):
         back = decode_command(encode(SAMPLES[type_]))
         assert type(back) is type_ and back == SAMPLES[type_]
-    start = m.Start(request_id="r-9", operator_id="bob")
+    start = m.Start(request_id="r-9", operator_id="bob", session_id=SESSION, seq=0)
     assert decode_command(encode(start)) == start
     assert msgspec.msgpack.decode(encode(SAMPLES[m.Arm]))["command"] == "arm"  # the tag is on the wire
 
@@ -96,7 +117,7 @@ def test_command_tags_are_the_names_in_COMMANDS():
     assert m.COMMANDS["arm"] is m.Arm and m.COMMANDS["set_stairs"] is m.SetStairs
     assert set(m.COMMANDS) == {
         "set_stairs", "arm", "start", "pause", "resume", "abort", "reset",
-        "take_control", "release_control", "manual_override",
+        "take_control", "release_control", "manual_override", "disarm",
     }
 
 
@@ -112,6 +133,7 @@ def test_heading_error_may_be_none_off_the_slope():
 
 def test_empty_ids_allowed_only_where_they_mean_none():
     assert decode(with_field(m.Telemetry, controller=""), m.Telemetry).controller == ""
+    assert decode(with_field(m.RobotState, controller="", stairs=None), m.RobotState).stairs is None
     assert decode(with_field(m.Ack, request_id="", code="malformed"), m.Ack).request_id == ""
 
 
@@ -206,6 +228,21 @@ def test_unknown_field_inside_a_nested_struct_is_refused():
     fields = fields_of(m.Ack)
     fields["plan"]["cost"] = 1.0
     assert "unknown field `cost`" in refused(raw(fields), m.Ack, "invalid")
+    fields = fields_of(m.Ack)
+    fields["plan"]["ascend"]["cost"] = 1.0
+    assert "unknown field `cost` - at `$.plan.ascend`" in refused(raw(fields), m.Ack, "invalid")
+
+
+def test_a_plan_preview_names_each_value_and_refuses_a_missing_one():
+    fields = fields_of(m.Ack)
+    del fields["plan"]["ascend"]["h_m"]  # a refused plan sends None, never leaves a value out
+    assert "missing required field `h_m` - at `$.plan.ascend`" in refused(raw(fields), m.Ack, "invalid")
+    fields = fields_of(m.Ack)
+    fields["plan"]["descend"]["critical_pitch_rad"] = "0.29"
+    assert "`$.plan.descend.critical_pitch_rad`" in refused(raw(fields), m.Ack, "invalid")
+    fields = fields_of(m.Ack)
+    fields["plan"]["ascend"] = None  # a direction not planned
+    assert decode(raw(fields), m.Ack).plan.ascend is None
 
 
 @pytest.mark.parametrize(("items", "got"), [([0.0, 9.8], 2), ([0.0, 0.0, 9.8, 1.0], 4)])
@@ -261,9 +298,7 @@ def _float_paths(value: object, path: str = "$", keys: tuple = ()):
         yield path, keys
     elif isinstance(value, dict):
         for k, item in value.items():
-            # PlanPreview.values is a free dict (keys in brackets); every other dict is a Struct
-            step = f"[{k!r}]" if path.endswith(".values") else f".{k}"
-            yield from _float_paths(item, path + step, (*keys, k))
+            yield from _float_paths(item, f"{path}.{k}", (*keys, k))  # every dict is a Struct
     elif isinstance(value, (list, tuple)):
         for i, item in enumerate(value):
             yield from _float_paths(item, f"{path}[{i}]", (*keys, i))
@@ -292,7 +327,7 @@ def test_every_float_field_is_covered():
     paths = {(c.values[0].__name__, c.values[1]) for c in NONFINITE_CASES}
     assert ("SensorFrame", "$.accel_mps2[2]") in paths
     assert ("Telemetry", "$.heading_error_rad") in paths and ("Telemetry", "$.link_age_s") in paths
-    assert ("Ack", "$.plan.values['h_m']") in paths
+    assert ("Ack", "$.plan.ascend.h_m") in paths and ("Ack", "$.plan.incline_rad") in paths
     assert len([p for t, p in paths if t == "Telemetry"]) == 12
 
 
@@ -320,10 +355,10 @@ def test_steps_passed_may_not_be_negative():
     assert "`$.steps_passed`" in refused(with_field(m.Telemetry, steps_passed=-1), m.Telemetry, "invalid")
 
 
-@pytest.mark.parametrize("schema", [0, 2, 99])
+@pytest.mark.parametrize("schema", [0, 1, 3, 99])  # 1: before the typed preview, session ids and command seqs
 def test_another_schema_version_is_refused(schema):
     text = refused(with_field(m.SensorFrame, schema=schema), m.SensorFrame, "version")
-    assert f"schema version {schema} is not supported; this build speaks version 1" in text
+    assert f"schema version {schema} is not supported; this build speaks version {m.SCHEMA_VERSION}" in text
 
 
 def test_schema_of_the_wrong_type_is_refused():
@@ -364,3 +399,16 @@ def test_error_text_stays_one_short_line_whatever_the_payload_holds():
     text = refused(with_field(m.Heartbeat, **{"evil\nfield" * 100: 1}), m.Heartbeat, "invalid")
     assert len(text) <= m.WireError.MAX_TEXT
     assert "evil\\nfield" in text
+
+
+def test_version_2_fields_round_trip_and_keep_their_rules():
+    arm = m.Arm(request_id="r-9", operator_id="alice", session_id=SESSION, seq=3, direction=None, mode=m.ArmMode.RETREAT)
+    assert decode_command(encode(arm)) == arm
+    assert decode(raw({k: v for k, v in fields_of(m.Arm).items() if k != "mode"}), m.Arm).mode is m.ArmMode.START
+    tel = msgspec.structs.replace(SAMPLES[m.Telemetry], pause_reason=m.PauseReason.SENSOR_GAP,
+                                  recovery=[m.ArmMode.CONTINUE, m.ArmMode.RETREAT], hint="arm continue or retreat")
+    assert decode(encode(tel), m.Telemetry) == tel
+    assert "`$.hint`" in refused(with_field(m.Telemetry, hint="x" * 201), m.Telemetry, "invalid")
+    assert "allowed" in refused(with_field(m.Arm, mode="onward"), m.Arm, "invalid")
+    ev = msgspec.structs.replace(SAMPLES[m.Event], kind=m.EventKind.PAUSE, code="sensor_gap")
+    assert decode(encode(ev), m.Event) == ev

@@ -112,7 +112,7 @@ def test_kenaf_is_converted_to_si_once():
     assert p.encoders.track_slip == pytest.approx(0.02, rel=1e-12)  # 2 %
     assert p.supervisor.stale_imu_periods == 3 and isinstance(p.supervisor.stale_imu_periods, int)
     h = [m.h for m in p.controller.free_fall_margin]
-    assert h == pytest.approx([0.050, 0.080], rel=1e-12)
+    assert h == pytest.approx([0.050, 0.080, 0.030], rel=1e-12)  # §6.2's two points, its line at 20°
 
 
 def test_paper_stairs_are_in_si():
@@ -121,6 +121,22 @@ def test_paper_stairs_are_in_si():
     assert s.pitch == pytest.approx(0.2, rel=1e-12)
     assert s.steps == 4 and isinstance(s.steps, int)
     assert s.riser == "vertical"
+
+
+def test_field_range_is_the_spec_in_file_units_and_what_the_stairs_check_refuses():
+    # StairProfile declares pitch 10-3000 mm and steps 1-200 (its field specs)
+    assert profiles.field_range(profiles.StairProfile, "pitch") == (10, 3000)
+    assert profiles.field_range(profiles.StairProfile, "steps") == (1, 200)
+    assert profiles.field_range(profiles.Geometry, "l_f") == (1, 2000)
+    # the ends are what stairs_from_values (the agent's SetStairs check) allows and refuses
+    assert stairs_from_values(30, 10, 1).pitch == pytest.approx(0.010)
+    assert stairs_from_values(30, 3000, 200).steps == 200
+    for pitch_mm, steps in ((9.9, 4), (3000.1, 4), (200, 0), (200, 201)):
+        with pytest.raises(ProfileError):
+            stairs_from_values(30, pitch_mm, steps)
+    for cls, name in ((profiles.StairProfile, "riser"), (profiles.StairProfile, "nope")):
+        with pytest.raises(KeyError, match=name):
+            profiles.field_range(cls, name)
 
 
 def test_profiles_are_frozen():
@@ -142,7 +158,8 @@ def test_profiles_are_frozen():
         (45.0, 80.0),  # §6.2 point
         (37.5, 65.0),  # half way: linear
         (33.0, 56.0),  # a fifth of the way
-        (10.0, 50.0),  # below the first point: clamped
+        (25.0, 40.0),  # between the 20° point (the paper's line extended) and 30°
+        (10.0, 30.0),  # below the lowest point: clamped
         (60.0, 80.0),  # above the last point: clamped
     ],
 )

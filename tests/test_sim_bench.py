@@ -43,7 +43,7 @@ def test_bench_lockstep_times_a_mission_of_at_least_a_minute():
     assert rtf > 1.0 and result["rtf_runs"] == [rtf]
     # the per-tick cost is the same figure seen from the other side: 1 / (rtf x 200 Hz)
     assert abs(result["us_per_tick"] - 1e6 / (rtf * 200.0)) < 0.01 * result["us_per_tick"]
-    assert result["meets_target"] == (rtf >= 20.0)
+    assert result["target_rtf"] == 50.0 and result["meets_target"] == (rtf >= 50.0)  # issue 15
 
 
 def test_bench_lockstep_refuses_a_mission_shorter_than_the_duration():

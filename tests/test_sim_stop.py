@@ -19,6 +19,7 @@ from robot_agent.drivers.sim.node import run_node
 from shared import keys
 from shared.messages import ActuatorCommand
 from shared.profiles import load_robot, load_stairs
+from shared.security.hwlink import ActuatorSigner
 from shared.wire import encode
 
 ROBOT = load_robot("kenaf")
@@ -89,21 +90,32 @@ def test_the_driver_node_applies_a_stop_when_it_arrives(zenoh_pair):
     node = threading.Thread(target=lambda: report.append(run_node(robot_session, sim, "stopper", first, stop)),
                             daemon=True)
     node.start()
+    # as the agent: a pairing token, and every command signed with its key, seq rising
+    signer = ActuatorSigner("stopper")
+    token = agent_session.liveliness().declare_token(signer.token_key)
     pub = agent_session.declare_publisher(keys.actuators("stopper"))
+    seq = 0
+
+    def put(cmd: ActuatorCommand) -> None:
+        payload = encode(cmd)
+        pub.put(payload, attachment=signer.sign(payload))
+
     try:
         deadline = time.monotonic() + 10.0
         while sim.truth().belt_speed_mps < 0.04 and time.monotonic() < deadline:  # an agent driving at 200 Hz
-            pub.put(encode(drive(0.05)))
+            seq += 1
+            put(drive(0.05, seq))
             time.sleep(0.005)
         assert sim.truth().belt_speed_mps >= 0.04
         sent = time.perf_counter()
-        pub.put(encode(drive(0.0)))
+        put(drive(0.0, seq + 1))
         deadline = time.monotonic() + 2.0
         while not applied and time.monotonic() < deadline:
             time.sleep(0.0005)
     finally:
         stop.set()
         node.join(5.0)
+        token.undeclare()
     assert applied, "the stop was not applied on arrival"
     at, at_s = applied[0]
     assert 0.0 <= at_s < sim.dt

@@ -17,7 +17,13 @@ shows in both:
   (robot_agent.bench.missions);
 * ``latency`` — abort from the client's call to the stop command at a stand-in
   driver through a real agent, beside zenoh's bare two-hop round trip
-  (robot_agent.bench.latency);
+  (robot_agent.bench.latency); ``--ros2`` through ``driver ros2``,
+  ``--via-router`` through a TLS router with access control, as deployed;
+* ``envelope`` — plan vs physics over a grid of stairs: JSON, a PNG heat map per
+  direction and a table (robot_agent.bench.envelope);
+* ``recovery`` — abort at seeded times over every moving phase of the paper's
+  conditions, then continue or retreat as an operator would: successes per
+  condition (robot_agent.bench.recovery);
 * ``estimation`` — the estimator and core per frame with jittered stamps beside
   exact ones, and import costs (robot_agent.bench.estimation).
 
@@ -73,6 +79,13 @@ def _latency_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stairs", default="paper-30-200", help="the stairs the client sets (default paper-30-200)")
     p.add_argument("--set-stairs-aborts", type=int, default=50, metavar="N",
                    help="aborts sent while the agent plans a set_stairs, at rest (default 50; 0: none)")
+    p.add_argument("--ros2", action="store_true",
+                   help="through `stairpilot driver ros2` to a stand-in ROS 2 robot, timed at both ends (the "
+                        "agent's command and the robot's zero Twist)")
+    p.add_argument("--via-router", action="store_true",
+                   help="as deployed: the operator reaches the agent through a `stairpilot router` with TLS, mTLS "
+                        "and access control (a key set made in a temporary directory); the driver stays on the "
+                        "robot's loopback")
 
 
 def _estimation_flags(p: argparse.ArgumentParser) -> None:
@@ -82,6 +95,23 @@ def _estimation_flags(p: argparse.ArgumentParser) -> None:
 
 def _missions_flags(p: argparse.ArgumentParser) -> None:
     from robot_agent.bench.missions import add_flags
+
+    add_flags(p)
+
+
+def _recovery_flags(p: argparse.ArgumentParser) -> None:
+    from robot_agent.bench.missions import DEFAULT_SEEDS
+
+    p.add_argument("--seeds", default=DEFAULT_SEEDS, metavar="LIST",
+                   help=f"seeds of every condition, e.g. 0-19, 3 or 0,2,5-7 (default {DEFAULT_SEEDS})")
+    p.add_argument("--conditions", default="all", metavar="STAIRS[:DIRECTION],...",
+                   help="the conditions of the sweep (default all: every paper condition, both ways)")
+    p.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
+                   help="sensor noise preset (default: default)")
+
+
+def _envelope_flags(p: argparse.ArgumentParser) -> None:
+    from robot_agent.bench.envelope import add_flags
 
     add_flags(p)
 
@@ -124,6 +154,43 @@ def bench_estimation(args: argparse.Namespace) -> dict[str, Any]:
     return run_estimation(robot=args.robot, seed=0, noise=args.noise)
 
 
+def parse_conditions(text: str) -> list[tuple[str, Any]]:
+    """'all' or 'paper-30-200:ascend,paper-45-200' -> [(stairs, Direction)] (no direction: both)."""
+    from robot_agent.bench.missions import PAPER_CONDITIONS
+    from shared.messages import Direction
+
+    if text.strip() == "all":
+        return [(name, d) for name in PAPER_CONDITIONS for d in Direction]
+    out = []
+    for part in text.split(","):
+        name, _, direction = part.strip().partition(":")
+        try:
+            ways = [Direction(direction)] if direction else list(Direction)
+        except ValueError:
+            raise UserError(f"--conditions {text!r}: {direction!r} is not ascend or descend") from None
+        if not name:
+            raise UserError(f"--conditions {text!r}: expected STAIRS[:DIRECTION],... or all")
+        out.extend((name, d) for d in ways)
+    return out
+
+
+def bench_recovery(args: argparse.Namespace) -> dict[str, Any]:
+    """Abort anywhere on the flight, then continue or retreat (robot_agent.bench.recovery)."""
+    from robot_agent.bench.missions import parse_seeds
+    from robot_agent.bench.recovery import run as run_recovery
+    from shared.profiles import load_robot
+
+    return run_recovery(load_robot(args.robot), parse_conditions(args.conditions), parse_seeds(args.seeds),
+                        noise=args.noise)
+
+
+def bench_envelope(args: argparse.Namespace) -> dict[str, Any]:
+    """Plan vs physics over a grid of stairs (robot_agent.bench.envelope)."""
+    from robot_agent.bench.envelope import bench_envelope as run_envelope
+
+    return run_envelope(args)
+
+
 TARGETS: dict[str, Target] = {
     "sim": Target(bench_sim, _sim_flags, "the simulator's real-time factor beside its bare-physics floor"),
     "estimation": Target(bench_estimation, _estimation_flags,
@@ -134,6 +201,10 @@ TARGETS: dict[str, Target] = {
                        "the acceptance sweep (paper stairs x directions x seeds) on every core or a Dask cluster"),
     "lockstep": Target(bench_lockstep, _lockstep_flags,
                        "a long lockstep mission's real-time factor beside core replay + bare physics"),
+    "envelope": Target(bench_envelope, _envelope_flags,
+                       "plan vs physics over a grid of stairs: JSON, a PNG heat map per direction, a table"),
+    "recovery": Target(bench_recovery, _recovery_flags,
+                       "abort anywhere on the paper's flights, then continue or retreat: successes per condition"),
 }
 
 
@@ -159,9 +230,15 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration {duration} is not allowed; expected a time > 0 s")
     result = TARGETS[args.target].run(args)
+    text = result.pop("text", None)  # a target's own table, printed instead of key: value lines
     if args.json:
         print(json.dumps(result))
+    elif text is not None:
+        print(text)
     else:
+        for line in result.get("table", ()):  # a target with a table prints it first
+            print(line)
         for key, value in result.items():
-            print(f"{key}: {value}")
+            if key != "table":
+                print(f"{key}: {value}")
     return 0

@@ -31,6 +31,21 @@ Aborts during set_stairs (``--set-stairs-aborts``): at rest, a set_stairs is sen
 planning the stairs (10-50 ms); timed to the abort's Ack and to the arrival of
 its hold event. ``overlapped`` counts the trials where the set_stairs was then
 refused because the abort won (the abort was acted on before the planning ended).
+
+With ``--ros2`` the robot is a ROS 2 one: a ``stairpilot driver ros2`` child
+between the agent and a stand-in ROS 2 robot in this process
+(:mod:`robot_agent.bench.ros2_standin`). Each abort is then timed at both ends
+in the same trial: the agent's stop command arriving on ``hw/actuators`` (the
+direct path, as without ``--ros2``; there is no stand-in driver child then) and
+the zero Twist arriving on the robot's ``cmd_vel`` (through the driver).
+
+``--via-router``: as deployed (docs/zenoh.md, "Deployed"). A key set is made in a
+temporary directory (``stairpilot keys init``: the robot, operator ``bench``, the
+router on a free TLS port of 127.0.0.1), a ``stairpilot router`` child serves it
+(TLS, mTLS, default-deny access control), the agent runs from the robot's
+generated config (a peer: to the router over TLS, to the stand-in driver on
+loopback) and the operator's client is a client of the router from ``bench.json5``.
+The driver and the echo stay on the robot's loopback.
 """
 
 from __future__ import annotations
@@ -70,6 +85,10 @@ def _quantiles(values: list[float]) -> dict[str, float]:
 
     return {"p50_ms": round(q(0.5) * 1e3, 3), "p99_ms": round(q(0.99) * 1e3, 3),
             "max_ms": round(s[-1] * 1e3, 3), "mean_ms": round(statistics.fmean(s) * 1e3, 3), "n": len(s)}
+
+
+ARM_RETRY_S = 3.0  # how long a trial retries an arm refused for the level calibration (its window is 2 s)
+IMU_LSB_MPS2 = 0.0006  # one count of a ±2 g, 16-bit accelerometer (MPU-9250 class)
 
 
 class StandInDriver:
@@ -133,8 +152,11 @@ class StandInDriver:
                 self._tracks[0] += self._speeds[0] * period
                 self._tracks[1] += self._speeds[1] * period
                 left, right = self._tracks
-            self._pub.put(encode(SensorFrame(seq=k, stamp_s=time.monotonic(), accel_mps2=(0.0, 0.0, 9.80665),
-                                             gyro_radps=(0.0, 0.0, 0.0), track_left_m=left, track_right_m=right,
+            # a level robot's IMU, with a real sensor's least-significant-bit flicker: a frozen,
+            # bit-identical reading while the tracks move is what the agent holds for (imu_stuck)
+            lsb = IMU_LSB_MPS2 * ((k * 7) % 3 - 1)
+            self._pub.put(encode(SensorFrame(seq=k, stamp_s=time.monotonic(), accel_mps2=(lsb, 0.0, 9.80665 - lsb),
+                                             gyro_radps=(0.0, 0.0, lsb * 1e-3), track_left_m=left, track_right_m=right,
                                              flipper_front_rad=front, flipper_rear_rad=rear)))
             self._stop.wait(max(0.0, start + k * period - time.monotonic()))
 
@@ -295,22 +317,42 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
     robot, stairs = load_robot(args.robot), load_stairs(args.stairs)
     port, robot_id = free_port(), f"bench-{os.getpid()}"
     qos = getattr(args, "actuator_qos", "drop")
+    ros2 = getattr(args, "ros2", False)
+    via_router = bool(getattr(args, "via_router", False))
     zenoh_flags = ["--zenoh-port", str(port)]
     with ExitStack() as stack:
         session = stack.enter_context(open_session(make_config(listen_port=port)))
+        operator_session = session
+        if via_router:
+            zenoh_flags, operator_session = _deploy_router(stack, robot_id, port)
         echo = stack.enter_context(ChildProcess(
             [sys.executable, "-m", "robot_agent.bench.latency", "echo", str(port), f"bench/{robot_id}"], name="echo"))
         agent = stack.enter_context(ChildProcess(stairpilot_argv(
             "agent", "--robot", args.robot, "--robot-id", robot_id, "--actuator-qos", qos, *zenoh_flags), name="agent"))
-        driver = DriverWatch(session, robot_id)
-        stack.callback(driver.close)
-        standin = stack.enter_context(ChildProcess(
-            [sys.executable, "-m", "robot_agent.bench.latency", "standin", str(port), robot_id], name="standin"))
         echo.wait_for_line("echo ready", READY_TIMEOUT_S)
         agent.wait_for_line("ready", READY_TIMEOUT_S)
-        standin.wait_for_line("stand-in ready", READY_TIMEOUT_S)
-        client = stack.enter_context(StairpilotClient(session, robot_id, "bench"))
-        wait_for_link(session, client, robot_id)
+        if ros2:  # the agent -> driver ros2 -> a ROS 2 robot; both ends watched here
+            from robot_agent.bench.ros2_standin import ActuatorWatch, StandInRosRobot
+            from robot_agent.drivers.ros2.mapping import require_mapping
+
+            require_mapping(robot)
+            bridge = stack.enter_context(ChildProcess(stairpilot_argv(
+                "driver", "ros2", "--robot", args.robot, "--robot-id", robot_id, *zenoh_flags), name="driver"))
+            bridge.wait_for_line("ready", READY_TIMEOUT_S)
+            ros_robot = StandInRosRobot(session, robot).start()
+            stack.callback(ros_robot.close)
+            driver: Any = ActuatorWatch(session, robot_id)
+            ends = [driver, ros_robot]
+        else:  # the stand-in driver in a process of its own, as on a robot
+            driver = DriverWatch(session, robot_id)
+            standin = stack.enter_context(ChildProcess(
+                [sys.executable, "-m", "robot_agent.bench.latency", "standin", str(port), robot_id, args.robot],
+                name="standin"))
+            standin.wait_for_line("stand-in ready", READY_TIMEOUT_S)
+            ends = [driver]
+        stack.callback(driver.close)
+        client = stack.enter_context(StairpilotClient(operator_session, robot_id, "bench"))
+        wait_for_link(operator_session, client, robot_id)
         wait_for_subscriber(session, f"bench/{robot_id}/ping", 5.0)
         pacer = HeartbeatPacer()
 
@@ -330,25 +372,37 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         stack.callback(pings.close)
         pings.run(PING_WARMUP, keep=False)
         stops: list[float] = []
+        ros_stops: list[float] = []
         acks: list[float] = []
         failed: list[str] = []
         for i in range(aborts):
             pings.run(PINGS_PER_TRIAL)
             beat()
-            steps = ([client.reset] if i else []) + [lambda: client.arm(Direction.ASCEND), client.start]
-            results = [step() for step in steps]
+            results = [client.reset()] if i else []
+            # the level calibration needs LEVEL_WINDOW_S of still frames after the last trial's drive:
+            # arm again until it does (bounded), as an operator at the console would
+            armed = client.arm(Direction.ASCEND)
+            deadline = time.monotonic() + ARM_RETRY_S
+            while not armed.accepted and "level calibration" in armed.describe() and time.monotonic() < deadline:
+                _wait(lambda: False, 0.1, beat)
+                armed = client.arm(Direction.ASCEND)
+            results += [armed, client.start()]
             bad = [r.describe() for r in results if not r.accepted]
-            if bad or not _wait(lambda: driver.moving, TRIAL_TIMEOUT_S, beat):
+            if bad or not _wait(lambda: all(e.moving for e in ends), TRIAL_TIMEOUT_S, beat):
                 failed.append("; ".join(bad) or "the tracks were never commanded to move")
                 client.abort()
                 continue
             t0 = time.perf_counter()
-            driver.watch_stop(t0)
+            for end in ends:
+                end.watch_stop(t0)
             result = client.abort()
-            if not result.accepted or not _wait(lambda: driver.stopped_at is not None, TRIAL_TIMEOUT_S, beat):
+            if not result.accepted or not _wait(lambda: all(e.stopped_at is not None for e in ends),
+                                                TRIAL_TIMEOUT_S, beat):
                 failed.append(result.describe() if not result.accepted else "no stop command arrived")
                 continue
             stops.append(driver.stopped_at - t0)  # type: ignore[operator]
+            if ros2:
+                ros_stops.append(ends[1].stopped_at - t0)
             acks.append(result.elapsed_s)
         during = _aborts_during_set_stairs(session, client, robot_id, stairs, getattr(args, "set_stairs_aborts", 0),
                                            beat, pings)
@@ -359,6 +413,14 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
     two_hop = _quantiles(pings.round_trips)
     query_hop = _quantiles(pings.query_round_trips)
     ratio = stop_q["p99_ms"] / two_hop["p99_ms"]
+    ros2_figures: dict[str, Any] = {}
+    if ros2:
+        twist_q = _quantiles(ros_stops)
+        ros2_figures = {
+            "abort_to_twist": twist_q,  # the zero Twist at the ROS 2 robot, through `driver ros2`
+            "ros2_p99_over_direct": round(twist_q["p99_ms"] / stop_q["p99_ms"], 2),
+            "ros2_p50_extra_ms": round(twist_q["p50_ms"] - stop_q["p50_ms"], 3),
+        }
     return {
         "target": "latency",
         "robot": robot.name,
@@ -367,8 +429,11 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         "failed": len(failed),
         "failures": failed[:5],
         "actuator_qos": qos,
+        "ros2": ros2,
+        "via_router": via_router,  # the operator through a TLS router with access control
         "control_rate_hz": robot.supervisor.control_rate,
         "abort_to_actuator": stop_q,
+        **ros2_figures,
         "abort_ack_round_trip": _quantiles(acks),
         "zenoh_two_hop_round_trip": two_hop,  # the floor: two hops (put, put) with nothing in between
         "abort_p99_over_two_hop_p99": round(ratio, 2),
@@ -432,6 +497,43 @@ def _aborts_during_set_stairs(session: Any, client: Any, robot_id: str, stairs: 
             "meets_target": ack_q["p99_ms"] <= DURING_SET_STAIRS_TARGET_S * 1e3}
 
 
+def _deploy_router(stack: ExitStack, robot_id: str, local_port: int) -> tuple[list[str], Any]:
+    """--via-router: a key set in a temporary directory, a router child serving it, and the
+    operator's session from it. Returns (the agent's zenoh flags, the operator's session)."""
+    import tempfile
+    from pathlib import Path
+
+    from shared.cli import main as cli_main
+    from shared.errors import UserError
+    from shared.proc import ChildProcess, free_port, stairpilot_argv
+    from shared.zenoh_config import load_config_file, open_session
+
+    directory = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="stairpilot-bench-"))) / "keys"
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    with open(os.devnull, "w") as quiet, _redirect_stdout(quiet), _redirect_stderr(quiet):
+        status = cli_main(["keys", "init", str(directory), "--robot", robot_id, "--operator", "bench",
+                           "--router-endpoint", endpoint, "--robot-local-port", str(local_port)])
+    if status != 0:
+        raise UserError("bench latency --via-router: keys init failed")
+    router = stack.enter_context(ChildProcess(
+        stairpilot_argv("router", "--zenoh-config", str(directory / "router.json5")), name="router"))
+    router.wait_for_line("router: ready", READY_TIMEOUT_S)
+    operator = stack.enter_context(open_session(load_config_file(directory / "bench.json5")))
+    return ["--zenoh-config", str(directory / f"{robot_id}.json5")], operator
+
+
+def _redirect_stdout(stream: Any) -> Any:
+    import contextlib
+
+    return contextlib.redirect_stdout(stream)
+
+
+def _redirect_stderr(stream: Any) -> Any:
+    import contextlib
+
+    return contextlib.redirect_stderr(stream)
+
+
 def echo_main(port: int, key: str) -> int:
     """The ping-pong partner: every payload on ``key``/ping is put back on ``key``/pong, from
     the subscriber callback itself (as zenoh's own z_pong does: the least work per trip)."""
@@ -457,7 +559,7 @@ def echo_main(port: int, key: str) -> int:
     return 0
 
 
-def stand_in_main(port: int, robot_id: str) -> int:
+def stand_in_main(port: int, robot_id: str, robot: str = "kenaf") -> int:
     """The stand-in driver as a process of its own (live tests run it at real-time priority)."""
     from shared.profiles import load_robot
     from shared.zenoh_config import make_config, open_session
@@ -465,18 +567,19 @@ def stand_in_main(port: int, robot_id: str) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     with open_session(make_config(connect_ports=[port])) as session:
-        driver = StandInDriver(session, load_robot("kenaf"), robot_id, report=True).start()
+        driver = StandInDriver(session, load_robot(robot), robot_id, report=True).start()
         print("stand-in ready", file=sys.stderr, flush=True)
         stop.wait()
         driver.close()
     return 0
 
 
-USAGE = "usage: python -m robot_agent.bench.latency echo PORT KEY | standin PORT ROBOT_ID"
+USAGE = "usage: python -m robot_agent.bench.latency echo PORT KEY | standin PORT ROBOT_ID [ROBOT]"
 
 if __name__ == "__main__":  # the bench's helper children
-    if len(sys.argv) == 4 and sys.argv[1] in ("echo", "standin"):
-        main = echo_main if sys.argv[1] == "echo" else stand_in_main
-        sys.exit(main(int(sys.argv[2]), sys.argv[3]))
+    if len(sys.argv) == 4 and sys.argv[1] == "echo":
+        sys.exit(echo_main(int(sys.argv[2]), sys.argv[3]))
+    if len(sys.argv) in (4, 5) and sys.argv[1] == "standin":
+        sys.exit(stand_in_main(int(sys.argv[2]), *sys.argv[3:]))
     print(USAGE, file=sys.stderr)
     sys.exit(2)

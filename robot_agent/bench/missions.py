@@ -1,4 +1,5 @@
-"""``stairpilot bench missions``: the acceptance sweep, as a campaign (robot_agent.bench.campaign).
+"""``stairpilot bench missions``: the acceptance sweep, as a campaign (robot_agent.bench.pool
+over robot_agent.bench.campaign.mission_summary).
 
 The paper's three stair conditions x ascend/descend x ``--seeds``, one lockstep
 mission each, run on ``--jobs`` worker processes (default: every core) or on a
@@ -18,9 +19,11 @@ import statistics
 import time
 from typing import Any
 
+from robot_agent.bench.pool import add_pool_flags
 from shared.errors import UserError
 
 PAPER_CONDITIONS = ("paper-30-200", "paper-30-300", "paper-45-200")  # the paper's §6.2 stairs, n = 4
+DEFAULT_SEEDS = "0-19"
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -39,17 +42,13 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def add_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seeds", default="0-19", metavar="LIST",
+    p.add_argument("--seeds", default=DEFAULT_SEEDS, metavar="LIST",
                    help="seeds of every condition, e.g. 0-19, 3 or 0,2,5-7 (default 0-19: 120 missions)")
     p.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
                    help="sensor noise preset and start-heading spread (default: default)")
     p.add_argument("--no-shock-mitigation", action="store_true",
                    help="keep eq. (5) through the pitch-down phases (the paper's baseline)")
-    p.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="worker processes on this machine (default: its cores; 1: in this process)")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                   help="run each mission as a task on this Dask distributed scheduler instead of local "
-                        "processes (its workers need stairpilot installed)")
+    add_pool_flags(p)
     p.add_argument("--per-mission", action="store_true",
                    help="add every mission's own result (in table order) to the output")
 
@@ -60,25 +59,27 @@ def _stats(values: list[float]) -> dict[str, float]:
 
 def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
     """The acceptance sweep: every paper condition x both directions x the seeds, in lockstep."""
-    from robot_agent.bench.campaign import auto_progress, default_jobs, mission_tasks, run_campaign, run_mission_task
+    from robot_agent.bench.campaign import mission_summary
+    from robot_agent.bench.pool import executor_text, parse_jobs, parse_scheduler, run_all, scaling_floor
+    from robot_agent.mission.lockstep import MissionConfig
+    from shared.messages import Direction
     from shared.profiles import load_robot, load_stairs
 
     robot = load_robot(args.robot)
     seeds = parse_seeds(args.seeds)
-    jobs = args.jobs
-    if jobs is not None and jobs < 1:
-        raise UserError(f"--jobs {jobs} is not allowed; expected a whole number ≥ 1")
+    jobs = parse_jobs(args.jobs)
+    scheduler = parse_scheduler(args.scheduler)
     mitigation = not args.no_shock_mitigation
-    tasks = mission_tasks(robot, [load_stairs(n) for n in PAPER_CONDITIONS], seeds, noise=args.noise,
-                          shock_mitigation=mitigation)
-    workers = 0 if args.scheduler else min(default_jobs() if jobs is None else jobs, len(tasks))
+    groups = [(name, direction) for name in PAPER_CONDITIONS for direction in Direction]
+    configs = [MissionConfig(robot, load_stairs(name), direction, seed=seed, noise=args.noise,
+                             shock_mitigation=mitigation)
+               for name, direction in groups for seed in seeds]
+    executor, workers = executor_text(jobs, len(configs), scheduler)
     wall0 = time.perf_counter()
-    try:
-        rows = run_campaign(run_mission_task, tasks, jobs=jobs, scheduler=args.scheduler,
-                            progress=auto_progress("bench missions"))
-    except OSError as exc:  # e.g. no scheduler at that address
-        raise UserError(f"--scheduler {args.scheduler}: {exc}") from None
+    summaries = run_all(mission_summary, configs, jobs, label="bench missions", scheduler=scheduler)
     wall = time.perf_counter() - wall0
+    rows = [{"stairs": cfg.stairs.name, "direction": cfg.direction.value, "seed": cfg.seed, **summary}
+            for cfg, summary in zip(configs, summaries)]
     conditions: list[dict[str, Any]] = []
     not_completed: list[dict[str, Any]] = []
     per = len(seeds)
@@ -88,6 +89,7 @@ def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
             if r["outcome"] != "completed" or r["failures"]:
                 not_completed.append({"stairs": r["stairs"], "direction": r["direction"], "seed": r["seed"],
                                       "outcome": r["outcome"], "reason": r["reason"]})
+        clearances = [r["clearance_mm"] for r in group if r["clearance_mm"] is not None]
         conditions.append({
             "stairs": group[0]["stairs"], "direction": group[0]["direction"], "missions": len(group),
             "completed": sum(1 for r in group if r["outcome"] == "completed" and not r["failures"]),
@@ -95,11 +97,9 @@ def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
             "peak_accel_g": _stats([r["peak_accel_g"] for r in group]),
             "max_free_fall_mm": _stats([r["max_free_fall_mm"] for r in group]),
             "duration_s": _stats([r["duration_s"] for r in group]),
-            "clearance_mm_min": min(r["clearance_mm"] for r in group),  # truth: outline past the last edge
+            "clearance_mm_min": min(clearances) if clearances else None,  # truth: outline past the last edge
         })
     rtfs = [r["realtime_factor"] for r in rows]
-    serial = sum(r["wall_s"] for r in rows)  # the missions' own times: one core's worth
-    ideal = serial / workers if workers else None
     out: dict[str, Any] = {
         "target": "missions",
         "robot": robot.name,
@@ -114,12 +114,10 @@ def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
         "cpu_realtime_factor_median": round(statistics.median(r["cpu_realtime_factor"] for r in rows), 1),
         "realtime_factor_min": round(min(rtfs), 1),
         "wall_s": round(wall, 1),
-        "executor": f"dask {args.scheduler}" if args.scheduler else ("this process" if workers <= 1
-                                                                      else f"{workers} processes"),
-        "workers": workers or None,
-        "missions_serial_s": round(serial, 1),  # floor: the missions' own times added up ...
-        "ideal_wall_s": round(ideal, 1) if ideal is not None else None,  # ... over the workers
-        "parallel_efficiency": round(ideal / wall, 3) if ideal is not None and wall > 0 else None,
+        "executor": executor,
+        "jobs": None if scheduler else jobs,
+        # the floor: the missions' own times added up over the workers (perfect scaling)
+        **scaling_floor([r["wall_s"] for r in rows], workers, wall),
     }
     if args.per_mission:
         out["per_mission"] = rows

@@ -4,6 +4,9 @@ thresholds and reference angles (all SI)?
 ``plan(robot, stairs, direction)`` is pure. A refused plan lists every reason
 it found, each a sentence with the figures; a feasible plan carries what the
 stair FSM needs (robot_agent.laws.phase_refs reads it). Derivations: docs/laws.md.
+
+The wire's typed preview is built here too: :func:`merged_preview` of both
+directions' plans (the SetStairs Ack's), :meth:`Plan.preview` of one.
 """
 
 from __future__ import annotations
@@ -15,9 +18,9 @@ from typing import Callable
 from robot_agent.laws import ascend as asc
 from robot_agent.laws import descend as dsc
 from robot_agent.laws.common import pitch_up_front_angle, pitch_up_rear_angle
-from shared.messages import Direction, PlanPreview
+from shared.messages import AscendPreview, DescendPreview, Direction, PlanPreview
 from shared.profiles import RobotProfile, StairProfile
-from shared.robot_geometry import cog_offsets, taper_angles
+from shared.robot_geometry import cog_offsets, longest_pitch, taper_angles
 
 _FIXED_POINT_ITERATIONS = 8  # the CoG moves with the flipper it sets; converges to 1e-9 rad in ~4
 
@@ -89,39 +92,66 @@ class Plan:
         return self.delta_r
 
     def preview(self) -> PlanPreview:
-        """The plan as the wire's PlanPreview: values in SI, names ending in their unit."""
-        values: dict[str, float] = {
-            "incline_rad": self.incline,
-            "pitch_m": self.pitch,
-            "steps": float(self.steps),
-            "speed_mps": self.speed,
-            "delta_f_rad": self.delta_f,
-            "delta_r_rad": self.delta_r,
-            "normal_front_rad": self.normal_front,
-            "normal_rear_rad": self.normal_rear,
-            "c_l_m": self.c_l,
-            "c_h_m": self.c_h,
-        }
-        for part in (self.ascend, self.descend):
-            if part is not None:
-                for name, unit in _UNITS[type(part)].items():
-                    v = getattr(part, name)
-                    if v is not None:
-                        values[f"{name}_{unit}" if unit else name] = float(v)
-        return PlanPreview(feasible=self.feasible, reasons=list(self.reasons), values=values)
+        """This plan alone as the wire's PlanPreview (the other direction None; its reasons
+        as they are): the console's local preview and ``stairpilot plan --json``."""
+        up = self.direction is Direction.ASCEND
+        return PlanPreview(
+            feasible=self.feasible, reasons=list(self.reasons), incline_rad=self.incline, pitch_m=self.pitch,
+            steps=self.steps, ascend=ascend_preview(self) if up else None,
+            descend=None if up else descend_preview(self),
+        )
 
 
-_UNITS: dict[type, dict[str, str]] = {
-    AscendPlan: {
-        "h": "m", "pitch_up_exit_pitch": "rad", "edge_offset": "m", "pitch_down_front": "rad",
-        "fall_pitch": "rad", "pitch_down_rear": "rad", "cog_over_edge_travel": "m",
-        "normal_entry_offset": "m", "switch_lead": "m", "switch_distance": "m", "front_swing_time": "s",
-    },
-    DescendPlan: {
-        "ready_rear": "rad", "ready_pitch": "rad", "ready_level_pitch": "rad", "normal_entry_front": "rad",
-        "normal_entry_pitch": "rad", "critical_pitch": "rad", "pitch_down_pitch": "rad", "k_p": "", "k_i": "",
-    },
-}
+def ascend_preview(p: Plan) -> AscendPreview:
+    """An ascend plan as the preview's ascend part: SI, None where a refused plan has no value."""
+    if p.direction is not Direction.ASCEND:
+        raise ValueError(f"ascend_preview of a {p.direction.value} plan")
+    a = p.ascend
+    return AscendPreview(
+        feasible=p.feasible, reasons=list(p.reasons), speed_mps=p.speed,
+        normal_front_rad=p.normal_front, normal_rear_rad=p.normal_rear,
+        pitch_up_exit_pitch_rad=None if a is None else a.pitch_up_exit_pitch,
+        h_m=None if a is None else a.h,
+        pitch_down_front_rad=None if a is None else a.pitch_down_front,
+        pitch_down_rear_rad=None if a is None else a.pitch_down_rear,
+        switch_distance_m=None if a is None else a.switch_distance,
+    )
+
+
+def descend_preview(p: Plan) -> DescendPreview:
+    """A descend plan as the preview's descend part: SI, None where a refused plan has no value."""
+    if p.direction is not Direction.DESCEND:
+        raise ValueError(f"descend_preview of an {p.direction.value} plan")
+    d = p.descend
+    return DescendPreview(
+        feasible=p.feasible, reasons=list(p.reasons), speed_mps=p.speed,
+        normal_front_rad=p.normal_front, normal_rear_rad=p.normal_rear,
+        ready_rear_rad=None if d is None else d.ready_rear,
+        ready_level_pitch_rad=None if d is None else d.ready_level_pitch,
+        normal_entry_pitch_rad=None if d is None else d.normal_entry_pitch,
+        critical_pitch_rad=None if d is None else d.critical_pitch,
+        pitch_down_pitch_rad=None if d is None else d.pitch_down_pitch,
+    )
+
+
+def merged_preview(ascend: Plan, descend: Plan) -> PlanPreview:
+    """The agent's one preview of the stairs, both directions' plans (what a SetStairs Ack carries).
+
+    Feasible if either direction is. ``reasons`` (the list the Ack's text gives): every reason of
+    a refused direction prefixed with it (``"descend: ..."``); when both are refused, a reason they
+    share comes first and unprefixed. Each direction's own reasons stay unprefixed in its part.
+    """
+    up, down = ascend_preview(ascend), descend_preview(descend)  # ValueError if swapped
+    if not ascend.feasible and not descend.feasible:
+        common = [r for r in ascend.reasons if r in descend.reasons]
+        reasons = common + [f"ascend: {r}" for r in ascend.reasons if r not in common] \
+            + [f"descend: {r}" for r in descend.reasons if r not in common]
+    else:
+        reasons = [f"{p.direction.value}: {r}" for p in (ascend, descend) if not p.feasible for r in p.reasons]
+    return PlanPreview(
+        feasible=ascend.feasible or descend.feasible, reasons=reasons, incline_rad=ascend.incline,
+        pitch_m=ascend.pitch, steps=ascend.steps, ascend=up, descend=down,
+    )
 
 
 def _deg(rad: float) -> str:
@@ -132,14 +162,23 @@ def _mm(m: float) -> str:
     return f"{m * 1000.0:.0f} mm"
 
 
+# Ascending, the largest backward rock at each step edge (m, the drop of the rear onto the
+# tread below; backward_rock) the plan accepts. Measured with `stairpilot bench envelope`
+# (docs/laws.md, "Feasibility"): Kenaf completed every seed with ≥ 59 mm of clearance up to
+# 24 mm of rock (40°/350 mm), and failed (belt slip fooled eq. 14's odometry switch) or ended
+# with < 30 mm from 37 mm of rock up (45°/350 mm, 35°/400 mm).
+MAX_BACKWARD_ROCK_M = 0.030
+
+
 def support_margin(robot: RobotProfile, theta_s: float) -> float:
     """How far (m, along the stair line) the CoG's vertical falls ahead of the rear end
     of the support, flippers in line (eq. 5), body on the stair line at θs (rad).
 
     The rear end is the rear tip pulley's tangent point, l_m/2 + l_r cos Δr behind
     the body origin; the vertical meets the line C_H tan θs behind the CoG. The
-    lowest contact edge can lie up to one pitch ahead of the rear end, so the
-    robot cannot fall backward anywhere on the flight only if this exceeds p.
+    lowest edge the robot rests on lies between 0 and one pitch ahead of the rear
+    end; where it lies more than this margin ahead, the CoG is behind it and the
+    robot rocks back onto the tread below (:func:`backward_rock`).
     """
     g = robot.geometry
     t = taper_angles(robot)
@@ -147,6 +186,27 @@ def support_margin(robot: RobotProfile, theta_s: float) -> float:
     cog_foot = g.l_m / 2.0 - c.c_l - c.c_h * math.tan(theta_s)
     rear_end = -(g.l_m / 2.0 + g.l_r * math.cos(t.rear))
     return cog_foot - rear_end
+
+
+def backward_rock(robot: RobotProfile, theta_s: float, pitch: float) -> float:
+    """Largest drop (m, vertical) of the robot's rear onto a tread when, on the flight with its
+    flippers in line, its CoG passes behind the lowest edge it rests on (0 if it never does).
+
+    The lowest edge under the robot is u (0 < u ≤ p) ahead of the rear end of the support;
+    with the support margin M (:func:`support_margin`) the CoG is behind that edge when
+    u > M, and the body then turns back about the edge until the rear end meets the tread
+    below it, which lies (p − u) sin θs under the stair line there (treads are horizontal,
+    the line rises at θs from the edge behind). The worst case is u just over M:
+    (p − M) sin θs. Not a fall: the tread catches the rear at once (a few degrees of
+    pitch) — but ascending, each rock makes the belts slip and odometry overstate the
+    climb, which eq. (14)'s switch relies on.
+    """
+    return max(0.0, pitch - support_margin(robot, theta_s)) * math.sin(theta_s)
+
+
+def max_pitch_for_rock(robot: RobotProfile, theta_s: float, rock: float) -> float:
+    """The pitch (m) at which :func:`backward_rock` reaches ``rock`` (m) at θs (rad)."""
+    return support_margin(robot, theta_s) + rock / math.sin(theta_s)
 
 
 def _fixed_point(step: Callable[[float], float | None], start: float) -> float | None:
@@ -174,9 +234,9 @@ class _Checks:
             )
 
 
-def _basic_checks(robot: RobotProfile, stairs: StairProfile, ck: _Checks) -> bool:
+def _basic_checks(robot: RobotProfile, stairs: StairProfile, direction: Direction, ck: _Checks) -> bool:
     """Checks that need no law; False if the stairs are too degenerate to plan at all."""
-    g, c = robot.geometry, robot.controller
+    c = robot.controller
     ts, p, n = stairs.incline, stairs.pitch, stairs.steps
     if n < 1:
         ck.reasons.append(f"steps {n} breaks n >= 1: a flight needs at least one step")
@@ -187,16 +247,27 @@ def _basic_checks(robot: RobotProfile, stairs: StairProfile, ck: _Checks) -> boo
         ck.reasons.append(
             f"inclination {_deg(ts)} is outside this robot's range {_deg(c.incline_min)} to {_deg(c.incline_max)}"
         )
-    length = g.l_f + g.l_m + g.l_r
-    if length < 2.0 * p:
-        ck.reasons.append(f"pitch {_mm(p)} breaks L >= 2p: L = {_mm(length)} allows at most {_mm(length / 2.0)}")
-    margin = support_margin(robot, ts)
-    if margin <= p:
+    g = robot.geometry
+    longest = longest_pitch(robot)  # L / 2: the one L >= 2p rule (the console checks the same)
+    if direction is Direction.ASCEND:
+        if p > longest:
+            ck.reasons.append(
+                f"pitch {_mm(p)} breaks L >= 2p: L = {_mm(2.0 * longest)} allows at most {_mm(longest)} "
+                f"(climbing up, the robot would at times rest on a single step edge)")
+        rock = backward_rock(robot, ts, p)
+        if rock > MAX_BACKWARD_ROCK_M:
+            behind = p - support_margin(robot, ts)
+            ck.reasons.append(
+                f"pitch {_mm(p)} at {_deg(ts)}, climbing up: at every step edge the robot rocks back (its centre "
+                f"of gravity passes {_mm(behind)} behind the lowest edge it rests on, its rear drops {_mm(rock)} "
+                f"onto the tread below) and its belts slip, so odometry overstates the climb (eq. 14); the rock "
+                f"must stay within {_mm(MAX_BACKWARD_ROCK_M)}: at {_deg(ts)} the pitch must be at most "
+                f"{_mm(max_pitch_for_rock(robot, ts, MAX_BACKWARD_ROCK_M))}")
+    elif p > g.l_m:
         ck.reasons.append(
-            f"pitch {_mm(p)} at {_deg(ts)} risks falling backward even with flippers straight: the centre of "
-            f"gravity's vertical meets the stair line only {_mm(margin)} ahead of the rear end of the support, "
-            f"and the lowest contact edge can be up to one pitch ahead of it (the pitch must be under {_mm(margin)} at {_deg(ts)})"
-        )
+            f"pitch {_mm(p)} is longer than the main track (l_m = {_mm(g.l_m)}): climbing down, the robot "
+            f"rests on its main track alone when the flippers lift in the pitch-down phase (eqs. 3-4) and it "
+            f"must span a pitch; the pitch must be at most {_mm(g.l_m)}")
     return n >= 1
 
 
@@ -299,21 +370,42 @@ def _plan_descend(robot: RobotProfile, stairs: StairProfile, ck: _Checks) -> Des
 
 def plan(robot: RobotProfile, stairs: StairProfile, direction: Direction) -> Plan:
     """Check the stairs against the robot and, if they are feasible, plan the climb."""
+    return _plan(robot, stairs, direction, enforce=True)
+
+
+def plan_physics_only(robot: RobotProfile, stairs: StairProfile, direction: Direction) -> Plan:
+    """Engineering only: the plan with its refusals not enforced, for the envelope bench's
+    physics-only runs (``MissionConfig(plan_checks=False)`` in the lockstep runner).
+
+    Every reason :func:`plan` would refuse with is kept, prefixed "not enforced: ", among
+    the notes; the plan is feasible whenever its laws could be computed at all (a flight
+    of stairs, eq. 10 solvable, eq. 13 meets the floor, eq. 28 fires). No command, wire
+    message, console or CLI flag reaches this function (tests/test_envelope.py checks).
+    """
+    return _plan(robot, stairs, direction, enforce=False)
+
+
+def _plan(robot: RobotProfile, stairs: StairProfile, direction: Direction, *, enforce: bool) -> Plan:
     c, t = robot.controller, taper_angles(robot)
     cog = cog_offsets(robot, t.front, t.rear)
     ck = _Checks(robot)
     ascend = descend = None
-    if _basic_checks(robot, stairs, ck):
+    if _basic_checks(robot, stairs, direction, ck):
         _common_angle_checks(stairs.incline, t.front, t.rear, robot, ck)
         if direction is Direction.ASCEND:
             ascend = _plan_ascend(robot, stairs, ck)
         else:
             descend = _plan_descend(robot, stairs, ck)
-    feasible = not ck.reasons
+    reasons, notes = tuple(ck.reasons), tuple(ck.notes)
+    if not enforce:
+        computed = (ascend if direction is Direction.ASCEND else descend) is not None
+        notes = tuple(f"not enforced: {r}" for r in reasons) + notes
+        reasons = () if computed else reasons
+    feasible = not reasons
     return Plan(
         feasible=feasible,
-        reasons=tuple(ck.reasons),
-        notes=tuple(ck.notes),
+        reasons=reasons,
+        notes=notes,
         direction=direction,
         incline=stairs.incline,
         pitch=stairs.pitch,

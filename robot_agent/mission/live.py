@@ -7,7 +7,11 @@ by ``mission_cli.format_result`` or as JSON with the keys of ``RESULT_KEYS``),
 but sent through :class:`shared.client.StairpilotClient` to a real-time
 ``stairpilot sim`` and ``stairpilot agent``. Without ``--robot-id`` the command
 starts both as child processes (stopped on exit, Ctrl-C included); with it, it
-drives the robot already running under that id.
+drives the robot already running under that id. With ``--ros2`` the simulator
+child speaks the robot's ROS 2 topics (``sim --ros2``) and a third child,
+``stairpilot driver ros2``, bridges them to the agent, as on a ROS 2 robot.
+``--mcap FILE`` records the robot's telemetry, events, sensor frames and
+actuator commands as ROS 2 MCAP while the mission runs (shared.mcap_tap).
 
 Figures come from the simulator's truth topic when it is there (peak
 acceleration, free fall, roll, heading, final pitch, clearance) and are NaN
@@ -44,11 +48,12 @@ from robot_agent.mission.lockstep import (
     initial_heading_error,
 )
 from robot_agent.mission.judge import FailureSeen, MissionJudge
-from shared.rerun_target import RERUN_CHOICES, parse_rerun
+from shared.rerun_target import RERUN_CHOICES, grpc_url, parse_rerun, serve_ports
 from shared import keys
 from shared.client import HeartbeatPacer, StairpilotClient
-from shared.discovery import wait_for_queryable
 from shared.errors import UserError
+from shared.logs import node_logger
+from shared.mcap_tap import McapTap, check_mcap_path
 from shared.messages import Direction, EventKind, GroundTruthFailure, Phase, SupervisorState, WireError
 from shared.proc import ChildProcess, stairpilot_argv
 from shared.wire import decode
@@ -58,6 +63,7 @@ POLL_S = 0.01  # the operator loop's period (heartbeats are paced by HeartbeatPa
 READY_TIMEOUT_S = 90.0  # child start-up: imports alone take seconds on a loaded machine
 LINK_TIMEOUT_S = 10.0  # then until commands are served and telemetry shows fresh sensors
 FRESH_LINK_S = 0.05  # telemetry link age that says the agent hears the driver
+LOG = node_logger("mission")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -70,6 +76,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rerun", default="off", metavar="MODE",
                    help=f"live: rerun logging of the children: {RERUN_CHOICES} (save=F.rrd: agent F.rrd, "
                         "simulator F.sim.rrd)")
+    g.add_argument("--ros2", action="store_true",
+                   help="live: the simulator speaks ROS 2 (sim --ros2) and `stairpilot driver ros2` bridges it "
+                        "to the agent (a third child)")
+    g.add_argument("--mcap", metavar="FILE.mcap",
+                   help="live: record telemetry, events, sensor frames and actuator commands as ROS 2 MCAP")
     add_zenoh_arguments(p)
 
 
@@ -136,7 +147,9 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
           failures: Callable[[], list[FailureSeen]] = list, clock: Callable[[], float] = time.monotonic,
           sleep: Callable[[float], None] = time.sleep) -> MissionResult:
     """Run the scripted operator through ``client`` until the mission ends; see the module doc."""
-    script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction, OPERATOR_ID))
+    # the script speaks in the client's name (the agent acts only for the name in the key)
+    script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction,
+                                                                           client.operator_id))
     script.sort(key=lambda s: s.t_s)
     pacer = HeartbeatPacer(HEARTBEAT_PERIOD_S)
     run = _Run()
@@ -222,47 +235,83 @@ def _rerun_args(text: str, recording_id: str) -> tuple[list[str], list[str]]:
         sim_path = path.with_name(path.stem + ".sim" + (path.suffix or ".rrd"))
         return (["--rerun", f"save={path}", "--recording-id", recording_id],
                 ["--rerun", f"save={sim_path}", "--recording-id", recording_id])
-    sim_target = "connect" if target.kind == "spawn" else f"connect={target.where}"  # one viewer for both
+    if target.kind == "serve":  # the agent serves; the simulator streams to its server
+        sim_target = f"connect={grpc_url(serve_ports(target.where)[0])}"
+    else:
+        sim_target = "connect" if target.kind == "spawn" else f"connect={target.where}"  # one viewer for both
     return (["--rerun", text, "--recording-id", recording_id], ["--rerun", sim_target, "--recording-id", recording_id])
 
 
 def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfig, robot_id: str,
                    zenoh_flags: list[str], log_dir: Path) -> ChildProcess:
-    """Start the simulator and the agent (stopped when ``stack`` closes); the simulator is returned."""
-    if args.stairs:
+    """Start the simulator and the agent, and with ``args.ros2`` the ROS 2 driver between them
+    (all stopped when ``stack`` closes); the simulator is returned."""
+    if args.stairs and cfg.sim_stairs is None:
         stairs_arg = args.stairs
-    else:
+    else:  # the simulator builds the flight as it is (--actual-*, --*-friction), not as entered
         stairs_file = log_dir / "stairs.toml"
-        stairs_file.write_text(stairs_toml(cfg.stairs))
+        stairs_file.write_text(stairs_toml(cfg.sim_stairs if cfg.sim_stairs is not None else cfg.stairs))
         stairs_arg = str(stairs_file)
     heading = cfg.heading_error_rad if cfg.heading_error_rad is not None else initial_heading_error(cfg.seed, cfg.noise)
     agent_rerun, sim_rerun = _rerun_args(args.rerun, f"mission-{robot_id}")
+    ros2 = getattr(args, "ros2", False)
     sim = ChildProcess(stairpilot_argv(
         "sim", "--robot", args.robot, "--stairs", stairs_arg, "--seed", str(cfg.seed), "--noise", cfg.noise,
         "--placement", cfg.direction.value, "--heading-error", repr(math.degrees(heading)), "--robot-id", robot_id,
-        *sim_rerun, *zenoh_flags), name="sim", log_dir=log_dir)
+        *sim_rerun, *zenoh_flags, *(["--ros2"] if ros2 else [])), name="sim", log_dir=log_dir)
+    children = [sim]
+    if ros2:
+        children.append(ChildProcess(stairpilot_argv(
+            "driver", "ros2", "--robot", args.robot, "--robot-id", robot_id, *zenoh_flags), name="driver",
+            log_dir=log_dir))
     agent = ChildProcess(stairpilot_argv(
         "agent", "--robot", args.robot, "--robot-id", robot_id, *agent_rerun, *zenoh_flags,
         *([] if cfg.shock_mitigation else ["--no-shock-mitigation"])), name="agent", log_dir=log_dir)
-    for child in (sim, agent):
+    if parse_rerun(args.rerun).kind == "serve":  # the simulator streams to the agent's server: agent first
+        stack.enter_context(agent).wait_for_line(r"ready", READY_TIMEOUT_S)
+    else:
+        children.append(agent)
+    for child in children:  # started together (imports take seconds), then each waited for
         stack.enter_context(child)
-    for child in (sim, agent):
+    for child in children:
         child.wait_for_line(r"ready", READY_TIMEOUT_S)
     return sim
 
 
 def wait_for_link(session: zenoh.Session, client: StairpilotClient, robot_id: str) -> None:
-    """Until the agent serves commands and its telemetry shows fresh sensor frames; UserError if not."""
-    if not wait_for_queryable(session, keys.command(robot_id, "abort"), LINK_TIMEOUT_S):
+    """Until the agent serves commands and its telemetry shows fresh sensor frames, for as long as
+    its level calibration averages (LEVEL_WINDOW_S: an arm before that is refused); UserError if not."""
+    from robot_agent.estimation.estimator import LEVEL_WINDOW_S
+
+    if not client.wait_until_served(LINK_TIMEOUT_S):
         raise UserError(f"no agent serves robot {robot_id!r} (nothing answers on its command keys)")
-    deadline = time.monotonic() + LINK_TIMEOUT_S
+    deadline = time.monotonic() + LINK_TIMEOUT_S + LEVEL_WINDOW_S
+    first: float | None = None  # the agent's stamp of the first telemetry with fresh frames
     while time.monotonic() < deadline:
         sample = client.latest_telemetry()
         if sample is not None and sample.telemetry.link_age_s < FRESH_LINK_S:
-            return
+            first = sample.telemetry.stamp_s if first is None else first
+            if sample.telemetry.stamp_s - first >= LEVEL_WINDOW_S + 0.1:
+                return
         time.sleep(POLL_S)
     raise UserError(f"robot {robot_id!r}: the agent's telemetry shows no fresh sensor frames "
                     f"within {LINK_TIMEOUT_S:g} s (is its driver running?)")
+
+
+def operator_name(config: zenoh.Config | None) -> str:
+    """The operator this run speaks as: the common name of the certificate a ``--zenoh-config``
+    connects with (a secured router lets it use no other), else OPERATOR_ID."""
+    from shared.security.policy import certificate_path
+
+    cert = certificate_path(config)
+    if cert:
+        try:
+            from shared.security.certs import common_name_of, load_certificate
+
+            return keys.check_name(common_name_of(load_certificate(cert)))
+        except (OSError, ValueError, IndexError):
+            pass
+    return OPERATOR_ID
 
 
 def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
@@ -272,6 +321,11 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
             keys.check_robot_id(args.robot_id)
         except keys.BadRobotId as exc:
             raise UserError(f"--robot-id: {exc}") from None
+    if getattr(args, "ros2", False) and args.robot_id is not None:
+        raise UserError("--ros2 says which children to start; with --robot-id none are started (drop one)")
+    mcap = getattr(args, "mcap", None)
+    if mcap is not None:
+        check_mcap_path("--mcap", mcap)
     robot_id = args.robot_id or f"mission-{os.getpid()}"
     config, port = zenoh_target(args)
     if config is not None:
@@ -280,11 +334,14 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
         zenoh_flags, opener = ["--zenoh-port", str(port)], lambda: open_local_session(port)
     with ExitStack() as stack:
         session = stack.enter_context(opener())
+        if mcap is not None:  # closed after the children stopped: their last commands are in it
+            tap = stack.enter_context(McapTap(session, robot_id, mcap))
+            stack.callback(lambda: LOG.info(tap.summary()))
         truth = TruthWatch()
         stack.callback(session.declare_subscriber(keys.truth(robot_id), truth.on_sample).undeclare)
         failures = FailureWatch()
         stack.callback(session.declare_subscriber(keys.sim_failures(robot_id), failures.on_sample).undeclare)
-        client = stack.enter_context(StairpilotClient(session, robot_id, OPERATOR_ID))
+        client = stack.enter_context(StairpilotClient(session, robot_id, operator_name(config)))
         if args.robot_id is None:
             log_dir = Path(tempfile.mkdtemp(prefix="stairpilot-mission-"))
             start_children(stack, args, cfg, robot_id, zenoh_flags, log_dir)

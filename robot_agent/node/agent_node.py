@@ -23,8 +23,8 @@ kept), an abort does not.
 Time: the core's ``t`` is ``time.monotonic()`` of this process (on Linux the
 system-wide monotonic clock, the same one the client library stamps heartbeats
 with), so telemetry ``stamp_s`` compares with a local client's clock. The rerun
-timeline ``robot_time`` is the sensor stamps instead (the simulator logs truth
-on it). See docs/agent.md for the QoS choices and the figures.
+timeline ``robot_time`` is this clock too (shared.rerun_log: the simulator and
+the monitor log on the same base). See docs/agent.md for the QoS choices and the figures.
 """
 
 from __future__ import annotations
@@ -39,7 +39,9 @@ from typing import TYPE_CHECKING, Any
 import zenoh
 
 from robot_agent.node.inbox import (
+    IdentityRefused,
     InputCounts,
+    command_name_of,
     newest_manual,
     read_command,
     read_heartbeat,
@@ -48,9 +50,11 @@ from robot_agent.node.inbox import (
     refusal,
     split_frames,
 )
+from robot_agent.node.replay import ReplayGuard, Stream
+from robot_agent.node.sensor_guard import SensorStreamGuard
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
-from robot_agent.core.fsm import AT_REST_PHASES
 from robot_agent.node.planner import StairsPlanner
+from robot_agent.node.state import StateServer
 from robot_agent.estimation.estimator import frame_is_finite
 from shared.rerun_target import RerunTarget
 from robot_agent.core.supervisor import LOOP_OVERRUN_TICKS
@@ -58,9 +62,10 @@ from shared import keys
 from shared import messages as m
 from shared.errors import UserError
 from shared.logs import node_logger
-from shared.messages import RefusalCode
+from shared.messages import AT_REST_PHASES, RefusalCode
 from shared.profiles import RobotProfile
 from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
+from shared.security.hwlink import ActuatorSigner
 from shared.wire import WireError, encode, encode_trusted
 from shared.zenoh_config import open_local_session, open_session
 
@@ -74,6 +79,7 @@ QUERY_QUEUE_LENGTH = 256  # command queries waiting for a tick; beyond it the ol
 SILENCE_PERIODS = 3  # frames resuming after this many periods of silence re-align the ticks
 ALIGN_OFFSET = 0.5  # ticks this many periods after the frames' arrival
 INFO_PERIOD_S = 5.0  # at most one "inputs dropped" info event per this long, only when counts changed
+INSECURE_NOTE_PERIOD_S = 10.0  # an --insecure agent says so this often (a console that joins later sees it)
 LOG_INTERVAL_S = 1.0  # at most one line of each kind on stderr per second
 CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}
 SHUTDOWN_TEXT = "agent stopping: tracks stopped, flippers held; the robot is unattended"
@@ -92,7 +98,8 @@ class AgentNode:
     def __init__(self, session: zenoh.Session, robot: RobotProfile, robot_id: str, *,
                  shock_mitigation: bool = True, clock: Callable[[], float] = time.monotonic,
                  telemetry_rate_hz: float = TELEMETRY_RATE_HZ, actuator_congestion: str = "drop",
-                 logger: AgentLogger | None = None, say: Callable[[str], None] = _say) -> None:
+                 logger: AgentLogger | None = None, say: Callable[[str], None] = _say,
+                 security_note: str | None = None) -> None:
         if actuator_congestion not in CONGESTION:
             raise UserError(f"actuator congestion {actuator_congestion!r} is not allowed; use drop or block")
         self.session, self.robot, self.robot_id = session, robot, keys.check_robot_id(robot_id)
@@ -103,6 +110,11 @@ class AgentNode:
         self.telemetry_every = max(1, round(robot.supervisor.control_rate / telemetry_rate_hz))
         self._actuator_congestion = CONGESTION[actuator_congestion]
         self.counts = InputCounts()
+        # the drivers obey only commands signed with this run's key (shared.security.hwlink)
+        self.signer = ActuatorSigner(self.robot_id)
+        self.replays = ReplayGuard()  # operator inputs a client session already sent are refused
+        self.sensor_guard = SensorStreamGuard(robot.imu.rate)  # frames that go back or run ahead are refused
+        self._log_untrusted = RateLimiter(LOG_INTERVAL_S)
         self._sensors, self._beats, self._manual = (HandoverQueue(SENSOR_QUEUE_LENGTH),
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH),
                                                     HandoverQueue(OPERATOR_QUEUE_LENGTH))
@@ -125,6 +137,9 @@ class AgentNode:
         self._last_seq = 0
         self._info_reported = 0
         self._log_late = RateLimiter(LOG_INTERVAL_S)
+        self.state_server: StateServer | None = None  # stairpilot/<id>/state, for late joiners (node/state.py)
+        self.security_note = security_note  # e.g. "insecure zenoh config allowed by --insecure: ..."
+        self._security_next_s = -float("inf")
 
     # ------------------------------------------------------------ zenoh edge
 
@@ -141,14 +156,26 @@ class AgentNode:
         self._declared = [
             self._pub_actuators, self._pub_telemetry, self._pub_events,
             s.declare_subscriber(keys.sensors(rid), self._on_frame),
-            s.declare_subscriber(keys.heartbeat(rid), lambda smp: self._beats.put(smp.payload.to_bytes())),
-            s.declare_subscriber(keys.manual(rid), lambda smp: self._manual.put(smp.payload.to_bytes())),
-            s.declare_queryable(keys.all_commands(rid), self._on_query, complete=True),
+            # operator-bound keys: the operator is the name in the key (robot_agent.node.inbox)
+            s.declare_subscriber(keys.any_operator_heartbeat(rid),
+                                 lambda smp: self._beats.put((str(smp.key_expr), smp.payload.to_bytes()))),
+            s.declare_subscriber(keys.any_operator_manual(rid),
+                                 lambda smp: self._manual.put((str(smp.key_expr), smp.payload.to_bytes()))),
+            s.declare_queryable(keys.any_operator_command(rid), self._on_query, complete=True),
         ]
+        self.state_server = self._open_state_server()
+        # the driver pairs with this token's key and obeys only what it signs (robot-local: under hw/)
+        self._pairing_token = s.liveliness().declare_token(self.signer.token_key)
         self.planner.start()
         # declared last: a client that sees the token finds every key served
         self._token = s.liveliness().declare_token(keys.alive(rid))
         return self
+
+    def _open_state_server(self) -> StateServer:
+        """The ``state`` queryable: the newest tick's state for whoever joins late (its own thread)."""
+        server = StateServer(self.session, self.robot_id)
+        server.offer(self.core.t_s, self.core.state)  # answers before the first tick too
+        return server.open()
 
     def _on_frame(self, sample: zenoh.Sample) -> None:  # zenoh thread: stamp the arrival, enqueue
         self._sensors.put((self.clock(), sample.payload.to_bytes()))
@@ -156,7 +183,7 @@ class AgentNode:
 
     def _on_query(self, query: zenoh.Query) -> None:  # zenoh thread: enqueue only (kept until replied)
         self._queries.put(query)
-        if str(query.key_expr).endswith("/abort"):
+        if command_name_of(str(query.key_expr)) == "abort":
             self._urgent.set()
 
     def close(self) -> None:
@@ -171,11 +198,13 @@ class AgentNode:
         self._pending, self._held = [], []
         self.planner.close()
         declared, self._declared = self._declared, []
-        for entity in [self._token, *declared]:
+        for entity in [self._token, *declared, self._pairing_token]:
             try:
                 entity.undeclare()
             except zenoh.ZError:
                 pass
+        if self.state_server is not None:
+            self.state_server.close()
 
     def _send_stop(self) -> None:
         """One last command: tracks 0, flippers at the last targets (the driver would stop
@@ -197,25 +226,49 @@ class AgentNode:
         frames: list[m.SensorFrame] = []
         for arrived_s, payload in self._sensors.drain():
             try:
-                frames.append(read_sensor_frame(payload))
+                frame = read_sensor_frame(payload)
             except WireError:
                 c.sensor_dropped += 1
                 continue
+            verdict = self.sensor_guard.admit(frame, arrived_s)
+            if not verdict.trusted:  # never reaches the estimator; the supervisor holds
+                c.sensor_untrusted += 1
+                if (held := self._log_untrusted.admit(arrived_s)) is not None:
+                    more = f" ({held} more since the last line)" if held else ""
+                    self.say(f"sensor frame refused as not the driver's stream: {verdict.why}{more}")
+                continue
+            if verdict.new_stream:  # a restarted driver: its stamps start again below the old ones
+                self.core.estimator.reset()
+                self.say("sensor frames resumed as a new stream (no trusted frame for "
+                         f"{self.sensor_guard.reanchor_s:g} s): the estimator starts afresh")
+            frames.append(frame)
             if self._last_arrival_s is None or arrived_s - self._last_arrival_s > SILENCE_PERIODS * self.period_s:
                 self._align_to_s = arrived_s  # the first frame after a silence sets the tick phase
             self._last_arrival_s = arrived_s
         beats: list[m.Heartbeat] = []
-        for payload in self._beats.drain():
+        for key_expr, payload in self._beats.drain():
             try:
-                beats.append(read_heartbeat(payload))
+                hb = read_heartbeat(key_expr, payload)
             except WireError:
                 c.heartbeats_dropped += 1
+                continue
+            except IdentityRefused:
+                c.heartbeats_refused += 1
+                continue
+            if self.replays.admit_beat(hb) is None:  # one that does not advance refreshes nothing
+                beats.append(hb)
         setpoints: list[m.ManualSetpoint] = []
-        for payload in self._manual.drain():
+        for key_expr, payload in self._manual.drain():
             try:
-                setpoints.append(read_manual(payload))
+                sp = read_manual(key_expr, payload)
             except WireError:
                 c.manual_dropped += 1
+                continue
+            except IdentityRefused:
+                c.manual_refused += 1
+                continue
+            if self.replays.admit_manual(sp) is None:
+                setpoints.append(sp)
         c.sensor_frames += len(frames)
         c.heartbeats += len(beats)
         c.manual += len(setpoints)
@@ -230,6 +283,8 @@ class AgentNode:
             if isinstance(read, m.Ack):
                 self.counts.commands_refused += 1
                 self._reply(query, read)
+            elif (replayed := self.replays.admit_command(read)) is not None:  # counted by the guard
+                self._reply(query, refusal(read.request_id, type(read).__struct_config__.tag, *replayed))
             elif isinstance(read, m.Abort):
                 self._pending.append((query, read))
             elif self._held or (isinstance(read, m.SetStairs) and self.core.phase in AT_REST_PHASES):
@@ -253,7 +308,8 @@ class AgentNode:
             self._pending.append(self._held.pop(0))
         return tuple(plans)
 
-    def step(self, now: float, *, overrun: bool = False, telemetry: bool = False, urgent: bool = False) -> bool:
+    def step(self, now: float, *, overrun: bool = False, telemetry: bool = False, urgent: bool = False,
+             late_s: float = 0.0) -> bool:
         """Run the core once at ``now`` (s, agent clock) and publish; False if an urgent
         wake-up found no abort to act on (then nothing ran and everything waits)."""
         self._urgent.clear()  # before draining: an abort queued after this wakes us again
@@ -278,14 +334,18 @@ class AgentNode:
         holder = core.state.authority.holder
         inputs = OperatorInputs(commands=tuple(cmd for _q, cmd in pending), heartbeats=beats,
                                 manual=newest_manual(setpoints, holder), robot_id=self.robot_id, plans=plans)
-        command = core.step(frame, inputs, now, loop_overrun=overrun)
+        command = core.step(frame, inputs, now, loop_overrun=overrun, loop_late_s=late_s,
+                            untrusted_sensor=self.sensor_guard.untrusted(now))
         self._put_actuator(command)
         for (query, cmd), ack in zip(pending, core.acks):
             self._reply(query, ack if ack.request_id == cmd.request_id else _mismatch(cmd, ack))
         self._maybe_info(now)
+        self._maybe_security_note(now)
         for ev in core.events:
             self._put_event(ev)
-        robot_time = core.estimate.t_s
+        if self.state_server is not None:  # references only: the server thread builds and answers
+            self.state_server.offer(core.t_s, core.state, core.events)
+        robot_time = core.t_s  # rerun's robot_time: the agent's clock, as telemetry's stamp_s
         if telemetry:
             tel = core.telemetry()
             self._pub_telemetry.put(encode_trusted(tel))  # the core's own numbers, each made finite
@@ -303,7 +363,8 @@ class AgentNode:
                 self.say("no actuator command sent until the flippers are measured (flipper targets "
                          f"{command.flipper_front_rad!r}, {command.flipper_rear_rad!r})")
             return
-        self._pub_actuators.put(encode_trusted(command))  # the core's own command, checked just above
+        payload = encode_trusted(command)  # the core's own command, checked just above
+        self._pub_actuators.put(payload, attachment=self.signer.sign(payload))
         self._last_seq = command.seq
 
     def _put_event(self, ev: m.Event) -> None:
@@ -331,17 +392,31 @@ class AgentNode:
     def _maybe_info(self, now: float) -> None:
         """A periodic info event when inputs were dropped since the last one (there is no
         telemetry field for it); the same line on stderr."""
-        dropped = self.counts.dropped_total() + self._queries.dropped + self._sensors.dropped
+        replays = self.replays.refused
+        dropped = (self.counts.dropped_total() + self._queries.dropped + self._sensors.dropped
+                   + self.replays.refused_total)
         if now < self._info_next_s or dropped == self._info_reported:
             return
         self._info_next_s, self._info_reported = now + INFO_PERIOD_S, dropped
         c = self.counts
         text = (f"inputs dropped since the agent started: {c.sensor_dropped} undecodable sensor frames, "
+                f"{c.sensor_untrusted} refused as not the driver's stream, "
                 f"{self._sensors.dropped} frames overflowed, {c.heartbeats_dropped} heartbeats, "
                 f"{c.manual_dropped} manual setpoints, {c.commands_refused} commands refused unread, "
-                f"{self._queries.dropped} command queries overflowed; {self.missed_deadlines} missed deadlines")
+                f"{self._queries.dropped} command queries overflowed; in another operator's name or on a "
+                f"wildcard key: {c.heartbeats_refused} heartbeats, {c.manual_refused} setpoints; replayed: "
+                f"{replays[Stream.HEARTBEAT]} heartbeats, {replays[Stream.MANUAL]} setpoints, "
+                f"{replays[Stream.COMMAND] + replays[Stream.ABORT]} commands; "
+                f"{self.missed_deadlines} missed deadlines")
         self.core.info(text)  # the core's event seq: clients see no gap
         self.say(text)
+
+    def _maybe_security_note(self, now: float) -> None:
+        """An --insecure agent's info event at its first step and every INSECURE_NOTE_PERIOD_S."""
+        if self.security_note is None or now < self._security_next_s:
+            return
+        self._security_next_s = now + INSECURE_NOTE_PERIOD_S
+        self.core.info(f"INSECURE: {self.security_note}")
 
     @property
     def missed_deadlines(self) -> int:
@@ -354,10 +429,12 @@ class AgentNode:
 
         Missed deadlines are skipped, not caught up in a burst (a controller gains
         nothing from stale ticks): the tick after a stall is reported to the core as an
-        overrun, so only a loop that keeps missing (LOOP_OVERRUN_TICKS in a row) holds.
-        A stall of ``stall_hold_s`` or more (the heartbeat timeout: the loop was as
-        absent as a lost operator, and the driver may have stopped on its own) is
-        reported as LOOP_OVERRUN_TICKS overruns, so the robot holds until reset.
+        overrun with how late it started, so only a loop that keeps missing
+        (LOOP_OVERRUN_TICKS in a row) or a tick later than the stale limit pauses, and a
+        stall longer than ``supervisor.sensor_grace_s`` holds (docs/safety.md, "Graded
+        responses"). A stall of ``stall_hold_s`` or more (the heartbeat timeout: the loop
+        was as absent as a lost operator, and the driver may have stopped on its own) is
+        also reported as LOOP_OVERRUN_TICKS overruns, so the robot holds until reset.
         """
         clock = self.clock
         sched = self.schedule = DeadlineSchedule(self.period_s, clock())  # no catch-up: stale ticks skipped
@@ -385,7 +462,8 @@ class AgentNode:
                 self.say(f"tick started {late_s * 1e3:.1f} ms late ({sched.missed} late ticks, "
                          f"{sched.skipped} deadlines skipped so far; {held} more late since the last line)")
             self.tick_count += 1
-            self.step(t0, overrun=overrun, telemetry=self.tick_count % self.telemetry_every == 0)
+            self.step(t0, overrun=overrun, telemetry=self.tick_count % self.telemetry_every == 0,
+                      late_s=max(0.0, late_s))
             if self._last_arrival_s is not None:
                 self.frame_age.add(max(0.0, t0 - self._last_arrival_s))
             if self._align_to_s is not None:  # ticks half a period after the frames: jitter both ways
@@ -401,9 +479,11 @@ class AgentNode:
             "abort_steps": self.urgent_steps,
             "frame_age_p50_s": self.frame_age.quantile(0.5), "frame_age_p99_s": self.frame_age.quantile(0.99),
             "frames": c["sensor_frames"], "frames_non_finite": c["sensor_nonfinite"],
-            "frames_dropped": c["sensor_dropped"], "heartbeats": c["heartbeats"],
-            "heartbeats_dropped": c["heartbeats_dropped"], "manual": c["manual"],
-            "manual_dropped": c["manual_dropped"], "commands": c["commands"],
+            "frames_dropped": c["sensor_dropped"], "frames_untrusted": c["sensor_untrusted"],
+            "heartbeats": c["heartbeats"],
+            "heartbeats_dropped": c["heartbeats_dropped"], "heartbeats_refused": c["heartbeats_refused"],
+            "manual": c["manual"], "manual_dropped": c["manual_dropped"], "manual_refused": c["manual_refused"],
+            "replays_refused": self.replays.refused_total, "commands": c["commands"],
             "commands_refused_unread": c["commands_refused"], "queries_dropped": self._queries.dropped,
             "actuator_commands_not_sent": self.actuator_unsent,
             "rerun_records_dropped": self.logger.dropped if self.logger is not None else 0,
@@ -426,7 +506,8 @@ RERUN_OFF = RerunTarget("off")
 
 def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun: RerunTarget = RERUN_OFF,
          *, zenoh_port: int | None = None, recording_id: str | None = None, shock_mitigation: bool = True,
-         actuator_congestion: str = "drop", stop: threading.Event | None = None) -> int:
+         actuator_congestion: str = "drop", stop: threading.Event | None = None,
+         security_note: str | None = None) -> int:
     """Run the agent until ``stop`` is set. ``config``: a zenoh configuration (a
     ``--zenoh-config`` file), or None to join this machine's loopback peers through the
     rendezvous ``zenoh_port``. Bad arguments raise UserError. Returns the exit status."""
@@ -440,15 +521,17 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
     if rerun.kind != "off":  # rerun takes a second to import: only when asked for
         from robot_agent.node.rerun_log import open_logger
 
-        logger = open_logger(rerun, recording_id, robot, warn=LOG.warning)
+        logger = open_logger(rerun, recording_id, robot, robot_id, warn=LOG.warning)
     try:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
             node = AgentNode(session, robot, robot_id, shock_mitigation=shock_mitigation,
-                             actuator_congestion=actuator_congestion, logger=logger).open()
-            where = f"; rerun recording {recording_id} ({rerun.kind} {rerun.where})".rstrip() if logger else ""
+                             actuator_congestion=actuator_congestion, logger=logger,
+                             security_note=security_note).open()
+            where = f"; rerun recording {recording_id} {logger.recording.describe()}" if logger else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} at {robot.supervisor.control_rate:g} Hz; "
-                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.all_commands(robot_id)}{where}")
+                     f"sensors on {keys.sensors(robot_id)}, commands on {keys.any_operator_command(robot_id)}{where}"
+                     + ("; INSECURE (--insecure)" if security_note else ""))
             try:
                 report = node.run(stop, on_ready=lambda: _say(ready))
             finally:

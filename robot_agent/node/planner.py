@@ -23,11 +23,13 @@ import signal
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from robot_agent.core.commands import StairsPlan, plan_stairs
 from shared import messages as m
 from shared.profiles import RobotProfile
+
+if TYPE_CHECKING:  # imported where used: the worker lowers its priority before it imports the planner
+    from robot_agent.core.commands import StairsPlan
 
 PLAN_TIMEOUT_S = 1.0  # after this, plan in the tick instead (a stuck or overloaded worker); under
 # the client's command timeout, so that the operator still gets the answer
@@ -54,10 +56,14 @@ def _start_worker(robot: RobotProfile) -> None:
 
 
 def _warm_up() -> bool:
-    return True  # importing this module's dependencies in the worker is the point
+    import robot_agent.core.commands  # noqa: F401  importing the planner in the worker is the point
+
+    return True
 
 
 def _plan(incline_rad: float, pitch_m: float, steps: int) -> StairsPlan:
+    from robot_agent.core.commands import plan_stairs
+
     assert _ROBOT is not None
     return plan_stairs(_ROBOT, incline_rad, pitch_m, steps)
 

@@ -1,8 +1,11 @@
 """The simulated robot as a zenoh driver node, in real time (``stairpilot sim``).
 
-One loop on the monotonic clock at the IMU rate. Each tick: judge the actuator
-payloads that arrived (the zenoh callback only queues bytes), pick the command
-(the newest valid one, or stop after COMMAND_TIMEOUT_S without one), step the
+One loop on the monotonic clock at the IMU rate. Each tick: take the agents'
+pairing tokens that came or went (robot_agent.drivers.pairing: the driver obeys
+only the first agent to appear, and stops when its token goes), judge the
+actuator payloads that arrived with their attachments (the zenoh callbacks only
+queue bytes), pick the command (the newest valid one from the paired agent, or
+stop after COMMAND_TIMEOUT_S without one), step the
 simulator one IMU period, publish the sensor frame; at lower rates publish the
 ground truth and a status, and log the world to rerun. Ticks are scheduled by
 absolute deadlines (``start + k·dt``), so the rate never drifts; a late tick
@@ -29,7 +32,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import zenoh
 
@@ -43,13 +46,14 @@ from robot_agent.drivers.gate import (
     CommandGate,
     CommandLimits,
 )
+from robot_agent.drivers.pairing import AgentPairing
 from shared import keys
 from shared.errors import UserError
 from shared.logs import node_logger
 from shared.messages import MAX_FAILURE_DETAIL, ActuatorCommand, GroundTruthFailure, SensorFrame
 from shared.profiles import RobotProfile, StairProfile
 from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
-from shared.wire import encode, encode_trusted
+from shared.wire import WireError, encode, encode_trusted
 from shared.zenoh_config import open_local_session, open_session
 
 TRUTH_RATE_HZ = 50.0  # truth on zenoh and the rerun time series
@@ -70,6 +74,67 @@ def _say(line: str) -> None:
     LOG.info(line)
 
 
+class WakingQueue(HandoverQueue):
+    """The hardware's hand-over queue of actuator payloads: a put also wakes the loop
+    (``arrived``), so a stop is judged when it comes, not at the next sensor period."""
+
+    def __init__(self, arrived: threading.Event) -> None:
+        super().__init__()
+        self._arrived = arrived
+
+    def put(self, payload: object) -> None:
+        super().put(payload)
+        self._arrived.set()
+
+
+class Hardware(Protocol):
+    """The robot side of the node's wire: how frames go out and commands come in. The
+    loop stays the same whatever it is (the contract's msgpack keys, or ROS 2 topics)."""
+
+    def publish(self, frame: SensorFrame) -> None: ...  # WireError: the frame was not sent
+    def offer(self, gate: CommandGate, item: object, tick: int) -> str | None: ...  # the gate's verdict
+    def token_changes(self) -> list[tuple[str, bool]]: ...  # agents' pairing tokens that came or went
+    def close(self) -> None: ...
+
+
+class ContractHardware:
+    """The hardware contract (docs/hardware-contract.md): SensorFrame out on ``hw/sensors``,
+    ActuatorCommand in on ``hw/actuators``, both msgpack (shared.wire)."""
+
+    def __init__(self, session: zenoh.Session, robot_id: str, robot: RobotProfile, queue: HandoverQueue) -> None:
+        self._pub = session.declare_publisher(keys.sensors(robot_id), congestion_control=zenoh.CongestionControl.DROP,
+                                              priority=zenoh.Priority.REAL_TIME, express=False)
+        # the callbacks only queue the bytes: decoding, verifying and judging happen in the loop
+        self._sub = session.declare_subscriber(keys.actuators(robot_id), lambda s: queue.put(
+            (s.payload.to_bytes(), s.attachment.to_bytes() if s.attachment is not None else None)))
+        self._tokens = HandoverQueue()  # (key, alive) of agents' pairing tokens, in the order zenoh gave them
+        self._pairing = session.liveliness().declare_subscriber(
+            keys.any_agent_pairing(robot_id),
+            lambda s: self._tokens.put((str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
+
+    @staticmethod
+    def where(robot: RobotProfile, robot_id: str) -> str:
+        return keys.sensors(robot_id)
+
+    def publish(self, frame: SensorFrame) -> None:
+        a, g = frame.accel_mps2, frame.gyro_radps
+        if not math.isfinite(frame.stamp_s + a[0] + a[1] + a[2] + g[0] + g[1] + g[2] + frame.track_left_m
+                             + frame.track_right_m + frame.flipper_front_rad + frame.flipper_rear_rad):
+            raise WireError("a reading is not finite", "nonfinite")
+        self._pub.put(encode_trusted(frame))  # the simulator's own frame, judged finite just above
+
+    def offer(self, gate: CommandGate, item: object, tick: int) -> str | None:
+        payload, attachment = item  # type: ignore[misc]
+        return gate.offer(payload, tick, attachment)
+
+    def token_changes(self) -> list[tuple[str, bool]]:
+        return self._tokens.drain()
+
+    def close(self) -> None:
+        self._sub.undeclare()
+        self._pairing.undeclare()
+
+
 def main(
     config: zenoh.Config | None,
     robot: RobotProfile,
@@ -85,13 +150,15 @@ def main(
     recording_id: str | None = None,
     duration_s: float | None = None,
     stop: threading.Event | None = None,
+    hardware: type = ContractHardware,
 ) -> int:
     """Run the driver node until ``stop`` is set or ``duration_s`` of simulation time (s) passed.
 
     ``config``: the zenoh configuration (e.g. a ``--zenoh-config`` file); None joins
     this machine's loopback peers through the rendezvous ``zenoh_port``
     (:func:`shared.zenoh_config.open_local_session`). ``heading_error_rad``: ϕ at
-    t = 0 (rad). Bad arguments raise UserError. Returns the exit status (0).
+    t = 0 (rad). ``hardware``: the wire to the agent's side, a class like
+    :class:`ContractHardware` (the default). Bad arguments raise UserError. Returns the exit status (0).
     """
     try:
         robot_id = keys.check_robot_id(robot_id)
@@ -105,21 +172,20 @@ def main(
     if rerun.kind != "off":  # rerun takes a second to import: only when asked for
         from robot_agent.drivers.sim.rerun_log import TruthLogger, close_recording, open_sim_recording
 
-        rec = open_sim_recording(rerun, recording_id, warn=LOG.warning)
+        rec = open_sim_recording(rerun, recording_id, robot_id, stairs, warn=LOG.warning)
     try:
         session = open_session(config) if config is not None else open_local_session(zenoh_port)
         with session:
-            logger = TruthLogger(rec, robot, stairs) if rec is not None else None
-            sink = f"{rerun.kind} {rerun.where}".strip()
-            where = f"; rerun recording {recording_id} ({sink})" if rec is not None else ""
+            logger = TruthLogger(rec.rec, robot, stairs, robot_id) if rec is not None else None
+            where = f"; rerun recording {recording_id} {rec.describe()}" if rec is not None else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} on stairs {stairs.name} ({placement}), "
-                     f"seed {seed}, noise {noise}; sensors on {keys.sensors(robot_id)} at "
+                     f"seed {seed}, noise {noise}; sensors on {hardware.where(robot, robot_id)} at "
                      f"{robot.imu.rate:g} Hz{where}")
             report = run_node(session, sim, robot_id, first, stop, logger=logger, duration_s=duration_s,
-                              on_ready=lambda: _say(ready))
+                              on_ready=lambda: _say(ready), hardware=hardware)
     finally:
         if rec is not None:
-            close_recording(rec, rerun)
+            close_recording(rec)
     LOG.info(report.line())
     return 0
 
@@ -135,11 +201,13 @@ def run_node(
     duration_s: float | None = None,
     on_ready: Callable[[], None] = lambda: None,
     clock: Callable[[], float] = time.monotonic,
+    hardware: type = ContractHardware,
 ) -> NodeReport:
     """The real-time loop on an open session, after ``sim.reset`` returned ``first``."""
     robot, dt = sim.robot, sim.dt
-    queue = HandoverQueue()
-    gate = CommandGate(CommandLimits.of(robot), _every(COMMAND_TIMEOUT_S, dt))
+    arrived = threading.Event()  # a command came: the loop wakes and judges it at once
+    queue = WakingQueue(arrived)
+    gate = CommandGate(CommandLimits.of(robot), _every(COMMAND_TIMEOUT_S, dt), AgentPairing(robot_id))
     refusals = RateLimiter(REFUSAL_LOG_INTERVAL_S)
     ticks, late = Histogram(), Histogram()
     truth_every, world_every = _every(1.0 / TRUTH_RATE_HZ, dt), _every(1.0 / RERUN_WORLD_RATE_HZ, dt)
@@ -148,8 +216,6 @@ def run_node(
     # on 6 mod 8 (at 200 Hz), so no tick carries more than one group (≈ 0.3 ms each)
 
     token = session.liveliness().declare_token(keys.sim_alive(robot_id))  # held until the session closes
-    pub_sensors = session.declare_publisher(keys.sensors(robot_id), congestion_control=zenoh.CongestionControl.DROP,
-                                            priority=zenoh.Priority.REAL_TIME, express=False)
     pub_truth = session.declare_publisher(keys.truth(robot_id), congestion_control=zenoh.CongestionControl.DROP,
                                           priority=zenoh.Priority.DATA_LOW)
     pub_status = session.declare_publisher(keys.sim_status(robot_id),
@@ -158,14 +224,7 @@ def run_node(
     pub_failures = session.declare_publisher(keys.sim_failures(robot_id),
                                              congestion_control=zenoh.CongestionControl.BLOCK,
                                              reliability=zenoh.Reliability.RELIABLE)
-    # the callback only queues the bytes (and wakes the loop): decoding and judging happen in the loop
-    arrived = threading.Event()
-
-    def on_command(sample: zenoh.Sample) -> None:
-        queue.put(sample.payload.to_bytes())
-        arrived.set()
-
-    commands = session.declare_subscriber(keys.actuators(robot_id), on_command)
+    hw: Hardware = hardware(session, robot_id, robot, queue)
     if logger is not None:
         logger.log_static()
 
@@ -178,27 +237,34 @@ def run_node(
 
     def publish(frame: SensorFrame) -> None:
         nonlocal frames, unencodable
-        a, g = frame.accel_mps2, frame.gyro_radps
-        if math.isfinite(frame.stamp_s + a[0] + a[1] + a[2] + g[0] + g[1] + g[2] + frame.track_left_m
-                         + frame.track_right_m + frame.flipper_front_rad + frame.flipper_rear_rad):
-            pub_sensors.put(encode_trusted(frame))  # the simulator's own frame, judged finite just above
+        try:
+            hw.publish(frame)
             frames += 1
-        else:  # a NaN reading (a fault injection, a blown-up model): not sent
+        except WireError as exc:  # a NaN reading (a fault injection, a blown-up model): not sent
             unencodable += 1
             if unencodable == 1:
-                _say("sensor frame not sent: a reading is not finite")
+                _say(f"sensor frame not sent: {exc}")
 
-    def judge(payloads: list[bytes], tick: int) -> None:
-        for payload in payloads:
-            reason = gate.offer(payload, tick)
+    def take_arrivals(tick: int) -> None:
+        """Pairing tokens that came first, then the commands, then tokens that went: an agent's
+        last command (its stop on shutdown) arrives about when its token goes, and counts."""
+        changes = hw.token_changes()
+        for key_expr, alive in changes:
+            if alive and (note := gate.token(key_expr, alive)):
+                _say(note)
+        for item in queue.drain():
+            reason = hw.offer(gate, item, tick)
             if reason is not None and (held := refusals.admit(sim.t)) is not None:
                 more = f" ({held} more refused since the last line)" if held else ""
                 _say(f"refused actuator command: {reason}{more}")
+        for key_expr, alive in changes:
+            if not alive and (note := gate.token(key_expr, alive)):
+                _say(note)
 
     def stop_on_arrival(now: float) -> None:
         """Judge what came during the period; a stop of moving tracks acts from the next physics step."""
         nonlocal stops_on_arrival
-        judge(queue.drain(), k + 1)  # for the tick that ends this period
+        take_arrivals(k + 1)  # for the tick that ends this period
         if gate.stopped(k + 1) or in_force is None:
             return
         newest = gate.command_for(k + 1, sim.t, (last.flipper_front_rad, last.flipper_rear_rad))
@@ -236,11 +302,11 @@ def run_node(
         late.add(max(0.0, sched.start_tick(t0).late_s))
         k += 1
         arrived.clear()
-        judge(queue.drain(), k)
+        take_arrivals(k)
         stopped = gate.stopped(k)
         if stopped != was_stopped and gate.valid:
-            _say(f"no valid actuator command for {COMMAND_TIMEOUT_S:g} s: tracks stopped, flippers held"
-                 if stopped else "actuator commands resumed")
+            _say(f"tracks stopped, flippers held: no valid actuator command for {COMMAND_TIMEOUT_S:g} s, "
+                 "or the paired agent went" if stopped else "actuator commands resumed")
         was_stopped = stopped
         cmd = in_force = gate.command_for(k, sim.t, (last.flipper_front_rad, last.flipper_rear_rad))
         frame = sim.step(cmd)
@@ -273,9 +339,11 @@ def run_node(
 
     final = status(clock() - start)
     pub_status.put(encode_status(final))
-    commands.undeclare()
+    hw.close()
     token.undeclare()
     counts = {"frames_published": frames, "commands_valid": gate.valid, "commands_refused": gate.refused,
+              "commands_not_from_the_paired_agent": gate.unpaired, "commands_unsigned": gate.pairing.unsigned,
+              "commands_not_newer": gate.pairing.stale, "pairings_lost": gate.pairing.lost,
               "commands_dropped": queue.dropped, "stops_on_arrival": stops_on_arrival, "failures": reported_failures,
               "rerun_log_calls": logger.calls if logger is not None else 0}
     return NodeReport(
