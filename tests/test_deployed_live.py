@@ -326,6 +326,6 @@ def test_bench_latency_through_the_tls_router(capsys):
 
     assert cli_main(["bench", "latency", "--via-router", "--aborts", "30", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["via_router"] is True and result["timed"] == 30 and result["failed"] == 0, result
+    assert result["via_router"] is True and result["timed"] == 30 and result["failed"] == 0, result["failures"]
     # the figure for the README is a quiet machine's p99 over 200 aborts; here only that it works and is fast
     assert result["abort_to_actuator"]["p50_ms"] < 5.0, result

@@ -101,6 +101,7 @@ def _missions_flags(p: argparse.ArgumentParser) -> None:
 
 def _recovery_flags(p: argparse.ArgumentParser) -> None:
     from robot_agent.bench.missions import DEFAULT_SEEDS
+    from robot_agent.bench.pool import add_pool_flags
 
     p.add_argument("--seeds", default=DEFAULT_SEEDS, metavar="LIST",
                    help=f"seeds of every condition, e.g. 0-19, 3 or 0,2,5-7 (default {DEFAULT_SEEDS})")
@@ -108,6 +109,7 @@ def _recovery_flags(p: argparse.ArgumentParser) -> None:
                    help="the conditions of the sweep (default all: every paper condition, both ways)")
     p.add_argument("--noise", default="default", choices=("none", "default", "harsh"),
                    help="sensor noise preset (default: default)")
+    add_pool_flags(p)
 
 
 def _envelope_flags(p: argparse.ArgumentParser) -> None:
@@ -177,11 +179,12 @@ def parse_conditions(text: str) -> list[tuple[str, Any]]:
 def bench_recovery(args: argparse.Namespace) -> dict[str, Any]:
     """Abort anywhere on the flight, then continue or retreat (robot_agent.bench.recovery)."""
     from robot_agent.bench.missions import parse_seeds
+    from robot_agent.bench.pool import parse_jobs, parse_scheduler
     from robot_agent.bench.recovery import run as run_recovery
     from shared.profiles import load_robot
 
     return run_recovery(load_robot(args.robot), parse_conditions(args.conditions), parse_seeds(args.seeds),
-                        noise=args.noise)
+                        noise=args.noise, jobs=parse_jobs(args.jobs), scheduler=parse_scheduler(args.scheduler))
 
 
 def bench_envelope(args: argparse.Namespace) -> dict[str, Any]:

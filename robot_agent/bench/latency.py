@@ -45,7 +45,9 @@ router on a free TLS port of 127.0.0.1), a ``stairpilot router`` child serves it
 (TLS, mTLS, default-deny access control), the agent runs from the robot's
 generated config (a peer: to the router over TLS, to the stand-in driver on
 loopback) and the operator's client is a client of the router from ``bench.json5``.
-The driver and the echo stay on the robot's loopback.
+The driver and the echo stay on the robot's loopback; the stand-in driver runs in
+this process then (the generated config connects the agent to one loopback
+peer and listens nowhere, so a driver child beside this process would not reach it).
 """
 
 from __future__ import annotations
@@ -343,6 +345,9 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
             stack.callback(ros_robot.close)
             driver: Any = ActuatorWatch(session, robot_id)
             ends = [driver, ros_robot]
+        elif via_router:  # the robot's generated config links the agent to one loopback peer: this one
+            driver = StandInDriver(session, robot, robot_id).start()
+            ends = [driver]
         else:  # the stand-in driver in a process of its own, as on a robot
             driver = DriverWatch(session, robot_id)
             standin = stack.enter_context(ChildProcess(
