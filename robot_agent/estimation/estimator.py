@@ -255,8 +255,9 @@ class Estimator:
         distance, speed, yaw_rate = self.odometry.update(t, frame.track_left_m, frame.track_right_m)
         bx, by, bz = self.attitude_filter.gyro_bias()
         wx, wy, wz = frame.gyro_radps
-        pitch_rate, _ = tilt_rates((wx - bx, wy - by, wz - bz), up_in_body(pitch, roll))
-        shock_peak = self.shock.update(t, frame.accel_mps2, pitch, roll)
+        up = up_in_body(pitch, roll)  # once, for the rates and the shock
+        pitch_rate, _ = tilt_rates((wx - bx, wy - by, wz - bz), up)
+        shock_peak = self.shock.update_up(t, frame.accel_mps2, up)
         self.last = Estimate(
             t_s=t,
             pitch_rad=pitch,

@@ -28,19 +28,21 @@ class ShockMeter:
 
     def __init__(self, imu_rate_hz: float) -> None:
         self._n = max(1, round(SHOCK_WINDOW_S * imu_rate_hz))  # frames in the mean (4 at 200 Hz)
-        self._window: deque[Vec3] = deque()
+        self._window: deque[Vec3] = deque(maxlen=self._n)  # a full window drops its oldest frame
         self._peaks: deque[tuple[float, float]] = deque()  # (t, value), values decreasing: a running max
         self.value = 0.0
         self.peak = 0.0
 
     def update(self, t_s: float, specific_force: Vec3, pitch: float, roll: float) -> float:
         """Fold in one frame (robot time t_s, f in m/s², the attitude in rad); returns the peak (g)."""
-        gx, gy, gz = up_in_body(pitch, roll)
+        return self.update_up(t_s, specific_force, up_in_body(pitch, roll))
+
+    def update_up(self, t_s: float, specific_force: Vec3, up: Vec3) -> float:
+        """:meth:`update` with the world up in body axes (``tilt.up_in_body``) computed already."""
+        gx, gy, gz = up
         fx, fy, fz = specific_force
         window = self._window
         window.append((fx - G_MPS2 * gx, fy - G_MPS2 * gy, fz - G_MPS2 * gz))
-        if len(window) > self._n:
-            window.popleft()
         mx = my = mz = 0.0
         for ax, ay, az in window:  # a few frames: summed afresh, so no rounding builds up
             mx += ax
