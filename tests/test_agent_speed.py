@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from agent_live_helpers import wait_until
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
 from robot_agent.core.commands import StairsPlan, plan_stairs
 from robot_agent.estimation.estimator import LEVEL_WINDOW_S
@@ -38,12 +39,7 @@ def level_frame(seq: int, t: float) -> m.SensorFrame:
 
 
 def wait_for(predicate, timeout_s: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.001)
-    return True
+    return wait_until(predicate, timeout_s)
 
 
 # ---------------------------------------------------------------- the core with and without a plan

@@ -191,3 +191,20 @@ def test_bench_missions_help_describes_its_own_flags():
         assert flag in out.stdout
     for other in ("--aborts", "--inclines", "--runs", "--conditions"):  # other targets' flags
         assert other not in out.stdout
+
+
+@pytest.mark.parametrize(("target", "own", "others"), [
+    ("latency", ("--aborts", "--set-stairs-aborts", "--ros2", "--via-router", "--normal-priority"), ("--seeds", "--jobs")),
+    ("recovery", ("--conditions", "--seeds", "--jobs", "--scheduler"), ("--aborts", "--inclines")),
+    ("envelope", ("--inclines", "--pitches", "--baseline", "--jobs", "--scheduler"), ("--aborts", "--conditions")),
+])
+def test_every_bench_target_describes_its_own_flags(target, own, others):
+    import argparse
+
+    from robot_agent.bench import cli as bench_cli
+
+    parser = argparse.ArgumentParser()
+    bench_cli.add_arguments(parser)
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[target]
+    text = sub.format_help()
+    assert all(flag in text for flag in own) and not any(flag in text for flag in others), text

@@ -82,6 +82,9 @@ def _latency_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ros2", action="store_true",
                    help="through `stairpilot driver ros2` to a stand-in ROS 2 robot, timed at both ends (the "
                         "agent's command and the robot's zero Twist)")
+    p.add_argument("--normal-priority", action="store_true",
+                   help="run the agent, driver and echo children at normal priority (default: real-time, "
+                        "chrt -f 10, as deployed, where this machine allows it)")
     p.add_argument("--via-router", action="store_true",
                    help="as deployed: the operator reaches the agent through a `stairpilot router` with TLS, mTLS "
                         "and access control (a key set made in a temporary directory); the driver stays on the "

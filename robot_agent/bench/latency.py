@@ -26,6 +26,12 @@ which puts from its callback), as an abort's first hop is. PINGS_PER_TRIAL of
 each follow every abort trial, so a noisy spell of the host hits all alike.
 ``zenoh_one_way`` is half the first, as before.
 
+Priority: the robot's processes — the agent, the driver (or ``driver ros2``) —
+and the echo, the floor's middle hop, run under ``chrt -f 10`` where this machine
+allows it, as deployed (docs/agent.md, "Deployment: real-time priority");
+``--normal-priority`` starts them as ordinary processes. The bench process, the
+operator's client, stays at normal priority. ``children_priority`` says which.
+
 Aborts during set_stairs (``--set-stairs-aborts``): at rest, a set_stairs is sent
 (a thread), then an abort DURING_SET_STAIRS_DELAY_S later, while the agent is
 planning the stairs (10-50 ms); timed to the abort's Ack and to the arrival of
@@ -309,7 +315,7 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
     from shared.discovery import wait_for_subscriber
     from shared.errors import UserError
     from shared.messages import Direction
-    from shared.proc import ChildProcess, free_port, stairpilot_argv
+    from shared.proc import ChildProcess, free_port, realtime_prefix, stairpilot_argv
     from shared.profiles import load_robot, load_stairs
     from shared.zenoh_config import make_config, open_session
 
@@ -322,14 +328,18 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
     ros2 = getattr(args, "ros2", False)
     via_router = bool(getattr(args, "via_router", False))
     zenoh_flags = ["--zenoh-port", str(port)]
+    # the robot's processes (agent, driver) at real-time priority as deployed (docs/agent.md), and
+    # the echo, the floor's middle hop, alike: where this machine allows it, else all at normal priority
+    rt = [] if getattr(args, "normal_priority", False) else realtime_prefix()
     with ExitStack() as stack:
         session = stack.enter_context(open_session(make_config(listen_port=port)))
         operator_session = session
         if via_router:
             zenoh_flags, operator_session = _deploy_router(stack, robot_id, port)
         echo = stack.enter_context(ChildProcess(
-            [sys.executable, "-m", "robot_agent.bench.latency", "echo", str(port), f"bench/{robot_id}"], name="echo"))
-        agent = stack.enter_context(ChildProcess(stairpilot_argv(
+            rt + [sys.executable, "-m", "robot_agent.bench.latency", "echo", str(port), f"bench/{robot_id}"],
+            name="echo"))
+        agent = stack.enter_context(ChildProcess(rt + stairpilot_argv(
             "agent", "--robot", args.robot, "--robot-id", robot_id, "--actuator-qos", qos, *zenoh_flags), name="agent"))
         echo.wait_for_line("echo ready", READY_TIMEOUT_S)
         agent.wait_for_line("ready", READY_TIMEOUT_S)
@@ -338,7 +348,7 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
             from robot_agent.drivers.ros2.mapping import require_mapping
 
             require_mapping(robot)
-            bridge = stack.enter_context(ChildProcess(stairpilot_argv(
+            bridge = stack.enter_context(ChildProcess(rt + stairpilot_argv(
                 "driver", "ros2", "--robot", args.robot, "--robot-id", robot_id, *zenoh_flags), name="driver"))
             bridge.wait_for_line("ready", READY_TIMEOUT_S)
             ros_robot = StandInRosRobot(session, robot).start()
@@ -351,7 +361,7 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         else:  # the stand-in driver in a process of its own, as on a robot
             driver = DriverWatch(session, robot_id)
             standin = stack.enter_context(ChildProcess(
-                [sys.executable, "-m", "robot_agent.bench.latency", "standin", str(port), robot_id, args.robot],
+                rt + [sys.executable, "-m", "robot_agent.bench.latency", "standin", str(port), robot_id, args.robot],
                 name="standin"))
             standin.wait_for_line("stand-in ready", READY_TIMEOUT_S)
             ends = [driver]
@@ -436,6 +446,7 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
         "actuator_qos": qos,
         "ros2": ros2,
         "via_router": via_router,  # the operator through a TLS router with access control
+        "children_priority": "SCHED_FIFO 10 (chrt -f 10)" if rt else "normal",
         "control_rate_hz": robot.supervisor.control_rate,
         "abort_to_actuator": stop_q,
         **ros2_figures,
