@@ -123,6 +123,14 @@ class ChildProcess:
     def running(self) -> bool:
         return self._popen is not None and self._popen.poll() is None
 
+    def signal(self, sig: int) -> None:
+        """Send ``sig`` to the child itself (not its group), by its id; nothing if it is gone."""
+        if self.running:
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:
+                pass
+
     def _signal_group(self, sig: int) -> None:
         try:
             os.killpg(self.pid, sig)  # the child leads its own group: pgid == pid

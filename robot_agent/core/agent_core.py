@@ -110,9 +110,10 @@ class AgentCore:
 
     def step(self, frame: m.SensorFrame | None, inputs: OperatorInputs = NO_INPUTS, t: float = 0.0,
              *, loop_overrun: bool = False, loop_late_s: float = 0.0,
-             untrusted_sensor: str = "") -> ActuatorCommand:
+             untrusted_sensor: str = "", watchdog: str = "") -> ActuatorCommand:
         """One tick (the module doc). ``untrusted_sensor``: "" or why the edge just refused
-        sensor frames as not the driver's stream (the supervisor holds, untrusted_sensor_stream)."""
+        sensor frames as not the driver's stream (the supervisor holds, untrusted_sensor_stream).
+        ``watchdog``: "" or why the node's watchdog saw the loop stuck (holds, loop_overrun)."""
         self.acks, self.events = [], []
         self.t_s = t
         if inputs.robot_id is not None:
@@ -142,7 +143,7 @@ class AgentCore:
         if inputs.commands:
             abort_by = ", ".join(dict.fromkeys(f"'{c.operator_id}'" for c in inputs.commands if isinstance(c, m.Abort)))
         sup_in = self._supervisor_inputs(st.fsm, a, est, t, bool(abort_by), loop_overrun, abort_by, loop_late_s,
-                                         untrusted_sensor)
+                                         untrusted_sensor, watchdog)
         before = st.supervisor
         sup = supervise(before, sup_in, self.limits)
         st = commands.AgentState(st.fsm, sup, a, st.stairs, st.course, st.plans, st.held)
@@ -176,7 +177,7 @@ class AgentCore:
 
     def _supervisor_inputs(self, f: fsm.FsmState, a: auth.Authority, est: Estimate, t: float, abort: bool,
                            overrun: bool, abort_by: str = "", late_s: float = 0.0,
-                           untrusted_sensor: str = "") -> SupervisorInputs:
+                           untrusted_sensor: str = "", watchdog: str = "") -> SupervisorInputs:
         refs = self.refs
         sanity = self.sanity
         return SupervisorInputs(
@@ -199,6 +200,7 @@ class AgentCore:
             imu_same_frames=sanity.same_frames,
             loop_late_s=late_s,
             untrusted_sensor=untrusted_sensor,
+            watchdog=watchdog,
         )
 
     def _on_hold(self, before, st: commands.AgentState, est: Estimate) -> commands.AgentState:

@@ -128,6 +128,8 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     this lag. ``imu_same_frames`` counts the newest frames in a row whose IMU
     readings are bit-identical while the tracks move (0 while they stand).
     ``loop_late_s`` is how late this tick started (a stall of the loop).
+    ``watchdog`` is "" or why the agent's watchdog saw the control loop stuck while
+    its process ran (robot_agent.node.watchdog): held at once as loop_overrun.
     ``untrusted_sensor`` is "" or why the edge refused sensor frames as not the
     driver's stream just now (robot_agent.node.sensor_guard): held at once as
     untrusted_sensor_stream, and a reset is refused while it is set.
@@ -152,6 +154,7 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     imu_same_frames: int = 0
     loop_late_s: float = 0.0
     untrusted_sensor: str = ""
+    watchdog: str = ""  # "" or why the agent's watchdog saw the loop stuck (robot_agent.node.watchdog)
 
 
 class HoldCommand(msgspec.Struct, frozen=True):
@@ -279,7 +282,9 @@ def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits
                 f"operator heartbeat is {t - i.last_heartbeat_t_s:.3f} s old "
                 f"(limit {limits.heartbeat_timeout_s:.3f} s)")
     late = i.loop_late_s
-    if late > limits.stale_after_s + TIME_EPS_S:
+    if i.watchdog:  # the loop was stuck while its process ran: latched, however long the stall
+        out[HoldReason.LOOP_OVERRUN] = i.watchdog
+    elif late > limits.stale_after_s + TIME_EPS_S:
         if late > limits.sensor_grace_s + TIME_EPS_S:
             out[HoldReason.LOOP_OVERRUN] = (f"the control loop stalled {late:.3f} s "
                                             f"(grace {limits.sensor_grace_s:.3f} s)")

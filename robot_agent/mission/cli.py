@@ -181,8 +181,13 @@ def run(args: argparse.Namespace) -> int:
                                           ("--mcap", getattr(args, "mcap", None) is not None)) if given]
     if live_only and not getattr(args, "live", False):
         raise UserError(f"{' and '.join(live_only)} only with --live (a lockstep mission has no zenoh traffic)")
-    if getattr(args, "live", False) and (getattr(args, "inject", None) or getattr(args, "after_hold", None)):
-        raise UserError("--inject and --after-hold run in lockstep only (without --live)")
+    if getattr(args, "live", False):
+        if getattr(args, "after_hold", None):
+            raise UserError("--after-hold runs in lockstep only (without --live)")
+        lockstep_only = [t for t in getattr(args, "inject", None) or [] if t.partition("@")[0].strip() != "agent_stall"]
+        if lockstep_only:
+            raise UserError(f"--inject {lockstep_only[0]!r} runs in lockstep only; with --live only "
+                            "agent_stall@T:SECONDS (the agent's loop stalls, its watchdog runs on)")
     if getattr(args, "live", False):
         from robot_agent.mission import live as mission_live
 

@@ -5,8 +5,11 @@ The simulator's own hooks carry the sensor dropout and the non-finite frame;
 stuck IMU, frames that arrive late); the lockstep runner itself carries the
 operator's faults (abort, heartbeat loss) and the agent stall (the core is not
 stepped while the simulator runs on with the last command — in lockstep there
-is no motor watchdog: the driver node's, which stops the tracks after 0.5 s
-without a command, is not part of it). docs/autonomy.md, "Faults".
+is no motor watchdog: neither the agent node's watchdog thread nor the driver's
+command timeout is part of it). Live (``mission --live``) only ``agent_stall``
+is injected: the mission starts the agent with ``--stall-on-signal S`` and sends
+it SIGUSR1 at T, so the agent's control loop sleeps S s while its watchdog
+thread runs on (robot_agent.node.watchdog). docs/autonomy.md, "Faults".
 """
 
 from __future__ import annotations

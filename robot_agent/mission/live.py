@@ -27,6 +27,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import tempfile
 import threading
 import time
@@ -45,6 +46,7 @@ from robot_agent.mission.lockstep import (
     MissionResult,
     clearance_past_last_edge,
     default_script,
+    AgentStall,
     initial_heading_error,
 )
 from robot_agent.mission.judge import FailureSeen, MissionJudge
@@ -136,17 +138,47 @@ class FailureWatch:
 # ---------------------------------------------------------------- the operator loop
 
 
+class ActuatorWatch:
+    """The agent's actuator commands as the driver gets them (a peer on the same loopback):
+    (local arrival s, both tracks stopped), for the time of the first safe command after a stall."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
+        self._lock = threading.Lock()
+        self.items: list[tuple[float, bool]] = []
+
+    def on_sample(self, sample: zenoh.Sample) -> None:  # zenoh thread: decode, store
+        from shared.messages import ActuatorCommand
+
+        now = self.clock()
+        try:
+            cmd = decode(sample.payload, ActuatorCommand)
+        except WireError:
+            return
+        with self._lock:
+            self.items.append((now, cmd.track_left_mps == 0.0 and cmd.track_right_mps == 0.0))
+
+    def first_safe_after(self, t_s: float) -> float | None:
+        """The arrival (s) of the first command with both tracks stopped after ``t_s``, None if none."""
+        with self._lock:
+            return next((at for at, safe in self.items if at > t_s and safe), None)
+
+
 @dataclass
 class _Run:
     phases: list[dict[str, Any]] = field(default_factory=list)
     acks: list[Any] = field(default_factory=list)
     events: list[Any] = field(default_factory=list)
+    stalls: list[tuple[Any, float]] = field(default_factory=list)  # (AgentStall, local time the signal went)
 
 
 def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | None = None,
           failures: Callable[[], list[FailureSeen]] = list, clock: Callable[[], float] = time.monotonic,
-          sleep: Callable[[float], None] = time.sleep) -> MissionResult:
-    """Run the scripted operator through ``client`` until the mission ends; see the module doc."""
+          sleep: Callable[[float], None] = time.sleep, stall: Callable[[], None] | None = None,
+          actuators: ActuatorWatch | None = None) -> MissionResult:
+    """Run the scripted operator through ``client`` until the mission ends; see the module doc.
+    ``stall()`` stalls the agent's loop (its child's SIGUSR1) at each ``agent_stall`` fault's time;
+    ``actuators`` times the first safe command the driver got after it."""
     # the script speaks in the client's name (the agent acts only for the name in the key)
     script = list(cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction,
                                                                            client.operator_id))
@@ -158,6 +190,9 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
     run.phases.append({"phase": first.telemetry.phase.value if first else Phase.IDLE.value, "t_s": 0.0})
     offset = math.inf  # local arrival − agent stamp, its minimum: the clock offset plus the least transit
     truth0 = truth.latest if truth is not None else None
+    stalls = sorted((f for f in cfg.faults if isinstance(f, AgentStall)), key=lambda f: f.t_s)
+    if stalls and stall is None:
+        raise UserError("--inject agent_stall needs the agent started here (drop --robot-id)")
     t0 = clock()
     t = 0.0
     while True:
@@ -165,6 +200,10 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
         t = now - t0
         if pacer.due(now):
             client.beat()
+        while stalls and stalls[0].t_s <= t and judge.outcome is None:
+            run.stalls.append((stalls.pop(0), clock()))
+            assert stall is not None
+            stall()
         while script and script[0].t_s <= t and judge.outcome is None:
             result = client.send(script.pop(0).command)
             if result.ack is not None:
@@ -187,7 +226,54 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
         if judge.over(t, tel.phase.value if tel is not None else "unknown"):
             break
         sleep(POLL_S)
-    return _result(cfg, judge, run, t, truth, truth0, failures())
+    result = _result(cfg, judge, run, t, truth, truth0, failures())
+    if cfg.faults:
+        _fault_keys(result, cfg, run, offset - t0 if math.isfinite(offset) else 0.0, actuators)
+    return result
+
+
+def fault_summary(events: list[Any], to_local_s: float = 0.0) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """(holds, pauses) the agent's events tell, as the lockstep result has them (times: stamp +
+    ``to_local_s``, the mission's seconds); the phase a hold stopped is the last moving one."""
+    from robot_agent.mission.lockstep import _note_pause
+
+    holds: list[dict[str, Any]] = []
+    pauses: list[dict[str, Any]] = []
+    phase = Phase.IDLE.value
+    for ev in events:
+        shifted = ev if to_local_s == 0.0 else _shift(ev, to_local_s)
+        if ev.kind is EventKind.PHASE and ev.phase not in (Phase.SAFE_HOLD, Phase.PAUSED):
+            phase = ev.phase.value
+        if ev.kind is EventKind.HOLD:
+            holds.append({"t_s": round(shifted.stamp_s, 3), "reason": ev.code, "phase": phase, "text": ev.text})
+        elif ev.kind is EventKind.PAUSE:
+            _note_pause(pauses, shifted)
+    return holds, pauses
+
+
+def _shift(ev: Any, by_s: float) -> Any:
+    from msgspec.structs import replace
+
+    return replace(ev, stamp_s=ev.stamp_s + by_s)
+
+
+def _fault_keys(result: MissionResult, cfg: MissionConfig, run: _Run, to_local_s: float,
+                actuators: ActuatorWatch | None) -> None:
+    """The FAULT_KEYS of a live mission with faults: each agent_stall says when the driver got the
+    first safe command after it (``safe_after_ms``: from the signal, on this process's clock)."""
+    from robot_agent.mission.faults import describe
+
+    injected = []
+    sent = {id(f): at for f, at in run.stalls}
+    for f in cfg.faults:
+        entry = describe(f)
+        if isinstance(f, AgentStall):
+            at = sent.get(id(f))
+            safe = actuators.first_safe_after(at) if actuators is not None and at is not None else None
+            entry["safe_after_ms"] = round((safe - at) * 1000.0, 1) if safe is not None else None
+        injected.append(entry)
+    result.injected = injected
+    result.holds, result.pauses = fault_summary(run.events, to_local_s)
 
 
 def _result(cfg: MissionConfig, judge: MissionJudge, run: _Run, wall_s: float, truth: TruthWatch | None,
@@ -243,9 +329,10 @@ def _rerun_args(text: str, recording_id: str) -> tuple[list[str], list[str]]:
 
 
 def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfig, robot_id: str,
-                   zenoh_flags: list[str], log_dir: Path) -> ChildProcess:
+                   zenoh_flags: list[str], log_dir: Path) -> tuple[ChildProcess, ChildProcess]:
     """Start the simulator and the agent, and with ``args.ros2`` the ROS 2 driver between them
-    (all stopped when ``stack`` closes); the simulator is returned."""
+    (all stopped when ``stack`` closes); (simulator, agent) are returned. An ``agent_stall``
+    fault starts the agent with ``--stall-on-signal`` (its SIGUSR1 stalls the loop)."""
     if args.stairs and cfg.sim_stairs is None:
         stairs_arg = args.stairs
     else:  # the simulator builds the flight as it is (--actual-*, --*-friction), not as entered
@@ -264,8 +351,13 @@ def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfi
         children.append(ChildProcess(stairpilot_argv(
             "driver", "ros2", "--robot", args.robot, "--robot-id", robot_id, *zenoh_flags), name="driver",
             log_dir=log_dir))
+    stall_s = {f.duration_s for f in cfg.faults if isinstance(f, AgentStall)}
+    if len(stall_s) > 1:
+        raise UserError("--live: every --inject agent_stall must stall as long (one --stall-on-signal for the "
+                        f"agent), got {', '.join(f'{s:g} s' for s in sorted(stall_s))}")
+    stall_flags = ["--stall-on-signal", repr(stall_s.pop())] if stall_s else []
     agent = ChildProcess(stairpilot_argv(
-        "agent", "--robot", args.robot, "--robot-id", robot_id, *agent_rerun, *zenoh_flags,
+        "agent", "--robot", args.robot, "--robot-id", robot_id, *agent_rerun, *zenoh_flags, *stall_flags,
         *([] if cfg.shock_mitigation else ["--no-shock-mitigation"])), name="agent", log_dir=log_dir)
     if parse_rerun(args.rerun).kind == "serve":  # the simulator streams to the agent's server: agent first
         stack.enter_context(agent).wait_for_line(r"ready", READY_TIMEOUT_S)
@@ -275,7 +367,7 @@ def start_children(stack: ExitStack, args: argparse.Namespace, cfg: MissionConfi
         stack.enter_context(child)
     for child in children:
         child.wait_for_line(r"ready", READY_TIMEOUT_S)
-    return sim
+    return sim, agent
 
 
 def wait_for_link(session: zenoh.Session, client: StairpilotClient, robot_id: str) -> None:
@@ -341,12 +433,16 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
         stack.callback(session.declare_subscriber(keys.truth(robot_id), truth.on_sample).undeclare)
         failures = FailureWatch()
         stack.callback(session.declare_subscriber(keys.sim_failures(robot_id), failures.on_sample).undeclare)
+        actuators = ActuatorWatch()
+        stack.callback(session.declare_subscriber(keys.actuators(robot_id), actuators.on_sample).undeclare)
         client = stack.enter_context(StairpilotClient(session, robot_id, operator_name(config)))
+        stall = None
         if args.robot_id is None:
             log_dir = Path(tempfile.mkdtemp(prefix="stairpilot-mission-"))
-            start_children(stack, args, cfg, robot_id, zenoh_flags, log_dir)
+            _sim, agent = start_children(stack, args, cfg, robot_id, zenoh_flags, log_dir)
+            stall = lambda: agent.signal(signal.SIGUSR1)  # noqa: E731
         wait_for_link(session, client, robot_id)
-        return drive(client, cfg, truth=truth, failures=failures)
+        return drive(client, cfg, truth=truth, failures=failures, stall=stall, actuators=actuators)
 
 
 def _json_safe(value: Any) -> Any:

@@ -22,6 +22,7 @@ the monitor log on the same base). See docs/agent.md for the QoS choices and the
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 import uuid
@@ -44,6 +45,7 @@ from robot_agent.node.inbox import (
 )
 from robot_agent.node.replay import ReplayGuard, Stream
 from robot_agent.node.sensor_guard import SensorStreamGuard
+from robot_agent.node.watchdog import LoopWatchdog, WatchdogThread
 from robot_agent.core.agent_core import AgentCore, OperatorInputs
 from robot_agent.node.state import StateServer
 from robot_agent.estimation.estimator import frame_is_finite
@@ -58,6 +60,7 @@ from shared.profiles import RobotProfile
 from shared.realtime import DeadlineSchedule, HandoverQueue, Histogram, NodeReport, RateLimiter
 from shared.security.hwlink import ActuatorSigner
 from shared.wire import WireError, encode
+from msgspec.structs import replace as _with
 from shared.zenoh_config import open_local_session, open_session
 
 if TYPE_CHECKING:
@@ -129,6 +132,14 @@ class AgentNode:
         self.state_server: StateServer | None = None  # stairpilot/<id>/state, for late joiners (node/state.py)
         self.security_note = security_note  # e.g. "insecure zenoh config allowed by --insecure: ..."
         self._security_next_s = -float("inf")
+        # the watchdog (robot_agent.node.watchdog): its own thread sends the safe command when the
+        # loop stops ticking; what it saw latches a hold at the loop's next tick
+        self.watchdog = LoopWatchdog()
+        self._watchdog_why = ""  # set by the watchdog's thread, taken by the next step
+        self.watchdog_sent = 0  # safe commands the watchdog sent
+        self._steps = 0  # every step, urgent ones included: what the watchdog counts
+        self._put_lock = threading.Lock()  # the loop and the watchdog both publish commands
+        self._stall_request_s = 0.0  # a fault injection: the loop stalls this long at its next turn
 
     # ------------------------------------------------------------ zenoh edge
 
@@ -296,8 +307,10 @@ class AgentNode:
         holder = core.state.authority.holder
         inputs = OperatorInputs(commands=tuple(cmd for _q, cmd in pending), heartbeats=beats,
                                 manual=newest_manual(setpoints, holder), robot_id=self.robot_id)
+        watchdog, self._watchdog_why = self._watchdog_why, ""
         command = core.step(frame, inputs, now, loop_overrun=overrun, loop_late_s=late_s,
-                            untrusted_sensor=self.sensor_guard.untrusted(now))
+                            untrusted_sensor=self.sensor_guard.untrusted(now), watchdog=watchdog)
+        self._steps += 1
         self._put_actuator(command)
         for (query, cmd), ack in zip(pending, core.acks):
             self._reply(query, ack if ack.request_id == cmd.request_id else _mismatch(cmd, ack))
@@ -318,15 +331,44 @@ class AgentNode:
         return True
 
     def _put_actuator(self, command: m.ActuatorCommand) -> None:
-        try:
-            payload = encode(command)
-        except WireError as exc:  # NaN flipper targets: nothing measured yet, no target to give
-            self.actuator_unsent += 1
-            if self.actuator_unsent == 1:  # normal until the first frame: said once, counted at exit
-                self.say(f"no actuator command sent until the flippers are measured ({exc})")
+        """Sign and publish; the seq is the node's own count (the loop's commands and the
+        watchdog's share it, so the driver sees every one newer than the last)."""
+        with self._put_lock:
+            command = _with(command, seq=self._last_seq + 1)
+            try:
+                payload = encode(command)
+            except WireError as exc:  # NaN flipper targets: nothing measured yet, no target to give
+                self.actuator_unsent += 1
+                if self.actuator_unsent == 1:  # normal until the first frame: said once, counted at exit
+                    self.say(f"no actuator command sent until the flippers are measured ({exc})")
+                return
+            self._pub_actuators.put(payload, attachment=self.signer.sign(payload))
+            self._last_seq = command.seq
+
+    # ------------------------------------------------------------ the watchdog's edge
+
+    def _watchdog_safe(self) -> None:
+        """The watchdog's thread: the hold's safe command — tracks 0, flippers frozen at the
+        newest finite measurement (else the last targets); nothing before any frame."""
+        core = self.core
+        if core._newest_frame_t is None:
             return
-        self._pub_actuators.put(payload, attachment=self.signer.sign(payload))
-        self._last_seq = command.seq
+        est, refs = core.estimate, core.refs
+        front = est.flipper_front_rad if math.isfinite(est.flipper_front_rad) else (refs.front if refs else math.nan)
+        rear = est.flipper_rear_rad if math.isfinite(est.flipper_rear_rad) else (refs.rear if refs else math.nan)
+        self._put_actuator(m.ActuatorCommand(seq=0, stamp_s=self.clock(), track_left_mps=0.0, track_right_mps=0.0,
+                                             flipper_front_rad=front, flipper_rear_rad=rear))
+        self.watchdog_sent += 1
+
+    def _watchdog_latch(self, why: str) -> None:
+        self._watchdog_why = why
+        self.say(f"watchdog: {why}")
+
+    def request_stall(self, seconds: float) -> None:
+        """Fault injection (``agent --stall-on-signal``): the loop sleeps ``seconds`` at its
+        next turn, its other threads (zenoh, the watchdog) running on."""
+        self._stall_request_s = seconds
+        self._urgent.set()  # wake the loop now
 
     def _put_event(self, ev: m.Event) -> None:
         try:
@@ -400,8 +442,25 @@ class AgentNode:
         clock = self.clock
         sched = self.schedule = DeadlineSchedule(self.period_s, clock())  # no catch-up: stale ticks skipped
         forced = 0  # ticks still to report as overrun after a long stall
+        watchdog = WatchdogThread(lambda: self._steps, self._watchdog_safe, self._watchdog_latch,
+                                  watchdog=self.watchdog, clock=clock)
+        watchdog.start()
+        try:
+            self._loop(stop, sched, forced, on_ready)
+        finally:
+            watchdog.stop()
+        return self.report()
+
+    def _loop(self, stop: threading.Event, sched: DeadlineSchedule, forced: int,
+              on_ready: Callable[[], None]) -> None:
+        clock = self.clock
         on_ready()
         while not stop.is_set():
+            if self._stall_request_s > 0.0:  # an injected stall (request_stall)
+                stall, self._stall_request_s = self._stall_request_s, 0.0
+                self._urgent.clear()
+                self.say(f"stalling the control loop for {stall:g} s (fault injection)")
+                time.sleep(stall)
             wait = sched.wait_s(clock())
             if wait > 0.0:
                 if self._urgent.wait(wait):
@@ -431,7 +490,6 @@ class AgentNode:
                 sched.align(self._align_to_s, ALIGN_OFFSET * self.period_s, clock())
                 self._align_to_s = None
             self.ticks.add(clock() - t0)
-        return self.report()
 
     def report(self) -> NodeReport:
         sched = self.schedule
@@ -447,6 +505,8 @@ class AgentNode:
             "replays_refused": self.replays.refused_total, "commands": c["commands"],
             "commands_refused_unread": c["commands_refused"], "queries_dropped": self._queries.dropped,
             "actuator_commands_not_sent": self.actuator_unsent,
+            "watchdog_trips": self.watchdog.trips, "watchdog_latches": self.watchdog.latches,
+            "watchdog_commands": self.watchdog_sent,
             "rerun_records_dropped": self.logger.dropped if self.logger is not None else 0,
         }
         return NodeReport(
@@ -468,10 +528,12 @@ RERUN_OFF = RerunTarget("off")
 def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun: RerunTarget = RERUN_OFF,
          *, zenoh_port: int | None = None, recording_id: str | None = None, shock_mitigation: bool = True,
          actuator_congestion: str = "drop", stop: threading.Event | None = None,
-         security_note: str | None = None) -> int:
+         security_note: str | None = None, stall_on_signal_s: float | None = None) -> int:
     """Run the agent until ``stop`` is set. ``config``: a zenoh configuration (a
     ``--zenoh-config`` file), or None to join this machine's loopback peers through the
-    rendezvous ``zenoh_port``. Bad arguments raise UserError. Returns the exit status."""
+    rendezvous ``zenoh_port``. ``stall_on_signal_s``: fault injection, each SIGUSR1 stalls the
+    control loop this long (``mission --live --inject agent_stall``). Bad arguments raise
+    UserError. Returns the exit status."""
     try:
         robot_id = keys.check_robot_id(robot_id)
     except keys.BadRobotId as exc:
@@ -489,6 +551,10 @@ def main(config: zenoh.Config | None, robot: RobotProfile, robot_id: str, rerun:
             node = AgentNode(session, robot, robot_id, shock_mitigation=shock_mitigation,
                              actuator_congestion=actuator_congestion, logger=logger,
                              security_note=security_note).open()
+            if stall_on_signal_s is not None:
+                import signal
+
+                signal.signal(signal.SIGUSR1, lambda *_: node.request_stall(stall_on_signal_s))
             where = f"; rerun recording {recording_id} {logger.recording.describe()}" if logger else ""
             ready = (f"ready: robot {robot.name} as {robot_id!r} at {robot.supervisor.control_rate:g} Hz; "
                      f"sensors on {keys.sensors(robot_id)}, commands on {keys.any_operator_command(robot_id)}{where}"

@@ -41,6 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--insecure", action="store_true",
                    help="start even when a --zenoh-config endpoint off loopback lacks TLS, mTLS or access "
                         "control (a warning at every start, and an info event consoles show)")
+    p.add_argument("--stall-on-signal", metavar="S",
+                   help="fault injection: each SIGUSR1 stalls the control loop S seconds, its watchdog "
+                        "running on (mission --live --inject agent_stall)")
     add_zenoh_arguments(p)
 
 
@@ -63,6 +66,13 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--robot-id: {exc}") from None
     if args.actuator_qos not in ACTUATOR_QOS:
         raise UserError(f"--actuator-qos must be one of {', '.join(ACTUATOR_QOS)}, got {args.actuator_qos!r}")
+    stall = None
+    if args.stall_on_signal is not None:
+        from shared.cli_args import number
+
+        stall = number("--stall-on-signal", args.stall_on_signal, "seconds")
+        if not 0.0 < stall <= 10.0:
+            raise UserError(f"--stall-on-signal must be more than 0 and at most 10 s, got {args.stall_on_signal!r}")
     target = parse_rerun(args.rerun)
     config, port = zenoh_target(args)
     warning = security_warning(config, args.insecure)  # before anything is opened
@@ -71,4 +81,4 @@ def run(args: argparse.Namespace) -> int:
     with stop_on_signals() as stop:
         return main(config, robot, robot_id, target, zenoh_port=port, recording_id=args.recording_id,
                     shock_mitigation=not args.no_shock_mitigation, actuator_congestion=args.actuator_qos,
-                    stop=stop, security_note=warning)
+                    stop=stop, security_note=warning, stall_on_signal_s=stall)

@@ -1,0 +1,113 @@
+"""The agent's independent watchdog: safe outputs when the control loop stops ticking.
+
+The control loop (robot_agent.node.agent_node) counts its ticks; a thread of its
+own, on its own timer, looks at that count every ``CHECK_PERIOD_S``. When no tick
+has come for ``TIMEOUT_S`` it sends the hold's safe command to the driver itself
+(tracks 0, flippers frozen at the angles measured last) and goes on sending it
+every check until the loop ticks again. The loop, when it comes back, holds —
+latched, ``loop_overrun`` — if the watchdog *saw* the loop stuck for the timeout
+while the watchdog itself kept its own period (the process ran, the loop did not:
+a blocked call, a bug). When the watchdog's own checks were late as well (the
+whole process was not scheduled: a loaded machine, SIGSTOP) it did not see the
+stall happen; its safe command went out anyway, and the supervisor grades the
+stall by how late the loop's tick started (docs/safety.md, "Graded responses":
+a short one pauses, one beyond the grace time holds).
+
+:class:`LoopWatchdog` is the decision alone: tick counts and times in, a verdict
+out, no clock and no thread of its own (tests count ticks); :class:`WatchdogThread`
+is the thin edge that runs it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+# Safe outputs within TIMEOUT_S + CHECK_PERIOD_S (+ the publication, < 1 ms on loopback) of
+# the last tick: 0.14 s, inside the 0.2 s the issue asks; 24 periods at 200 Hz, well above
+# a scheduler hiccup of the loop alone (the loop pauses for 15 ms, holds past 0.25 s).
+TIMEOUT_S = 0.12
+CHECK_PERIOD_S = 0.02
+# A check interval longer than this many periods was not watched (the watchdog itself was
+# not running): it counts for the safe command, not as seen.
+WATCHED_PERIODS = 2.0
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What one check says: send the safe command now (``trip``); and whether the stall,
+    as the watchdog saw it, must latch a hold when the loop comes back (``latch``, with
+    ``why`` in words)."""
+
+    trip: bool = False
+    latch: bool = False
+    why: str = ""
+
+
+QUIET = Verdict()
+
+
+class LoopWatchdog:
+    """Counts the loop's ticks between checks (see the module doc)."""
+
+    def __init__(self, timeout_s: float = TIMEOUT_S, check_period_s: float = CHECK_PERIOD_S) -> None:
+        if not (0.0 < check_period_s < timeout_s):
+            raise ValueError(f"check period {check_period_s!r} s must be above 0 and below the timeout "
+                             f"{timeout_s!r} s")
+        self.timeout_s, self.check_period_s = timeout_s, check_period_s
+        self._ticks: int | None = None
+        self._since_s = 0.0  # when a check first saw the current tick count
+        self._watched_s = 0.0  # of the silence since then, how much checks on time saw
+        self._last_check_s: float | None = None
+        self.trips = 0  # stalls that made it send the safe command
+        self.latches = 0  # of them, those it saw happen
+
+    def check(self, now_s: float, ticks: int) -> Verdict:
+        """One check at ``now_s`` (s) with the loop's tick count ``ticks``."""
+        prev, self._last_check_s = self._last_check_s, now_s
+        if ticks != self._ticks:  # the loop ticked since the last check: all is well
+            self._ticks, self._since_s, self._watched_s = ticks, now_s, 0.0
+            return QUIET
+        assert prev is not None
+        gap = now_s - prev
+        if gap <= WATCHED_PERIODS * self.check_period_s:
+            self._watched_s += gap
+        silent = now_s - self._since_s
+        if silent < self.timeout_s:
+            return QUIET
+        first = silent - gap < self.timeout_s  # this check is the first to find it silent this long
+        self.trips += first
+        latch = self._watched_s >= self.timeout_s
+        why = (f"the control loop did not tick for {silent:.3f} s while the watchdog ran "
+               f"(watchdog timeout {self.timeout_s:.3f} s): it sent the safe command") if latch else ""
+        return Verdict(trip=True, latch=latch, why=why)
+
+
+class WatchdogThread(threading.Thread):
+    """Runs :class:`LoopWatchdog` every check period on ``clock``: ``safe()`` on each trip,
+    ``latch(why)`` once per stall it saw (the loop reads it at its next tick)."""
+
+    def __init__(self, ticks: Callable[[], int], safe: Callable[[], None], latch: Callable[[str], None], *,
+                 watchdog: LoopWatchdog | None = None, clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__(name="agent-watchdog", daemon=True)
+        self.watchdog = watchdog or LoopWatchdog()
+        self._ticks, self._safe, self._latch, self._clock = ticks, safe, latch, clock
+        self.halt = threading.Event()
+
+    def run(self) -> None:
+        latched_at: int | None = None  # the tick count of the stall already latched
+        while not self.halt.wait(self.watchdog.check_period_s):
+            ticks = self._ticks()
+            verdict = self.watchdog.check(self._clock(), ticks)
+            if verdict.trip:
+                self._safe()
+            if verdict.latch and latched_at != ticks:
+                latched_at = ticks
+                self.watchdog.latches += 1
+                self._latch(verdict.why)
+
+    def stop(self) -> None:
+        self.halt.set()
+        self.join(timeout=1.0)
