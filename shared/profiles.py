@@ -33,11 +33,15 @@ class ProfileError(UserError, ValueError):
     """A profile that cannot be used; the message says where and why."""
 
 
-def spec(unit: str, lo: float, hi: float, doc: str) -> Any:
-    """A numeric profile field: its file unit, its allowed range (file units), its meaning."""
+def spec(unit: str, lo: float, hi: float, doc: str, default: float | None = None) -> Any:
+    """A numeric profile field: its file unit, its allowed range (file units), its meaning; with
+    a ``default`` (file units) the file may leave it out."""
     if unit not in TO_SI:
         raise KeyError(unit)
-    return field(metadata={"unit": unit, "lo": lo, "hi": hi, "doc": doc})
+    meta = {"unit": unit, "lo": lo, "hi": hi, "doc": doc}
+    if default is None:
+        return field(metadata=meta)
+    return field(default=default * TO_SI[unit], metadata={**meta, "default": default})
 
 
 def text(doc: str) -> Any:
@@ -179,6 +183,10 @@ class Supervisor:
     level_tolerance: float = spec("deg", 0.1, 30, "|pitch|, |roll| below this count as level (pre-arm)")
     auto_disarm: float = spec("s", 1, 3600, "armed but not started for this long disarms")
     deadman_timeout: float = spec("s", 0.05, 10, "manual setpoints older than this are ignored")
+    # the driver's motor watchdog (robot_agent.drivers.gate): a real motor driver stops when its
+    # controller goes quiet; 0.2 s = 40 agent ticks, 10 mm at the 50 mm/s climbing speed
+    driver_command_timeout: float = spec("s", 0.01, 5, "the driver stops the tracks and holds the flippers "
+                                         "after this long without a valid actuator command", default=0.2)
 
 
 @dataclass(frozen=True)
@@ -321,6 +329,8 @@ def _build(cls: type, data: Any, file: str, prefix: str) -> Any:
             if f.metadata.get("optional"):
                 values[f.name] = None
                 continue
+            if "default" in f.metadata:  # the dataclass's default (SI)
+                continue
             raise ProfileError(f"{file}: missing field '{path}' ({f.metadata.get('doc', '')})")
         values[f.name] = _convert(hints[f.name], f, data[key], file, path)
     return cls(**values)
@@ -424,6 +434,15 @@ def _check_robot(p: RobotProfile, file: str) -> RobotProfile:
                 f"{file}: field 'controller.free_fall_margin[{i}].h_mm' = {mm(m.h)} must not exceed "
                 f"'controller.h_max_mm' = {mm(c.h_max)}"
             )
+    sv = p.supervisor
+    least = max(2.0 / sv.control_rate, 2.0 / p.imu.rate)
+    if sv.driver_command_timeout < least - 1e-12:
+        raise ProfileError(
+            f"{file}: field 'supervisor.driver_command_timeout_s' = {sv.driver_command_timeout:g} must be at "
+            f"least two agent ticks and two IMU periods ({least:g} s at 'supervisor.control_rate_hz' = "
+            f"{sv.control_rate:g}, 'imu.rate_hz' = {p.imu.rate:g}): shorter, the driver would stop between "
+            "two commands of a healthy agent"
+        )
     if p.ros2 is not None:
         _check_ros2(p.ros2, file)
     return p

@@ -415,3 +415,35 @@ def test_stairs_from_values_accepts_exactly_the_documented_incline_range(incline
     else:
         with pytest.raises(ProfileError, match="field 'incline_deg'"):
             stairs_from_values(incline_deg, 200.0, 4)
+
+
+# ---------------------------------------------------------------- the driver's command timeout
+
+
+def test_the_driver_command_timeout_comes_from_the_profile_with_a_default_of_0_2_s(tmp_path):
+    assert load_robot("kenaf").supervisor.driver_command_timeout == pytest.approx(0.12)  # set in kenaf.toml
+    assert load_robot("quince").supervisor.driver_command_timeout == pytest.approx(0.2)  # left out: the default
+    path = tmp_path / "k.toml"
+    path.write_text(set_key(kenaf_text(), "supervisor", "driver_command_timeout_s", None), encoding="utf-8")
+    assert load_robot(str(path)).supervisor.driver_command_timeout == pytest.approx(0.2)
+    path.write_text(set_key(kenaf_text(), "supervisor", "driver_command_timeout_s", "0.5"), encoding="utf-8")
+    assert load_robot(str(path)).supervisor.driver_command_timeout == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(("literal", "words"), [
+    ("0.0", "= 0.0 is not allowed; expected a number from 0.01 to 5 s"),
+    ("6", "= 6 is not allowed; expected a number from 0.01 to 5 s"),
+    ('"0.2"', "expected a number from 0.01 to 5 s"),
+    ("nan", "a finite number from 0.01 to 5 s"),
+])
+def test_a_bad_driver_command_timeout_is_refused_in_one_clear_line(tmp_path, literal, words):
+    msg = refusal(tmp_path, set_key(kenaf_text(), "supervisor", "driver_command_timeout_s", literal))
+    assert "'supervisor.driver_command_timeout_s'" in msg and words in msg and "\n" not in msg
+
+
+def test_a_driver_command_timeout_shorter_than_two_agent_ticks_is_refused(tmp_path):
+    text = set_key(set_key(kenaf_text(), "supervisor", "control_rate_hz", "50.0"),
+                   "supervisor", "driver_command_timeout_s", "0.03")
+    msg = refusal(tmp_path, text)
+    assert "'supervisor.driver_command_timeout_s' = 0.03 must be at least two agent ticks and two IMU periods " \
+           "(0.04 s at 'supervisor.control_rate_hz' = 50" in msg

@@ -34,7 +34,7 @@ MAP = M.require_mapping(KENAF)
 T0 = 1_700_000_000 * 1_000_000_000  # an epoch-like ROS stamp, ns
 MS = 1_000_000
 JOINTS = ["left_sprocket_joint", "right_sprocket_joint", "front_flipper_joint", "rear_flipper_joint"]
-TIMEOUT_TICKS = 500  # 0.5 s of 1 ms ticks, as the node
+TIMEOUT_TICKS = round(KENAF.supervisor.driver_command_timeout / 0.001)  # the profile's 0.2 s of 1 ms ticks, as the node
 RID = "drv-unit"
 AGENT = ActuatorSigner(RID)  # the agent this driver is paired with: it signs what it sends
 
@@ -381,11 +381,13 @@ def test_the_node_announces_itself_and_bridges_both_ways(driver_in_process):
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # +1 every sample (from 1 at the driver's start)
     assert abs(stamp_ns - time.time_ns()) < 5 * 10**9
     assert att[17:] == Gid.for_token(cmd_vel_token).value
-    # commands stop: 0.5 s later a zero Twist, flippers held at the measured 0.4 / -0.1 rad
+    # commands stop: the profile's command timeout (0.2 s) later a zero Twist, flippers held at the
+    # measured 0.4 / -0.1 rad
     n = len(robot.samples["cmd_vel"])
     assert wait_for(lambda: len(robot.samples["cmd_vel"]) > n, 2.0)
     stop_cdr, _att, stop_at = robot.samples["cmd_vel"][n]
-    assert 0.45 < stop_at - t_sent < 0.7
+    timeout_s = KENAF.supervisor.driver_command_timeout
+    assert timeout_s - 0.05 < stop_at - t_sent < timeout_s + 0.2
     assert decoded(stop_cdr, "geometry_msgs/msg/Twist").linear.x == 0.0
     assert wait_for(lambda: len(robot.samples["flipper"]) > 1)
     assert list(decoded(robot.samples["flipper"][-1][0], "std_msgs/msg/Float64MultiArray").data) == [0.4, -0.1]

@@ -173,9 +173,9 @@ def test_it_drives_on_cmd_vel_and_servos_on_the_flipper_array_and_refuses_garbag
     assert "geometry_msgs/msg/Twist" in status.last_refusal
     frames = list(Recording.frames)
     moved = frames[-1].track_left_m - frames[0].track_left_m
-    # 0.05 m/s for the 1-1.5 s of commands plus the watchdog's 0.5 s after the last one (encoder slip ±2 %)
+    # 0.05 m/s for the 1-1.5 s of commands plus the watchdog's 0.2 s after the last one (encoder slip ±2 %)
     assert 0.05 * 1.0 < moved < 0.05 * 2.5
-    a, b = frames[-250], frames[-150]  # 0.5 s inside the driven time (commands, then the watchdog's 0.5 s)
+    a, b = frames[-250], frames[-150]  # 0.5 s inside the driven time (commands, then the watchdog's 0.2 s)
     speed = (b.track_left_m - a.track_left_m) / (b.stamp_s - a.stamp_s)
     assert speed == pytest.approx(0.05, rel=0.1)  # the belt ran at the Twist's linear.x
     # from the folded start (165°) toward 0.6 rad at the servo's 60 °/s

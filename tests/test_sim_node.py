@@ -14,7 +14,6 @@ import pytest
 
 from robot_agent.drivers.sim.messages import SimStatus, decode_status, decode_truth, encode_status
 from robot_agent.drivers.gate import (
-    COMMAND_TIMEOUT_S,
     CommandGate,
     CommandLimits,
     check_command,
@@ -314,15 +313,15 @@ def test_a_valid_command_drives_the_robot_silence_stops_the_motors_and_sigterm_e
         now = time.monotonic()
         gap, last_put = max(gap, now - last_put), now
         time.sleep(0.02)
-    # a silence of COMMAND_TIMEOUT_S from this loop (not scheduled) stops the motors mid-drive
-    with stall_explains(lambda: seen.stalls(gap, loop_limit_s=COMMAND_TIMEOUT_S / 2)):
+    # a silence of KENAF.supervisor.driver_command_timeout from this loop (not scheduled) stops the motors mid-drive
+    with stall_explains(lambda: seen.stalls(gap, loop_limit_s=KENAF.supervisor.driver_command_timeout / 2)):
         assert seen.truth.belt_speed_mps == pytest.approx(speed, rel=0.05)
-        assert seen.wait(lambda: seen.truth.belt_speed_mps == 0.0, 2.0)  # 0.5 s silence + 0.2 s ramp down
+        assert seen.wait(lambda: seen.truth.belt_speed_mps == 0.0, 2.0)  # 0.2 s silence + 0.2 s ramp down
         assert seen.wait(lambda: seen.status is not None and seen.status.motors_stopped, 2.0)
         moved = seen.truth.x_m - x0
-        # 1.5 s at 0.1 m/s (0.15 m), then the last command runs COMMAND_TIMEOUT_S more before the
+        # 1.5 s at 0.1 m/s (0.15 m), then the last command runs KENAF.supervisor.driver_command_timeout more before the
         # watchdog stops it (0.05 m); the 0.2 s ramps at 0.5 m/s² take and give back 0.01 m: ≈ 0.20 m
-        assert moved == pytest.approx(speed * (drive_s + COMMAND_TIMEOUT_S), rel=0.15)
+        assert moved == pytest.approx(speed * (drive_s + KENAF.supervisor.driver_command_timeout), rel=0.15)
     assert seen.status.commands_valid == seq and seen.status.commands_refused == 0
     assert child.running
     assert child.stop() == 0  # SIGTERM: a clean exit, with its summary line
@@ -427,6 +426,6 @@ def test_acceptance_60_s_real_time_at_200_hz_and_bad_commands_are_refused_and_co
     refusals = [line for line in child.stderr_text().splitlines() if "refused actuator command" in line]
     assert len(refusals) == 3 and "finite" in refusals[0] and "out of range" in refusals[1]
 
-    # a valid command moved the robot: 4 s at 0.05 m/s on the floor and the watchdog's 0.5 s
+    # a valid command moved the robot: 4 s at 0.05 m/s on the floor and the watchdog's 0.2 s
     assert x_before is not None and x_after is not None
-    assert x_after - x_before == pytest.approx(speed * (drive_to - drive_from + COMMAND_TIMEOUT_S), rel=0.15)
+    assert x_after - x_before == pytest.approx(speed * (drive_to - drive_from + KENAF.supervisor.driver_command_timeout), rel=0.15)

@@ -21,11 +21,18 @@ from shared.messages import ActuatorCommand
 from shared.profiles import RobotProfile
 from shared.wire import WireError, decode
 
-# A real motor driver stops when its controller goes quiet; so does this one.
-# 0.5 s = 100 IMU periods at 200 Hz: far above the agent's tick (5 ms), short
-# enough that a dead agent cannot drive the robot a stair edge further (0.8 m/s
-# at most, 0.05 m/s when climbing: 25 mm).
-COMMAND_TIMEOUT_S = 0.5
+# A real motor driver stops when its controller goes quiet; so does this one, after the
+# robot profile's ``supervisor.driver_command_timeout_s`` (default 0.2 s = 40 IMU periods at
+# 200 Hz: far above the agent's tick, 5 ms; short enough that a dead agent drives the robot
+# at most 10 mm on at the 50 mm/s climbing speed). The agent's own watchdog
+# (robot_agent.node.watchdog) sends the safe command sooner when only its loop stalls.
+
+
+def command_timeout_s(robot: RobotProfile) -> float:
+    """The driver's command timeout (s): the robot profile's."""
+    return robot.supervisor.driver_command_timeout
+
+
 # A stall longer than this (a suspended process, a swapped machine) is not
 # caught up tick by tick: the backlog is dropped and the schedule moves on.
 MAX_CATCH_UP_S = 0.25

@@ -32,7 +32,7 @@ gate; no zenoh, no clock): tests feed it bytes.
   (:mod:`robot_agent.drivers.gate`: range checks, the motor watchdog). Of the
   commands drained at one wake-up the newest valid one is sent as a Twist and
   a flipper command, at once.
-* **When commands stop** (no valid command for ``COMMAND_TIMEOUT_S``, and
+* **When commands stop** (no valid command for the profile's ``supervisor.driver_command_timeout_s``, and
   before the first one): a zero Twist and the flippers held at the angles
   measured when the stop began, sent at the moment of the stop and then every
   ``STOP_REPEAT_S`` for ``STOP_BURST_S`` (a lost sample is made good; after
@@ -54,7 +54,7 @@ from typing import Any
 import msgspec
 import zenoh
 
-from robot_agent.drivers.gate import COMMAND_TIMEOUT_S, REFUSAL_LOG_INTERVAL_S, CommandGate, CommandLimits
+from robot_agent.drivers.gate import REFUSAL_LOG_INTERVAL_S, CommandGate, CommandLimits, command_timeout_s
 from robot_agent.drivers.pairing import AgentPairing
 from robot_agent.drivers.ros2 import mapping as M
 from robot_agent.drivers.ros2.rmw import RmwNode
@@ -333,7 +333,7 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
     m = mapping
     domain = m.domain_id if domain_id is None else domain_id
     ns = m.namespace if namespace is None else namespace
-    bridge = Bridge(robot, m, _ticks(COMMAND_TIMEOUT_S), robot_id)
+    bridge = Bridge(robot, m, _ticks(command_timeout_s(robot)), robot_id)
     M.warm_up(m)  # rosbags' codecs now, not at the first samples
     sensors: HandoverQueue = HandoverQueue(SENSOR_QUEUE_LENGTH)
     commands: HandoverQueue = HandoverQueue()
@@ -428,7 +428,7 @@ def run_driver(session: zenoh.Session, robot: RobotProfile, mapping: Ros2Mapping
                     LOG.info(note)
             stopped = bridge.gate.stopped(tick)
             if stopped != was_stopped and bridge.gate.valid:
-                LOG.info(f"no valid actuator command for {COMMAND_TIMEOUT_S:g} s: zero Twist sent, flippers held"
+                LOG.info(f"no valid actuator command for {command_timeout_s(robot):g} s: zero Twist sent, flippers held"
                          if stopped else "actuator commands resumed")
             was_stopped = stopped
             if accepted and not stopped:  # the newest valid command, once

@@ -36,7 +36,7 @@ class SimStatus(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     commands_valid: Count  # actuator commands accepted
     commands_refused: Count  # malformed, non-finite or out of range (each one counted)
     commands_dropped: Count  # arrived faster than the loop could judge them (queue full)
-    motors_stopped: bool  # no valid command for COMMAND_TIMEOUT_S: tracks 0, flippers held
+    motors_stopped: bool  # no valid command for the profile's driver_command_timeout_s: tracks 0, flippers held
     missed_deadlines: Count  # ticks that started a whole IMU period or more late
     skipped_ticks: Count  # periods given up after a stall longer than MAX_CATCH_UP_S
     tick_p50_s: float  # work per tick (step, publish, rerun), since the start

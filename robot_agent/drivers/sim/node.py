@@ -5,7 +5,7 @@ pairing tokens that came or went (robot_agent.drivers.pairing: the driver obeys
 only the first agent to appear, and stops when its token goes), judge the
 actuator payloads that arrived with their attachments (the zenoh callbacks only
 queue bytes), pick the command (the newest valid one from the paired agent, or
-stop after COMMAND_TIMEOUT_S without one), step the
+stop after the profile's ``supervisor.driver_command_timeout_s`` without one), step the
 simulator one IMU period, publish the sensor frame; at lower rates publish the
 ground truth and a status, and log the world to rerun. Ticks are scheduled by
 absolute deadlines (``start + k·dt``), so the rate never drifts; a late tick
@@ -34,11 +34,11 @@ from shared.rerun_target import RERUN_OFF, RerunTarget
 from robot_agent.drivers.sim import Simulator
 from robot_agent.drivers.sim.messages import MAX_STATUS_TEXT, SimStatus, encode_status, encode_truth
 from robot_agent.drivers.gate import (
-    COMMAND_TIMEOUT_S,
     MAX_CATCH_UP_S,
     REFUSAL_LOG_INTERVAL_S,
     CommandGate,
     CommandLimits,
+    command_timeout_s,
 )
 from robot_agent.drivers.pairing import AgentPairing
 from shared import keys
@@ -183,7 +183,8 @@ def run_node(
     """The real-time loop on an open session, after ``sim.reset`` returned ``first``."""
     robot, dt = sim.robot, sim.dt
     queue = HandoverQueue()
-    gate = CommandGate(CommandLimits.of(robot), _every(COMMAND_TIMEOUT_S, dt), AgentPairing(robot_id))
+    timeout_s = command_timeout_s(robot)
+    gate = CommandGate(CommandLimits.of(robot), _every(timeout_s, dt), AgentPairing(robot_id))
     refusals = RateLimiter(REFUSAL_LOG_INTERVAL_S)
     ticks, late = Histogram(), Histogram()
     truth_every, world_every = _every(1.0 / TRUTH_RATE_HZ, dt), _every(1.0 / RERUN_WORLD_RATE_HZ, dt)
@@ -261,7 +262,7 @@ def run_node(
                 _say(note)
         stopped = gate.stopped(k)
         if stopped != was_stopped and gate.valid:
-            _say(f"tracks stopped, flippers held: no valid actuator command for {COMMAND_TIMEOUT_S:g} s, "
+            _say(f"tracks stopped, flippers held: no valid actuator command for {timeout_s:g} s, "
                  "or the paired agent went" if stopped else "actuator commands resumed")
         was_stopped = stopped
         cmd = gate.command_for(k, sim.t, (last.flipper_front_rad, last.flipper_rear_rad))

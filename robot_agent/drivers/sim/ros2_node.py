@@ -19,8 +19,9 @@ profile's ``[ros2]`` table:
   JointTrajectory's last point). Each message, whichever of the two, makes
   one command for the gate: the newest track speeds with the newest flipper
   targets (the measured angles until a flipper command came). So the
-  watchdog is the simulator's: 0.5 s without either -> tracks 0, flippers
-  held, like ``diff_drive_controller``'s ``cmd_vel_timeout`` (0.5 s).
+  watchdog is the simulator's: the profile's ``supervisor.driver_command_timeout_s``
+  (0.2 s) without either -> tracks 0, flippers held, like ``diff_drive_controller``'s
+  ``cmd_vel_timeout``.
   A message that does not decode is refused and counted as any bad command.
 
 ROS 2 node: ``stairpilot_mock_robot`` in the profile's domain and namespace,
