@@ -4,6 +4,7 @@ an operator whose heartbeats come from the test's own loop, and recorders of wha
 from __future__ import annotations
 
 import functools
+import math
 import subprocess
 import sys
 import threading
@@ -20,10 +21,12 @@ from shared import messages as m
 from shared.client import HeartbeatPacer, StairpilotClient
 from shared.discovery import wait_for_queryable
 from shared.proc import ChildProcess, realtime_prefix, stairpilot_argv
-from shared.profiles import load_robot
+from shared.profiles import load_robot, load_stairs
 from shared.wire import WireError, decode
 
 ROBOT = load_robot("kenaf")
+STAIRS = load_stairs("paper-30-200")
+SEED = 0
 
 
 READY_TIMEOUT_S = 90.0  # imports take seconds on a loaded 2-core machine
@@ -147,6 +150,27 @@ def start_live(start_child: Callable[..., ChildProcess], open_session: Callable[
     settled = wait_until(lambda: latest(live.telemetry).stamp_s - first >= LEVEL_WINDOW_S + 0.1, 10.0)
     assert settled, "the agent's telemetry stopped"
     return live
+
+
+def sim_args(seed: int = SEED) -> list[str]:
+    """The simulator's flags for the paper's 30° flight, as the lockstep runner would set it up."""
+    from robot_agent.mission.lockstep import initial_heading_error
+
+    heading = initial_heading_error(seed, "default")  # as the lockstep runner draws it
+    return ["--stairs", STAIRS.name, "--seed", str(seed), "--noise", "default", "--placement", "ascend",
+            "--heading-error", repr(math.degrees(heading))]
+
+
+def script_start(op: Operator, live: Live) -> None:
+    """What the lockstep runner's scripted operator does: control and stairs, arm, start."""
+    for step in (lambda: op.send("take_control"),
+                 lambda: op.send("set_stairs", STAIRS.incline, STAIRS.pitch, STAIRS.steps),
+                 lambda: op.idle(0.5) or op.send("arm", m.Direction.ASCEND),
+                 lambda: op.idle(0.5) or op.send("start")):
+        result = step()
+        if not result.accepted:
+            live.raise_if_stalled(result.describe())
+        assert result.accepted, f"{result.describe()}; {live.diagnose()}"
 
 
 class Operator:

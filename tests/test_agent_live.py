@@ -17,12 +17,14 @@ from agent_live_helpers import (
     Operator,
     latest,
     phases_of,
+    script_start,
+    sim_args,
     start_live,
     wait_until,
 )
 from live_stall import rerun_on_stall
 
-from robot_agent.mission.lockstep import MissionConfig, initial_heading_error, run_mission
+from robot_agent.mission.lockstep import MissionConfig, run_mission
 from shared import keys
 from shared import messages as m
 from shared.client import Outcome
@@ -39,24 +41,6 @@ STAIRS = load_stairs("paper-30-200")
 DT = 1.0 / ROBOT.supervisor.control_rate
 TIMEOUT_S = ROBOT.supervisor.heartbeat_timeout
 SEED = 0
-
-
-def sim_args(seed: int = SEED) -> list[str]:
-    heading = initial_heading_error(seed, "default")  # as the lockstep runner draws it
-    return ["--stairs", STAIRS.name, "--seed", str(seed), "--noise", "default", "--placement", "ascend",
-            "--heading-error", repr(math.degrees(heading))]
-
-
-def script_start(op: Operator, live: Live) -> None:
-    """What the lockstep runner's scripted operator does: control and stairs, arm, start."""
-    for step in (lambda: op.send("take_control"),
-                 lambda: op.send("set_stairs", STAIRS.incline, STAIRS.pitch, STAIRS.steps),
-                 lambda: op.idle(0.5) or op.send("arm", Direction.ASCEND),
-                 lambda: op.idle(0.5) or op.send("start")):
-        result = step()
-        if not result.accepted:
-            live.raise_if_stalled(result.describe())
-        assert result.accepted, f"{result.describe()}; {live.diagnose()}"
 
 
 # ---------------------------------------------------------------- a full ascent

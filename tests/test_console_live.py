@@ -22,7 +22,8 @@ from console.app import make_app
 from shared import keys
 from shared.client import StairpilotClient
 from shared.discovery import wait_for_queryable, wait_for_token
-from shared.messages import Direction, Event, HoldReason, Phase, RefusalCode
+from shared.messages import Direction, Event, EventKind, Heartbeat, HoldReason, Phase, RefusalCode
+from shared.profiles import load_robot
 from shared.proc import ChildProcess, free_port, realtime_prefix, stairpilot_argv
 from shared.zenoh_config import make_config, open_session
 
@@ -33,6 +34,8 @@ from shared.zenoh_config import make_config, open_session
 pytestmark = [pytest.mark.live, pytest.mark.slow]
 
 SIZE = (120, 40)
+HEARTBEAT_TIMEOUT_S = load_robot("kenaf").supervisor.heartbeat_timeout
+TICK_S = 1.0 / load_robot("kenaf").supervisor.control_rate
 READY_S = 60.0  # imports and a first connect on 2 busy cores
 WAIT_S = 10.0
 
@@ -267,6 +270,39 @@ async def test_stopping_the_agent_makes_the_link_stale_and_disables_arming(live)
         await pilot.press("a")
         await pilot.pause(0.1)
         assert "STALE" in app.result_text
+
+
+@rerun_on_stall
+@stall_explained
+async def test_a_frozen_console_loop_holds_the_robot_within_the_heartbeat_timeout(live):
+    """Issue 12: the real console's event loop blocked for 2 s (its process alive, its zenoh
+    session open): its heartbeats come from that loop, so they stop, and the agent holds more than
+    the timeout and at most the timeout + 2 ticks after the last beat it got (stamps on this
+    machine's monotonic clock: the console's beat, the agent's hold event)."""
+    beats = Recorder(Heartbeat)
+    sub = live.check.declare_subscriber(keys.any_operator_heartbeat(live.robot_id), beats.on_sample)
+    app = make_app(live.session(), live.robot_id, "op-frozen", initial_form={"incline": "30", "pitch": "200",
+                                                                             "steps": "4"})
+    try:
+        async with app.run_test(size=SIZE) as pilot:
+            await until(pilot, lambda: "LINK OK" in text_of(app, "#link"), "link OK")
+            await start_climb(live, pilot, app)
+            await pilot.pause(0.3)
+            frozen_at = time.monotonic()
+            time.sleep(2.0)  # this is the console's event loop: blocked, nothing of the app runs
+            holds = [e for e in live.events.values() if e.kind is EventKind.HOLD and e.stamp_s > frozen_at]
+            assert holds, "no hold while the console was frozen"
+            hold = holds[0]
+            last = [hb for _t, hb in beats.items if hb.operator_id == "op-frozen" and hb.stamp_s < hold.stamp_s][-1]
+            after = hold.stamp_s - last.stamp_s
+            print(f"frozen console: held {after * 1e3:.1f} ms after its last beat (timeout {HEARTBEAT_TIMEOUT_S:g} s)")
+            assert hold.code == HoldReason.HEARTBEAT_LOST.value, hold.text
+            assert HEARTBEAT_TIMEOUT_S < after <= HEARTBEAT_TIMEOUT_S + 2 * TICK_S + 0.005
+            assert last.stamp_s <= frozen_at + 0.001  # the loop beat no more once blocked
+            # the loop runs again: the console shows the hold, and it stays
+            await until(pilot, lambda: app.view.phase is Phase.SAFE_HOLD, "the console shows the hold")
+    finally:
+        sub.undeclare()
 
 
 async def test_an_observer_console_cannot_arm_but_its_abort_holds_the_robot(live):
