@@ -28,6 +28,11 @@ paper's conditions, both directions, then recover as an operator would
 (``--after-hold continue`` and ``retreat``): the table of successes per condition
 (robot_agent.bench.recovery). ``--conditions`` narrows it (``paper-30-200:ascend,...``).
 
+Target ``stress``: ``--missions`` live missions (sim + agent as child processes at
+normal priority, the mission --live machinery) while ``--busy`` pure-Python spin
+loops load the CPU: completed missions, pauses, latched holds and their reasons
+(robot_agent.bench.stress).
+
 Target ``sim``: real-time factor of the mock robot (physics + sensors + truth,
 one thread) over an open-loop ascent of the paper's stairs, median of ``--runs``:
 wall-clock and process-CPU figures (on a shared machine the CPU figure is the
@@ -304,6 +309,15 @@ def bench_recovery(args: argparse.Namespace) -> dict[str, Any]:
 
 
 
+def bench_stress(args: argparse.Namespace) -> dict[str, Any]:
+    """Live missions under CPU load (robot_agent.bench.stress)."""
+    from robot_agent.bench import stress
+
+    busy = stress.whole_in("--busy", args.busy, 0, stress.MAX_BUSY)
+    missions = stress.whole_in("--missions", args.missions, 1, stress.MAX_MISSIONS)
+    return stress.run(args.robot, args.stairs, busy, missions)
+
+
 def bench_envelope(args: argparse.Namespace) -> dict[str, Any]:
     """Plan vs physics over a grid of stairs (robot_agent.bench.envelope)."""
     from robot_agent.bench.envelope import bench_envelope as run_envelope
@@ -313,6 +327,7 @@ def bench_envelope(args: argparse.Namespace) -> dict[str, Any]:
 
 TARGETS: dict[str, Target] = {
     "recovery": bench_recovery,
+    "stress": bench_stress,
     "envelope": bench_envelope,
     "sim": bench_sim,
     "estimation": bench_estimation,
@@ -329,6 +344,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
     parser.add_argument("--robot", default="kenaf", help="robot profile name or TOML path")
     parser.add_argument("--stairs", default="paper-30-200", help="stair profile name or TOML path")
+    parser.add_argument("--busy", default="4", metavar="N",
+                        help="stress: busy processes (spin loops) loading the CPU meanwhile (default 4)")
+    parser.add_argument("--missions", default="10", metavar="K", help="stress: live missions to run (default 10)")
     parser.add_argument("--aborts", type=int, default=200, help="latency: aborts to time (default 200)")
     parser.add_argument("--actuator-qos", default="drop", choices=("drop", "block"),
                         help="latency: the agent's actuator congestion control (default drop)")
