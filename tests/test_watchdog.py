@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from robot_agent.core.supervisor import SupervisorInputs, SupervisorLimits, SupervisorState, supervise
-from robot_agent.node.watchdog import CHECK_PERIOD_S, TIMEOUT_S, LoopWatchdog
+from robot_agent.node.watchdog import CHECK_PERIOD_S, LATCH_AFTER_S, TIMEOUT_S, LoopWatchdog
 from shared.messages import HoldReason
 from shared.profiles import load_robot
 
@@ -23,16 +23,32 @@ def test_a_loop_that_ticks_between_every_check_never_trips():
     assert not any(v.trip for v in verdicts) and wd.trips == 0
 
 
-def test_a_stuck_loop_trips_on_the_first_check_past_the_timeout_and_latches():
-    wd = LoopWatchdog()
+def test_a_stuck_loop_trips_on_the_first_check_past_the_timeout_and_latches_past_the_grace_time():
+    wd = LoopWatchdog()  # timeout 0.12 s, latch after 0.25 s (Kenaf's grace time)
     verdicts = run_checks(wd, lambda k: min(k, 10) * 4, 30)  # the count stops at check 10
     first = next(k for k, v in enumerate(verdicts) if v.trip)
     # silent since check 10 (t = 0.2 s): the first check with silence ≥ 0.12 s is check 16
     assert first == 10 + round(TIMEOUT_S / P)
     assert (first - 10) * P <= TIMEOUT_S + P  # safe outputs within timeout + one check of the stall
     assert all(v.trip for v in verdicts[first:]), "the safe command goes on until the loop ticks"
-    assert verdicts[first].latch and "0.120 s" in verdicts[first].why
     assert wd.trips == 1
+    # a silence it saw up to the grace time: safe command, no latch (a transient: the loop's lateness
+    # pauses); the first check past it latches
+    latched = next(k for k, v in enumerate(verdicts) if v.latch)
+    assert latched == 10 + round(LATCH_AFTER_S / P) + 1 and not any(v.latch for v in verdicts[:latched])
+    assert "0.260 s while the watchdog ran, longer than 0.250 s" in verdicts[latched].why
+    assert "after 0.120 s" in verdicts[latched].why
+
+
+def latch_after_is_the_timeout(wd: LoopWatchdog) -> bool:
+    return wd.latch_after_s == wd.timeout_s
+
+
+def test_latching_never_comes_before_the_trip():
+    wd = LoopWatchdog(latch_after_s=0.0)  # a profile with pauses off (grace 0): latch at the trip
+    verdicts = run_checks(wd, lambda k: min(k, 5), 20)
+    first = next(k for k, v in enumerate(verdicts) if v.trip)
+    assert latch_after_is_the_timeout(wd) and not verdicts[first].latch and verdicts[first + 1].latch
 
 
 def test_the_loop_coming_back_clears_the_trip():

@@ -7,7 +7,9 @@ scripted operator in this process), one after the other, while N busy processes
 at normal priority — load the CPU. For each mission: its outcome, its automatic
 pauses and its latched holds with their reasons; in all: completed missions,
 pauses and holds by reason, and the machine (cores, load average before and
-after). The acceptance (issue 12): ``--busy 4 --missions 10`` on a 2-core
+after); ``beat ms`` is the longest time between two heartbeats the scripted
+operator sent (its own process starved on the loaded machine shows there, and a
+``heartbeat_lost`` hold then is the operator's machine, not the robot's). The acceptance (issue 12): ``--busy 4 --missions 10`` on a 2-core
 machine: ≥ 9 of the 10 missions completed with no latched hold.
 """
 
@@ -69,9 +71,12 @@ def one_mission(robot: Any, robot_arg: str, stairs: Any, stairs_arg: str, seed: 
         r = run_live(args, cfg)
     except UserError as exc:  # a child that did not start, a link that never came up
         return {"seed": seed, "outcome": "not_run", "reason": str(exc)[:300], "duration_s": None,
-                "pauses": [], "holds": [], "failures": [], "wall_s": round(time.monotonic() - wall0, 1)}
+                "operator_beat_gap_max_s": None, "pauses": [], "holds": [], "failures": [],
+                "wall_s": round(time.monotonic() - wall0, 1)}
     holds, pauses = fault_summary(r.events)
+    gap = next((x["operator_beat_gap_max_s"] for x in r.trace if "operator_beat_gap_max_s" in x), None)
     return {"seed": seed, "outcome": r.outcome, "reason": r.reason[:300], "duration_s": r.duration_s,
+            "operator_beat_gap_max_s": gap,
             "pauses": [{"reason": p["reason"], "duration_s": p["duration_s"]} for p in pauses],
             "holds": [{"reason": h["reason"], "phase": h["phase"], "text": h["text"][:300]} for h in holds],
             "failures": [f["mode"] for f in r.failures], "wall_s": round(time.monotonic() - wall0, 1)}
@@ -118,18 +123,21 @@ def line(k: int, r: dict[str, Any]) -> str:
     pauses = Counter(p["reason"] for p in r["pauses"])
     holds = "; ".join(f"{h['reason']} in {h['phase']}" for h in r["holds"]) or "none"
     dur = f"{r['duration_s']:.1f}" if r["duration_s"] is not None else "-"
-    return (f"{k:>3}  {r['outcome']:<10}{dur:>8}  "
+    gap = r.get("operator_beat_gap_max_s")
+    gap_text = f"{gap * 1e3:.0f}" if gap is not None else "-"
+    return (f"{k:>3}  {r['outcome']:<10}{dur:>8}{gap_text:>9}  "
             f"{sum(pauses.values()):>3} ({', '.join(f'{n} {c}' for n, c in pauses.items()) or '-'})  {holds}")
 
 
 def table(out: dict[str, Any]) -> list[str]:
     """What ``stairpilot bench stress`` prints."""
     m = out["machine"]
-    head = f"{'#':>3}  {'outcome':<10}{'time s':>8}  pauses (by reason)  latched holds"
+    head = f"{'#':>3}  {'outcome':<10}{'time s':>8}{'beat ms':>9}  pauses (by reason)  latched holds"
     lines = [f"bench stress: {out['missions']} live missions on {out['stairs']} ({out['robot']}), "
              f"{out['busy']} busy processes, {m['nproc']} cores, load {m['loadavg_before'][0]:g} before, "
              f"{m['loadavg_at_end'][0]:g} at the end", head, "-" * len(head)]
     lines += [line(k, r) for k, r in enumerate(out["runs"])]
+    lines += [f"{k:>3}  {h['text']}" for k, r in enumerate(out["runs"]) for h in r["holds"]]
     holds = ", ".join(f"{n} {c}" for c, n in out["holds"].items()) or "none"
     pauses = ", ".join(f"{n} {c}" for c, n in out["pauses"].items()) or "none"
     lines += ["-" * len(head),

@@ -195,11 +195,16 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
         raise UserError("--inject agent_stall needs the agent started here (drop --robot-id)")
     t0 = clock()
     t = 0.0
+    last_beat: float | None = None
+    beat_gap = 0.0  # the longest time between two heartbeats this loop sent (s): was it itself starved?
     while True:
         now = clock()
         t = now - t0
         if pacer.due(now):
             client.beat()
+            if last_beat is not None:
+                beat_gap = max(beat_gap, now - last_beat)
+            last_beat = now
         while stalls and stalls[0].t_s <= t and judge.outcome is None:
             run.stalls.append((stalls.pop(0), clock()))
             assert stall is not None
@@ -229,6 +234,7 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
     result = _result(cfg, judge, run, t, truth, truth0, failures())
     if cfg.faults:
         _fault_keys(result, cfg, run, offset - t0 if math.isfinite(offset) else 0.0, actuators)
+    result.trace.append({"operator_beat_gap_max_s": round(beat_gap, 3)})  # debugging only: not in as_dict
     return result
 
 
@@ -433,8 +439,10 @@ def run_live(args: argparse.Namespace, cfg: MissionConfig) -> MissionResult:
         stack.callback(session.declare_subscriber(keys.truth(robot_id), truth.on_sample).undeclare)
         failures = FailureWatch()
         stack.callback(session.declare_subscriber(keys.sim_failures(robot_id), failures.on_sample).undeclare)
-        actuators = ActuatorWatch()
-        stack.callback(session.declare_subscriber(keys.actuators(robot_id), actuators.on_sample).undeclare)
+        actuators = None  # decoding 200 commands a second costs the operator's loop: only to time a stall
+        if any(isinstance(f, AgentStall) for f in cfg.faults):
+            actuators = ActuatorWatch()
+            stack.callback(session.declare_subscriber(keys.actuators(robot_id), actuators.on_sample).undeclare)
         client = stack.enter_context(StairpilotClient(session, robot_id, operator_name(config)))
         stall = None
         if args.robot_id is None:

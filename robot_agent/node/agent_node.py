@@ -134,7 +134,7 @@ class AgentNode:
         self._security_next_s = -float("inf")
         # the watchdog (robot_agent.node.watchdog): its own thread sends the safe command when the
         # loop stops ticking; what it saw latches a hold at the loop's next tick
-        self.watchdog = LoopWatchdog()
+        self.watchdog = LoopWatchdog(latch_after_s=robot.supervisor.sensor_grace)
         self._watchdog_why = ""  # set by the watchdog's thread, taken by the next step
         self.watchdog_sent = 0  # safe commands the watchdog sent
         self._steps = 0  # every step, urgent ones included: what the watchdog counts

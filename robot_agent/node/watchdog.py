@@ -5,13 +5,20 @@ own, on its own timer, looks at that count every ``CHECK_PERIOD_S``. When no tic
 has come for ``TIMEOUT_S`` it sends the hold's safe command to the driver itself
 (tracks 0, flippers frozen at the angles measured last) and goes on sending it
 every check until the loop ticks again. The loop, when it comes back, holds —
-latched, ``loop_overrun`` — if the watchdog *saw* the loop stuck for the timeout
+latched, ``loop_overrun`` — if the watchdog *saw* the loop stuck for longer than
+the grace time (``latch_after_s``: the profile's ``supervisor.sensor_grace_s``)
 while the watchdog itself kept its own period (the process ran, the loop did not:
-a blocked call, a bug). When the watchdog's own checks were late as well (the
-whole process was not scheduled: a loaded machine, SIGSTOP) it did not see the
-stall happen; its safe command went out anyway, and the supervisor grades the
-stall by how late the loop's tick started (docs/safety.md, "Graded responses":
-a short one pauses, one beyond the grace time holds).
+a blocked call, a bug). A shorter silence is a transient the graded responses
+pause for (docs/safety.md): the safe command covered it, and the supervisor
+grades the stall by how late the loop's tick started. The watchdog's thread being
+on time does not prove the loop's was runnable-but-stuck: on a loaded machine the
+scheduler runs each thread on its own, and a thread that sleeps nearly always (the
+watchdog) is woken sooner than one that works (the loop) — measured: a 0.122 s
+silence seen by the watchdog in 1 of 10 missions under ``bench stress --busy 4``
+at load 9, which a latch at the timeout itself turned into a spurious hold.
+When the watchdog's own checks were late as well (the whole process was not
+scheduled: SIGSTOP) it did not see the stall happen; its safe command went out
+anyway, and the stall is graded by the loop's lateness alone.
 
 :class:`LoopWatchdog` is the decision alone: tick counts and times in, a verdict
 out, no clock and no thread of its own (tests count ticks); :class:`WatchdogThread`
@@ -33,6 +40,7 @@ CHECK_PERIOD_S = 0.02
 # A check interval longer than this many periods was not watched (the watchdog itself was
 # not running): it counts for the safe command, not as seen.
 WATCHED_PERIODS = 2.0
+LATCH_AFTER_S = 0.25  # Kenaf's supervisor.sensor_grace_s; the node passes its profile's
 
 
 @dataclass(frozen=True)
@@ -52,11 +60,13 @@ QUIET = Verdict()
 class LoopWatchdog:
     """Counts the loop's ticks between checks (see the module doc)."""
 
-    def __init__(self, timeout_s: float = TIMEOUT_S, check_period_s: float = CHECK_PERIOD_S) -> None:
+    def __init__(self, timeout_s: float = TIMEOUT_S, check_period_s: float = CHECK_PERIOD_S,
+                 latch_after_s: float = LATCH_AFTER_S) -> None:
         if not (0.0 < check_period_s < timeout_s):
             raise ValueError(f"check period {check_period_s!r} s must be above 0 and below the timeout "
                              f"{timeout_s!r} s")
         self.timeout_s, self.check_period_s = timeout_s, check_period_s
+        self.latch_after_s = max(latch_after_s, timeout_s)  # a silence it saw longer than this latches
         self._ticks: int | None = None
         self._since_s = 0.0  # when a check first saw the current tick count
         self._watched_s = 0.0  # of the silence since then, how much checks on time saw
@@ -79,9 +89,10 @@ class LoopWatchdog:
             return QUIET
         first = silent - gap < self.timeout_s  # this check is the first to find it silent this long
         self.trips += first
-        latch = self._watched_s >= self.timeout_s
-        why = (f"the control loop did not tick for {silent:.3f} s while the watchdog ran "
-               f"(watchdog timeout {self.timeout_s:.3f} s): it sent the safe command") if latch else ""
+        latch = self._watched_s > self.latch_after_s + 1e-9
+        why = (f"the control loop did not tick for {silent:.3f} s while the watchdog ran, longer than "
+               f"{self.latch_after_s:.3f} s; the watchdog sent the safe command after {self.timeout_s:.3f} s"
+               ) if latch else ""
         return Verdict(trip=True, latch=latch, why=why)
 
 
