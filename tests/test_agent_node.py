@@ -222,19 +222,22 @@ def test_a_nonfinite_frame_over_zenoh_holds_at_the_tick_that_takes_it(node_and_p
 
 def test_an_abort_query_wakes_the_loop_before_the_next_tick(node_and_peer):
     node, peer = node_and_peer
+    # ticks 20x further apart than the control rate's (still under the watchdog's 0.12 s): an abort
+    # that came during a tick (between its start and its draining the queries) is that tick's, and
+    # on a loaded machine the 5 ms period made that a few per cent of the aborts
+    node.period_s = 0.1
     stop = threading.Event()
     loop = threading.Thread(target=node.run, args=(stop,), daemon=True)
     loop.start()
     try:
-        # the loop at its own pace: the set_stairs planner's worker process has started (on a
-        # loaded machine its start can make a few ticks late, and a late tick takes the abort itself)
-        assert wait_for(lambda: node.planner.ready, 60.0)
+        assert wait_for(lambda: node.planner.ready, 60.0)  # the set_stairs planner's worker has started
         with StairpilotClient(peer, "inproc", "op") as client:
             assert wait_for(lambda: client.abort().accepted)
             before = node.urgent_steps
             result = client.abort()
         assert result.accepted and result.ack.command == "abort"
         assert node.urgent_steps == before + 1  # stepped for the abort, not at the next deadline
+        assert result.elapsed_s < node.period_s  # answered before the next tick would have been due
     finally:
         stop.set()
         loop.join(5.0)

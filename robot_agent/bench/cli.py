@@ -24,6 +24,9 @@ shows in both:
 * ``recovery`` — abort at seeded times over every moving phase of the paper's
   conditions, then continue or retreat as an operator would: successes per
   condition (robot_agent.bench.recovery);
+* ``stress`` — live missions (sim + agent as child processes at normal priority,
+  the mission --live machinery) while busy spin loops load the CPU: completed
+  missions, pauses, latched holds and their reasons (robot_agent.bench.stress);
 * ``estimation`` — the estimator and core per frame with jittered stamps beside
   exact ones, and import costs (robot_agent.bench.estimation).
 
@@ -115,6 +118,13 @@ def _recovery_flags(p: argparse.ArgumentParser) -> None:
     add_pool_flags(p)
 
 
+def _stress_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--stairs", default="paper-30-200", help="stair profile name or TOML path (default paper-30-200)")
+    p.add_argument("--busy", default="4", metavar="N",
+                   help="busy processes (spin loops) loading the CPU meanwhile (default 4)")
+    p.add_argument("--missions", default="10", metavar="K", help="live missions to run (default 10)")
+
+
 def _envelope_flags(p: argparse.ArgumentParser) -> None:
     from robot_agent.bench.envelope import add_flags
 
@@ -190,6 +200,15 @@ def bench_recovery(args: argparse.Namespace) -> dict[str, Any]:
                         noise=args.noise, jobs=parse_jobs(args.jobs), scheduler=parse_scheduler(args.scheduler))
 
 
+def bench_stress(args: argparse.Namespace) -> dict[str, Any]:
+    """Live missions under CPU load (robot_agent.bench.stress)."""
+    from robot_agent.bench import stress
+
+    busy = stress.whole_in("--busy", args.busy, 0, stress.MAX_BUSY)
+    missions = stress.whole_in("--missions", args.missions, 1, stress.MAX_MISSIONS)
+    return stress.run(args.robot, args.stairs, busy, missions)
+
+
 def bench_envelope(args: argparse.Namespace) -> dict[str, Any]:
     """Plan vs physics over a grid of stairs (robot_agent.bench.envelope)."""
     from robot_agent.bench.envelope import bench_envelope as run_envelope
@@ -211,6 +230,8 @@ TARGETS: dict[str, Target] = {
                        "plan vs physics over a grid of stairs: JSON, a PNG heat map per direction, a table"),
     "recovery": Target(bench_recovery, _recovery_flags,
                        "abort anywhere on the paper's flights, then continue or retreat: successes per condition"),
+    "stress": Target(bench_stress, _stress_flags,
+                     "live missions while busy loops load the CPU: completions, pauses, latched holds"),
 }
 
 
