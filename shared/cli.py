@@ -21,7 +21,7 @@ from shared.errors import UserError
 # name -> (module, one-line help). Declaration order is the order in --help.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "profiles": ("shared.profiles_cli", "list and show robot and stair profiles"),
-    "bench": ("robot_agent.bench.cli", "benchmarks: sim, lockstep, missions, latency, estimation, envelope, recovery"),
+    "bench": ("robot_agent.bench.cli", "benchmarks: sim, lockstep, missions, latency, estimation, envelope, recovery, stress"),
     "discover": ("console.monitor.discover_cli", "list the robots whose agent is alive on zenoh"),
     "plan": ("robot_agent.laws.plan_cli", "check stairs against a robot and show the plan"),
     "mission": ("robot_agent.mission.cli", "run a scripted stair mission on the simulated robot"),
