@@ -154,6 +154,7 @@ class HoldReason(str, enum.Enum):
     ATTITUDE_LIMIT = "attitude_limit"
     HEARTBEAT_LOST = "heartbeat_lost"
     FLIPPER_TRACKING = "flipper_tracking"
+    SLIPPING = "slipping"  # belts ran on the flight with no progress signature (a slipping pause that lasted)
     LOOP_OVERRUN = "loop_overrun"
 
 
@@ -164,12 +165,18 @@ class PauseReason(str, enum.Enum):
     ``sensor_gap`` and ``loop_overrun``: a short, harmless interruption the
     supervisor judged; the climb goes on by itself once it is over, and it
     becomes a latched hold (``sensor_stale``, ``loop_overrun``) past the grace time.
+    ``slipping``: the belts ran on the flight with no progress signature for the
+    slip travel; it never ends by itself and latches ``slipping`` past the grace time.
+    ``stairs_mismatch``: the online stair check measured another inclination than
+    the one entered; waits for the operator (set_stairs then resume, resume, or abort).
     """
 
     NONE = "none"
     OPERATOR = "operator"
     SENSOR_GAP = "sensor_gap"
     LOOP_OVERRUN = "loop_overrun"
+    SLIPPING = "slipping"
+    STAIRS_MISMATCH = "stairs_mismatch"
 
 
 class ArmMode(str, enum.Enum):

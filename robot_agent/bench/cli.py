@@ -205,6 +205,10 @@ def bench_missions(args: argparse.Namespace) -> dict[str, Any]:
             "max_free_fall_mm": _stats([r["max_free_fall_mm"] for r in results]),
             "duration_s": _stats([r["duration_s"] for r in results]),
             "clearance_mm_min": min(clearances) if clearances else None,  # truth: outline past the last edge
+            # the agent's own detections (robot_agent.estimation.progress): missions with any
+            "slip_detected": sum(1 for r in results if any(d["kind"] == "slipping" for d in r["detections"])),
+            "mismatch_detected": sum(1 for r in results
+                                     if any(d["kind"] == "stairs_mismatch" for d in r["detections"])),
         })
     return {
         "target": "missions",

@@ -38,6 +38,7 @@ from robot_agent.core import recovery
 from robot_agent.core.sanity import StreamSanity
 from robot_agent.estimation import Estimate, Estimator
 from robot_agent.estimation.estimator import frame_is_finite
+from robot_agent.estimation import progress
 from robot_agent.core.fsm import Trigger
 from robot_agent.laws.common import FlipperRefs
 from robot_agent.laws.plan import Plan, plan
@@ -63,6 +64,14 @@ class OperatorInputs(msgspec.Struct, frozen=True):
 
 
 NO_INPUTS = OperatorInputs()
+# Where the robot lies on the nosings: the slip condition and the stair check judge there
+# (pitch-up ascend also for the stair check: a flight shallower than entered never fires eq. 9).
+SLIP_PHASES = frozenset({Phase.NORMAL_CLIMBING_UP, Phase.NORMAL_CLIMBING_DOWN})
+STAIR_CHECK_PHASES = SLIP_PHASES | {Phase.PITCH_UP_ASCEND}
+# Where the guards count slip-corrected travel (the share of belt travel that was progress,
+# from the edge events' period): eq. (14)'s switch. The other guards of the descent and
+# eqs. (9), (20), (25), (29) are pitch and flipper angles, which slip does not bias.
+SLIP_CORRECTED_PHASES = frozenset({Phase.NORMAL_CLIMBING_UP})
 # how the core plans stairs: robot_agent.laws.plan.plan on the agent; the lockstep runner's
 # physics-only mode (the envelope bench, never the agent or the console) passes plan_physics_only
 Planner = Callable[[RobotProfile, StairProfile, Direction], Plan]
@@ -105,6 +114,13 @@ class AgentCore:
         self._manual_t: float | None = None
         self._seq = self._event_seq = self._telemetry_seq = 0
         self.sanity = StreamSanity(shared_clock=stamps_on_agent_clock)
+        # progress on the flight (robot_agent.estimation.progress): reset at each climbing phase
+        self.progress = progress.ProgressMonitor(progress.edge_event_threshold_g(
+            robot.imu.accel_noise_density, robot.imu.rate))
+        self._progress_key: tuple[Phase, float] | None = None
+        self._mismatch_since: float | None = None
+        self._mismatch_checked_off: float | None = None  # the entered θs the operator went on with after a mismatch
+        self.detections: list[dict[str, object]] = []  # slip and stair-mismatch detections: t_s, kind, phase, text
 
     # ------------------------------------------------------------ the tick
 
@@ -137,12 +153,13 @@ class AgentCore:
                 self.sanity.observe(frame, t, self.tracks.left != 0.0 or self.tracks.right != 0.0)
             self.estimate = self.estimator.update(frame)
         est = self.estimate
+        self._track_progress(st.fsm, st.course, est, frame is not None)
 
         abort_by = ""
         if inputs.commands:
             abort_by = ", ".join(dict.fromkeys(f"'{c.operator_id}'" for c in inputs.commands if isinstance(c, m.Abort)))
         sup_in = self._supervisor_inputs(st.fsm, a, est, t, bool(abort_by), loop_overrun, abort_by, loop_late_s,
-                                         untrusted_sensor)
+                                         untrusted_sensor, st.course)
         before = st.supervisor
         sup = supervise(before, sup_in, self.limits)
         st = commands.AgentState(st.fsm, sup, a, st.stairs, st.course, st.plans, st.held)
@@ -163,6 +180,8 @@ class AgentCore:
                         new, ack, notes = commands.refuse(
                             st, cmd, RefusalCode.NOT_LEVEL,
                             f"arm {cmd.direction.value} refused: level calibration failed: {why}")
+                if ack.accepted and isinstance(cmd, m.Arm) and cmd.mode is ArmMode.START:
+                    self._mismatch_checked_off = None  # a new climb: the stair check is on again
                 st = new
                 self.acks.append(ack)
                 for n in notes:
@@ -176,9 +195,13 @@ class AgentCore:
 
     def _supervisor_inputs(self, f: fsm.FsmState, a: auth.Authority, est: Estimate, t: float, abort: bool,
                            overrun: bool, abort_by: str = "", late_s: float = 0.0,
-                           untrusted_sensor: str = "") -> SupervisorInputs:
+                           untrusted_sensor: str = "", course: fsm.Course | None = None) -> SupervisorInputs:
         refs = self.refs
         sanity = self.sanity
+        slip, slip_limit = 0.0, math.inf
+        moving_in = f.climb_phase if f.phase is Phase.PAUSED else f.phase  # a pause keeps the slip it saw
+        if moving_in in SLIP_PHASES and course is not None:
+            slip, slip_limit = self.progress.since_signature_m, progress.slip_travel_limit(course.plan.pitch)
         return SupervisorInputs(
             t_s=t,
             newest_frame_t_s=self._newest_frame_t,
@@ -199,7 +222,57 @@ class AgentCore:
             imu_same_frames=sanity.same_frames,
             loop_late_s=late_s,
             untrusted_sensor=untrusted_sensor,
+            slip_travel_m=slip,
+            slip_limit_m=slip_limit,
         )
+
+    def _track_progress(self, f: fsm.FsmState, course: fsm.Course | None, est: Estimate, fresh: bool) -> None:
+        """Feed the progress monitor in a moving climbing phase; restart it with each new one."""
+        if f.phase not in fsm.CLIMBING_PHASES or course is None:
+            if f.phase is not Phase.PAUSED:  # a pause keeps the phase's progress; anything else ends it
+                self._progress_key = None
+            return
+        key = (f.phase, f.climb_t_s)
+        if key != self._progress_key:
+            self._progress_key = key
+            self.progress.reset(est.distance_m, est.pitch_rad, course.plan.pitch)
+            self._mismatch_since = None
+        if fresh and est.valid:
+            driven = self.tracks.left != 0.0 or self.tracks.right != 0.0
+            self.progress.update(est.distance_m, est.pitch_rad, est.accel_g, driven)
+
+    def _stair_check(self, st: commands.AgentState, est: Estimate, t: float) -> commands.AgentState:
+        """The online stair check (docs/estimation.md, "Progress on the flight"): a steady pitch on the
+        nosings that differs from the entered θs by more than e_p for the debounce pauses the climb."""
+        f, course = st.fsm, st.course
+        if f.phase not in STAIR_CHECK_PHASES or course is None or f.settling \
+                or course.plan.incline == self._mismatch_checked_off:
+            self._mismatch_since = None
+            return st
+        entered = course.plan.incline
+        measured = self.progress.measured_incline()
+        if measured is not None and measured < progress.STAIR_ON_FLIGHT_SHARE * entered:
+            measured = None  # climbing the first riser, or leaving the last edge: not lying on the nosings
+        if not progress.stair_mismatch(measured, entered, course.plan.e_p):
+            self._mismatch_since = None
+            return st
+        if self._mismatch_since is None:
+            self._mismatch_since = t
+        if t - self._mismatch_since < progress.STAIR_DEBOUNCE_S - 1e-9:
+            return st
+        assert measured is not None
+        words = progress.mismatch_text(measured, entered)
+        self._mismatch_checked_off = entered  # not again for these stairs: set_stairs re-arms it
+        self._mismatch_since = None
+        new = fsm.fire(f, Trigger.AUTO_PAUSE, t, est.distance_m, paused_by=PauseReason.STAIRS_MISMATCH)
+        self._event(EventKind.PAUSE, f"paused: stairs_mismatch ({words}, tolerance "
+                    f"{math.degrees(course.plan.e_p):.1f}°); set the stairs and resume, resume to go on as "
+                    "entered, or abort and retreat", PauseReason.STAIRS_MISMATCH.value)
+        self._event(EventKind.PHASE, f"{f.phase.value} → paused: stairs_mismatch ({words})",
+                    PauseReason.STAIRS_MISMATCH.value, Phase.PAUSED)
+        self.detections.append({"t_s": round(t, 3), "kind": "stairs_mismatch", "phase": f.phase.value,
+                                "text": words})
+        return replace(st, fsm=new)
 
     def _on_hold(self, before, st: commands.AgentState, est: Estimate) -> commands.AgentState:
         """A new hold pre-empts whatever phase is running; a worse reason is reported."""
@@ -220,8 +293,12 @@ class AgentCore:
         sup, f = st.supervisor, st.fsm
         grace = self.limits.sensor_grace_s
         if sup.pausing and not before.pausing:
+            then = "holds" if sup.pause is PauseReason.SLIPPING else "goes on by itself once it is over, holds"
             self._event(EventKind.PAUSE, f"paused: {sup.pause.value} ({sup.pause_detail}); tracks stopped, flippers "
-                        f"held; goes on by itself once it is over, holds after {grace:.2f} s", sup.pause.value)
+                        f"held; {then} after {grace:.2f} s", sup.pause.value)
+            if sup.pause is PauseReason.SLIPPING:
+                self.detections.append({"t_s": round(self.t_s, 3), "kind": "slipping",
+                                        "phase": (f.climb_phase or f.phase).value, "text": sup.pause_detail})
             if fsm.may_fire(f, Trigger.AUTO_PAUSE):
                 new = fsm.fire(f, Trigger.AUTO_PAUSE, self.t_s, est.distance_m, paused_by=sup.pause)
                 self._event(EventKind.PHASE, f"{f.phase.value} → paused: {sup.pause.value}", sup.pause.value,
@@ -271,9 +348,13 @@ class AgentCore:
             f = replace(f, settling=False)
             st = replace(st, fsm=f)
             self._event(EventKind.INFO, f"{f.phase.value}: flippers set, driving")
+        st = self._stair_check(st, est, t)
+        if st.fsm is not f:
+            return st
+        share = self.progress.share if f.phase in SLIP_CORRECTED_PHASES else 1.0
         snap = fsm.snapshot(f, st.course, t, est.pitch_rad, est.roll_rad, est.flipper_front_rad,
-                            est.flipper_rear_rad, est.distance_m)
-        new, tr = fsm.climb_step(f, st.course, snap, est.distance_m)
+                            est.flipper_rear_rad, est.distance_m, share)
+        new, tr = fsm.climb_step(f, st.course, snap, est.distance_m, share)
         if new is f:
             return st
         if tr is not None:
@@ -418,9 +499,16 @@ class AgentCore:
             then = f"arm {modes}" if modes else "arm and start again"
             who = f" ({sup.detail})" if sup.reason is m.HoldReason.ABORT else ""
             return f"safe hold: {sup.reason.value}{who}; reset once the cause is gone, then {then}"
+        if sup.pausing and sup.pause is PauseReason.SLIPPING:
+            return (f"paused: slipping ({sup.pause_detail}); holds after {self.limits.sensor_grace_s:.2f} s, "
+                    "then reset and retreat")
         if sup.pausing:
             return (f"paused: {sup.pause.value}; goes on by itself once it is over, holds after "
                     f"{self.limits.sensor_grace_s:.2f} s")
+        if st.fsm.phase is Phase.PAUSED and st.fsm.paused_by is PauseReason.STAIRS_MISMATCH:
+            last = self.detections[-1]["text"] if self.detections else "the stairs differ from those entered"
+            return (f"paused: {last}; set the stairs and resume, resume to go on as entered, "
+                    "or abort and retreat")
         if st.fsm.phase is Phase.PAUSED:
             return "paused by an operator: resume to go on (holder of control), or abort"
         if sup.must_pass_idle and st.fsm.phase is not Phase.IDLE:

@@ -32,7 +32,7 @@ from robot_agent.core.supervisor import (
     reset_refusal,
 )
 from shared import messages as m
-from shared.messages import AT_REST_PHASES, Ack, ArmMode, Direction, EventKind, Phase, PlanPreview, RefusalCode
+from shared.messages import AT_REST_PHASES, Ack, ArmMode, Direction, EventKind, PauseReason, Phase, PlanPreview, RefusalCode
 from shared.profiles import ProfileError, RobotProfile, StairProfile, stairs_from_values
 
 
@@ -116,7 +116,8 @@ def _deg(rad: float) -> str:
 
 
 def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
-    if state.fsm.phase not in AT_REST_PHASES:
+    correcting = state.fsm.phase is Phase.PAUSED and state.fsm.paused_by is PauseReason.STAIRS_MISMATCH
+    if state.fsm.phase not in AT_REST_PHASES and not correcting:
         return refuse(state, cmd, RefusalCode.NOT_IDLE,
                       f"set_stairs refused: the stairs can only change at rest (idle or completed), "
                       f"not in {state.fsm.phase.value}")
@@ -141,6 +142,18 @@ def _set_stairs(state: AgentState, cmd: m.SetStairs, tick: Tick) -> Outcome:
     if len(ways) == 1:
         text += "; " + "; ".join(preview.reasons)
     plans = {Direction.ASCEND: up, Direction.DESCEND: down}
+    if correcting:  # the stair check paused the climb: the course takes the corrected stairs, progress kept
+        assert state.course is not None and state.fsm.direction is not None
+        planned = plans[state.fsm.direction]
+        if not planned.feasible:
+            return refuse(state, cmd, RefusalCode.INVALID_STAIRS,
+                          f"set_stairs refused ({shown}): {state.fsm.direction.value} not feasible: "
+                          + "; ".join(planned.reasons), preview)
+        course = fsm.course_for(tick.robot, planned, state.course.shock_mitigation)
+        text = f"stairs corrected ({shown}) in the paused {state.fsm.climb_phase.value if state.fsm.climb_phase else ''}" \
+               f"; resume to go on"
+        return accept(replace(state, stairs=stairs, plans=plans, course=course, held=None), cmd, text,
+                      [Note(EventKind.INFO, text)], preview)
     held = state.held
     if held is not None and (held.course.plan.incline, held.course.plan.pitch, held.course.plan.steps) != (
             stairs.incline, stairs.pitch, stairs.steps):

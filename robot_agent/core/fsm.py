@@ -47,8 +47,10 @@ CLIMBING_PHASES = frozenset({
     Phase.DESCEND_READY, Phase.PITCH_UP_DESCEND, Phase.NORMAL_CLIMBING_DOWN, Phase.PITCH_DOWN_DESCEND,
 })
 FIRST_PHASE = {Direction.ASCEND: Phase.PITCH_UP_ASCEND, Direction.DESCEND: Phase.DESCEND_READY}
-# Who may have paused a climb besides an operator: the supervisor, for a short interruption.
-AUTO_PAUSES = frozenset({PauseReason.SENSOR_GAP, PauseReason.LOOP_OVERRUN})
+# Who may have paused a climb besides an operator: the supervisor, for a short interruption (or
+# a slip, which latches a hold instead of going on). The stair check's pause (stairs_mismatch)
+# is not among them: like an operator's pause it waits for the holder's resume.
+AUTO_PAUSES = frozenset({PauseReason.SENSOR_GAP, PauseReason.LOOP_OVERRUN, PauseReason.SLIPPING})
 
 
 # ---------------------------------------------------------------- what the guards see
@@ -399,10 +401,12 @@ def _sign(course: Course) -> float:
 
 
 def snapshot(state: FsmState, course: Course, t_s: float, pitch: float, roll: float,
-             flipper_front: float, flipper_rear: float, distance_m: float) -> Snapshot:
+             flipper_front: float, flipper_rear: float, distance_m: float, share: float = 1.0) -> Snapshot:
     """The guards' snapshot: travel counted from the climbing phase's start in the plan's
-    driving direction (descending drives backward, so the signed distance falls)."""
-    travel = _sign(course) * (distance_m - state.climb_travel0_m)
+    driving direction (descending drives backward, so the signed distance falls), times
+    ``share``, the part of the belt travel that was progress (1: odometry as counted;
+    robot_agent.estimation.progress.progress_share)."""
+    travel = _sign(course) * (distance_m - state.climb_travel0_m) * share
     since_level = None if state.level_travel0_m is None else travel - state.level_travel0_m
     return Snapshot(t_s, pitch, roll, flipper_front, flipper_rear, travel, state.was_tilted,
                     state.run_m, since_level)
@@ -444,7 +448,7 @@ def next_transition(state: FsmState, course: Course, s: Snapshot) -> Transition 
     return None
 
 
-def climb_step(state: FsmState, course: Course, s: Snapshot, distance_m: float
+def climb_step(state: FsmState, course: Course, s: Snapshot, distance_m: float, share: float = 1.0
                ) -> tuple[FsmState, Transition | None]:
     """One tick of a climbing phase: remember what the guards need, then take at most
     one transition. Returns the new state and the transition taken (or None)."""
@@ -453,7 +457,7 @@ def climb_step(state: FsmState, course: Course, s: Snapshot, distance_m: float
     new = observe(state, course, s, distance_m)
     if new is not state:
         s = snapshot(new, course, s.t_s, s.pitch_rad, s.roll_rad, s.flipper_front_rad, s.flipper_rear_rad,
-                     distance_m)
+                     distance_m, share)
         state = new
     tr = next_transition(state, course, s)
     if tr is None:

@@ -47,7 +47,8 @@ LOOP_OVERRUN_TICKS = 5
 _RANK = {reason: i for i, reason in enumerate(HoldReason)}
 _PAUSE_RANK = {reason: i for i, reason in enumerate(PauseReason)}
 # A pause that lasts longer than the grace time latches the hold of its kind.
-PAUSE_HOLDS = {PauseReason.SENSOR_GAP: HoldReason.SENSOR_STALE, PauseReason.LOOP_OVERRUN: HoldReason.LOOP_OVERRUN}
+PAUSE_HOLDS = {PauseReason.SENSOR_GAP: HoldReason.SENSOR_STALE, PauseReason.LOOP_OVERRUN: HoldReason.LOOP_OVERRUN,
+               PauseReason.SLIPPING: HoldReason.SLIPPING}
 
 
 def worst(reasons: tuple[HoldReason, ...] | list[HoldReason]) -> HoldReason:
@@ -131,6 +132,10 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     ``untrusted_sensor`` is "" or why the edge refused sensor frames as not the
     driver's stream just now (robot_agent.node.sensor_guard): held at once as
     untrusted_sensor_stream, and a reset is refused while it is set.
+    ``slip_travel_m`` is the belt travel on the flight since the last progress
+    signature (robot_agent.estimation.progress; 0 outside the normal climbing
+    phases); beyond ``slip_limit_m`` it pauses (``slipping``), and a slipping pause
+    that lasts longer than the grace time latches the hold ``slipping``.
     """
 
     t_s: float
@@ -152,6 +157,8 @@ class SupervisorInputs(msgspec.Struct, frozen=True):
     imu_same_frames: int = 0
     loop_late_s: float = 0.0
     untrusted_sensor: str = ""
+    slip_travel_m: float = 0.0
+    slip_limit_m: float = math.inf
 
 
 class HoldCommand(msgspec.Struct, frozen=True):
@@ -285,6 +292,9 @@ def _instant_conditions(inputs: SupervisorInputs, limits: SupervisorLimits
                                             f"(grace {limits.sensor_grace_s:.3f} s)")
         else:
             pause[PauseReason.LOOP_OVERRUN] = f"the control loop stalled {late:.3f} s"
+    if i.slip_travel_m > i.slip_limit_m:
+        pause[PauseReason.SLIPPING] = (f"the belts ran {i.slip_travel_m * 1000.0:.0f} mm with no step-edge signature "
+                                       f"(limit {i.slip_limit_m * 1000.0:.0f} mm)")
     return out, pause
 
 

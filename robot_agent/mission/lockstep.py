@@ -52,7 +52,7 @@ from shared.stair_geometry import edge
 
 RESULT_KEYS = (
     "outcome", "reason", "failures", "phases", "duration_s", "peak_accel_g", "max_free_fall_mm",
-    "max_abs_roll_deg", "max_abs_heading_error_deg", "final_pitch_deg", "realtime_factor",
+    "max_abs_roll_deg", "max_abs_heading_error_deg", "final_pitch_deg", "realtime_factor", "detections",
 )
 # Added after RESULT_KEYS when the mission has faults or an after-hold recovery.
 FAULT_KEYS = ("injected", "holds", "pauses", "after_hold")
@@ -268,6 +268,8 @@ class MissionResult:
     max_abs_heading_error_deg: float
     final_pitch_deg: float
     realtime_factor: float
+    # the agent's own slip and stair-mismatch detections: [{t_s, kind, phase, text}]
+    detections: list[dict[str, Any]] = field(default_factory=list)
     hold_t_s: float | None = None  # when the safe hold latched, if it did
     cpu_realtime_factor: float = 0.0  # simulated s per s of this process's CPU (what one core can do)
     clearance_mm: float = float("nan")  # truth at the end: how far the whole outline is past the last edge
@@ -365,8 +367,11 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
             if core.phase is not Phase.SAFE_HOLD:  # the phase a hold stops: the climb's (also when paused)
                 climbing_phase = core.state.fsm.climb_phase if core.phase is Phase.PAUSED and \
                     core.state.fsm.climb_phase is not None else core.phase
-            judge.observe(t, held=core.phase is Phase.SAFE_HOLD,
-                          hold_text=f"safe hold: {sup.reason.value} ({sup.detail})",
+            mismatch = cfg.after_hold is None and core.phase is Phase.PAUSED \
+                and core.state.fsm.paused_by is m.PauseReason.STAIRS_MISMATCH
+            judge.observe(t, held=core.phase is Phase.SAFE_HOLD or mismatch,
+                          hold_text=f"paused: stairs_mismatch ({core.detections[-1]['text']})" if mismatch
+                          else f"safe hold: {sup.reason.value} ({sup.detail})",
                           completed=core.phase is Phase.COMPLETED)
         if judge.outcome not in ("failed", "refused"):
             judge.failures(t, [_seen(f) for f in sim.failures()])
@@ -422,6 +427,7 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
         max_abs_heading_error_deg=round(math.degrees(max_heading), 2),
         final_pitch_deg=round(math.degrees(truth.pitch_rad), 2),
         realtime_factor=round(t / wall, 1) if wall > 0 else 0.0,
+        detections=list(core.detections),
         cpu_realtime_factor=round(t / cpu, 1) if cpu > 0 else 0.0,
         hold_t_s=judge.hold_t_s,
         clearance_mm=round(clearance_past_last_edge(robot, built, cfg.direction, truth) * 1000.0, 1),
