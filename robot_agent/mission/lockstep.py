@@ -253,6 +253,10 @@ class MissionConfig:
     # with robot_agent.laws.plan.plan_physics_only, whose refusals are not enforced, to see
     # what the physics does on stairs the plan refuses.
     plan_checks: bool = True
+    # A stairs_mismatch pause (the agent's stair check) ends the mission like a hold (outcome
+    # "aborted", its words the reason). False: it goes on, for a script that corrects the
+    # stairs and resumes.
+    end_at_mismatch: bool = True
 
 
 @dataclass
@@ -367,7 +371,7 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
             if core.phase is not Phase.SAFE_HOLD:  # the phase a hold stops: the climb's (also when paused)
                 climbing_phase = core.state.fsm.climb_phase if core.phase is Phase.PAUSED and \
                     core.state.fsm.climb_phase is not None else core.phase
-            mismatch = cfg.after_hold is None and core.phase is Phase.PAUSED \
+            mismatch = cfg.end_at_mismatch and cfg.after_hold is None and core.phase is Phase.PAUSED \
                 and core.state.fsm.paused_by is m.PauseReason.STAIRS_MISMATCH
             judge.observe(t, held=core.phase is Phase.SAFE_HOLD or mismatch,
                           hold_text=f"paused: stairs_mismatch ({core.detections[-1]['text']})" if mismatch
