@@ -150,6 +150,10 @@ def pause_text(reason: PauseReason) -> str:
         return ""
     if reason is PauseReason.OPERATOR:
         return "paused by an operator: [r] resume"
+    if reason is PauseReason.SLIPPING:
+        return "slipping: holds, then reset and retreat"
+    if reason is PauseReason.STAIRS_MISMATCH:
+        return "stairs mismatch: set the stairs and [r] resume, or abort"
     return f"{reason.value.replace('_', ' ')}: goes on by itself"
 
 
@@ -161,6 +165,8 @@ def phase_suffix(tel: Telemetry | None) -> str:
         return hold_text(tel.hold_reason).upper()
     if tel.pause_reason is PauseReason.OPERATOR:
         return "BY AN OPERATOR: [r] resume"  # (the key stays lower case: R is reset)
+    if tel.pause_reason is PauseReason.STAIRS_MISMATCH:
+        return "STAIRS MISMATCH: set the stairs and [r] resume, or abort"
     if tel.pause_reason is not PauseReason.NONE:
         return pause_text(tel.pause_reason).upper()
     return ""

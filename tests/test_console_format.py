@@ -170,6 +170,10 @@ def test_pause_and_hold_read_differently():
     assert fmt.pause_text(PauseReason.SENSOR_GAP) == "sensor gap: goes on by itself"
     assert fmt.pause_text(PauseReason.OPERATOR) == "paused by an operator: [r] resume"
     assert fmt.pause_text(PauseReason.NONE) == ""
+    # the two that do not go on by themselves say what the operator does
+    assert fmt.pause_text(PauseReason.SLIPPING) == "slipping: holds, then reset and retreat"
+    assert "set the stairs" in fmt.pause_text(PauseReason.STAIRS_MISMATCH)
+    assert all(r not in fmt.PAUSES_BY_ITSELF for r in (PauseReason.SLIPPING, PauseReason.STAIRS_MISMATCH))
     assert fmt.phase_suffix(_tel(phase=Phase.PAUSED, pause_reason=PauseReason.LOOP_OVERRUN)) == \
         "LOOP OVERRUN: GOES ON BY ITSELF"
     assert fmt.phase_suffix(_tel(phase=Phase.SAFE_HOLD, hold_reason=HoldReason.IMU_STUCK)) == "IMU STUCK"

@@ -141,7 +141,7 @@ def test_worn_nosings_hold_slipping_and_the_robot_had_stopped():
     stairs = load_stairs("paper-45-200")
     worn = stairs_from_values(45, 200, 4, nosing_friction=0.3)
     r = run_mission(MissionConfig(KENAF, stairs, Direction.ASCEND, seed=0, sim_stairs=worn, hold_linger_s=1.0,
-                                  failure_linger_s=6.0))
+                                  failure_linger_s=6.0, slip_detection=True))
     truth = [f for f in r.failures if f["mode"] == "slipping"]
     assert truth, "the simulator's judge should see this robot slip"
     slips = [d for d in r.detections if d["kind"] == "slipping"]
@@ -149,3 +149,14 @@ def test_worn_nosings_hold_slipping_and_the_robot_had_stopped():
     assert "slipping" in r.reason
     # the agent saw it from its own sensors after the belts had run on a stopped robot
     assert slips[0]["t_s"] > truth[0]["t_s"] - 3.0
+
+
+def test_after_a_slipping_hold_the_operator_retreats_to_the_lower_landing():
+    stairs = load_stairs("paper-45-200")
+    worn = stairs_from_values(45, 200, 4, nosing_friction=0.3)
+    r = run_mission(MissionConfig(KENAF, stairs, Direction.ASCEND, seed=0, sim_stairs=worn,
+                                  after_hold=m.ArmMode.RETREAT, failure_linger_s=80.0, timeout_s=120.0,
+                                  slip_detection=True))
+    assert [h["reason"] for h in r.holds] == ["slipping"]
+    assert r.after_hold["reached"] and r.after_hold["final_place"] == "lower_landing"  # truth
+    assert [f["mode"] for f in r.failures] == ["slipping"]  # only the judge's call before the agent's hold

@@ -90,9 +90,13 @@ class AgentCore:
 
     def __init__(self, robot: RobotProfile, *, robot_id: str = "robot", shock_mitigation: bool = True,
                  estimator: Estimator | None = None, stamps_on_agent_clock: bool = False,
-                 planner: Planner = plan) -> None:
+                 planner: Planner = plan, slip_detection: bool = False) -> None:
         self.robot = robot
         self.planner = planner  # plan, always, on the agent (the node passes nothing)
+        # the supervisor's slipping condition (docs/estimation.md, "Progress on the flight"): off by
+        # default — its 1.25 p limit false-alarms on shallow short-pitch flights and comes after the
+        # simulator's slip judge; the edge events and the slip-corrected switch run either way
+        self.slip_detection = slip_detection
         self.robot_id = robot_id
         self.shock_mitigation = shock_mitigation
         self.limits = SupervisorLimits.from_profile(robot)
@@ -200,7 +204,7 @@ class AgentCore:
         sanity = self.sanity
         slip, slip_limit = 0.0, math.inf
         moving_in = f.climb_phase if f.phase is Phase.PAUSED else f.phase  # a pause keeps the slip it saw
-        if moving_in in SLIP_PHASES and course is not None:
+        if self.slip_detection and moving_in in SLIP_PHASES and course is not None:
             slip, slip_limit = self.progress.since_signature_m, progress.slip_travel_limit(course.plan.pitch)
         return SupervisorInputs(
             t_s=t,
@@ -536,6 +540,7 @@ class AgentCore:
         phase = f.climb_phase if f.phase in (Phase.PAUSED, Phase.SAFE_HOLD) else f.phase
         travel = (self.estimate.distance_m - f.climb_travel0_m) * (1.0 if plan.speed >= 0 else -1.0)
         if phase is Phase.NORMAL_CLIMBING_UP and plan.ascend is not None:
+            travel *= self.progress.share  # slip-corrected, as eq. (14)'s guard counts it
             first = plan.ascend.cog_over_edge_travel + plan.ascend.normal_entry_offset - (n - 1) * plan.pitch
             return max(0, min(n, sum(1 for k in range(n) if travel >= first + k * plan.pitch)))
         if phase is Phase.PITCH_DOWN_ASCEND:

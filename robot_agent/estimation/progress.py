@@ -51,6 +51,8 @@ MAX_SLIP_SHARE = 0.15
 EDGE_PERIOD_STEP_M = 0.001
 EDGE_PERIOD_SIGMA_M = 0.004
 EDGE_PERIOD_MIN_SCORE = 3.0
+# A new share is taken only when two estimates in a row agree within this.
+SHARE_AGREEMENT = 0.02
 # Only events this strong enter the period (the weakest contacts ring irregularly).
 EDGE_PERIOD_EVENT_G = 0.015
 # A change of pitch of this much since the last signature is progress too (the body
@@ -111,7 +113,11 @@ def edge_period(events_m: list[float] | tuple[float, ...], pitch_m: float) -> fl
                     score += math.exp(-0.5 * z * z)
         if score > best_score:
             best, best_score = period, score
-    return best if best_score >= EDGE_PERIOD_MIN_SCORE else None
+    if best is None or best_score < EDGE_PERIOD_MIN_SCORE:
+        return None
+    if best > hi - 2.5 * EDGE_PERIOD_STEP_M:
+        return None  # at the edge of the believable slip: a best fit there is spurious pairs, not a period
+    return best
 
 
 def progress_share(period_m: float | None, pitch_m: float) -> float:
@@ -178,6 +184,7 @@ class ProgressMonitor:
         self.events: list[float] = []  # belt travel in the phase (m, unsigned) at each edge event
         self.strong: list[float] = []  # those at least EDGE_PERIOD_EVENT_G
         self.share = 1.0  # progress_share of the strong events' period
+        self._candidate: float | None = None
         self._d0 = self._last_d = distance_m
         self.travel_m = 0.0  # belt travel in the phase (m, unsigned)
         self.since_signature_m = 0.0
@@ -199,7 +206,7 @@ class ProgressMonitor:
         if accel_g > EDGE_PERIOD_EVENT_G and (not self.strong or self.travel_m - self.strong[-1] > EDGE_EVENT_SEPARATION_M):
             self.strong.append(self.travel_m)
             if self.pitch_m > 0.0:
-                self.share = progress_share(edge_period(self.strong, self.pitch_m), self.pitch_m)
+                self._update_share(progress_share(edge_period(self.strong, self.pitch_m), self.pitch_m))
         if event or abs(pitch_rad - self._signature_pitch) > PROGRESS_PITCH_RAD:
             self.since_signature_m = 0.0
             self._signature_pitch = pitch_rad
@@ -211,6 +218,13 @@ class ProgressMonitor:
             while self._window and self.travel_m - self._window[0][0] > STAIR_WINDOW_M:
                 self._window.popleft()
                 self._pitches.popleft()
+
+    def _update_share(self, estimate: float) -> None:
+        """Take a new share only when two estimates in a row agree within SHARE_AGREEMENT (one
+        spurious event moves the best period; the same period found twice is the pattern's)."""
+        if self._candidate is not None and abs(estimate - self._candidate) <= SHARE_AGREEMENT:
+            self.share = estimate
+        self._candidate = estimate
 
     def measured_incline(self) -> float | None:
         """The steady pitch over the last STAIR_WINDOW_M of travel (None: not steady, or too little travel)."""

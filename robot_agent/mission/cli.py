@@ -53,6 +53,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     sim.add_argument("--actual-pitch", metavar="MM", help="pitch p the simulator builds, in millimetres")
     sim.add_argument("--nosing-friction", metavar="μ", help="friction of the simulated step nosings (default 1.5)")
     sim.add_argument("--tread-friction", metavar="μ", help="friction of the simulated treads and floors (default 0.74)")
+    p.add_argument("--slip-detection", action="store_true",
+                   help="experimental: the agent pauses, then holds 'slipping', after 1.25 p of belt travel on the "
+                        "flight with no step-edge signature (off by default: it false-alarms on shallow, short-pitch "
+                        "flights; docs/estimation.md)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--timeout", default=str(DEFAULT_TIMEOUT_S), metavar="S",
                    help=f"simulated seconds before giving up (default {DEFAULT_TIMEOUT_S:g})")
@@ -95,7 +99,8 @@ def config_from_args(args: argparse.Namespace) -> MissionConfig:
                          shock_mitigation=not args.no_shock_mitigation, timeout_s=timeout,
                          faults=tuple(faults), after_hold=after_hold,
                          hold_linger_s=HOLD_LINGER_S if faults or after_hold else 0.0,
-                         sim_stairs=simulated_stairs(args, stairs))
+                         sim_stairs=simulated_stairs(args, stairs),
+                         slip_detection=bool(getattr(args, "slip_detection", False)))
 
 
 # --flag -> (StairProfile field, its unit as typed, the file unit the field takes)
@@ -183,6 +188,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{' and '.join(live_only)} only with --live (a lockstep mission has no zenoh traffic)")
     if getattr(args, "live", False) and (getattr(args, "inject", None) or getattr(args, "after_hold", None)):
         raise UserError("--inject and --after-hold run in lockstep only (without --live)")
+    if getattr(args, "live", False) and getattr(args, "slip_detection", False):
+        raise UserError("--slip-detection runs in lockstep only (without --live): the agent node keeps it off")
     if getattr(args, "live", False):
         from robot_agent.mission import live as mission_live
 

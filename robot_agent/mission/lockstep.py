@@ -257,6 +257,8 @@ class MissionConfig:
     # "aborted", its words the reason). False: it goes on, for a script that corrects the
     # stairs and resumes.
     end_at_mismatch: bool = True
+    # The agent's slipping condition (AgentCore(slip_detection=...)): off by default, experimental.
+    slip_detection: bool = False
 
 
 @dataclass
@@ -329,6 +331,7 @@ def run_mission(cfg: MissionConfig) -> MissionResult:
     script = cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction)
     op = ScriptedOperator(script, cfg.faults, OPERATOR_ID, ROBOT_ID, cfg.after_hold, cfg.recover_after_s)
     core = AgentCore(robot, robot_id=ROBOT_ID, shock_mitigation=cfg.shock_mitigation, stamps_on_agent_clock=True,
+                     slip_detection=cfg.slip_detection,
                      planner=plan if cfg.plan_checks else plan_physics_only)
 
     phases: list[dict[str, Any]] = [{"phase": core.phase.value, "t_s": 0.0}]
