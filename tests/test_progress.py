@@ -63,6 +63,15 @@ def test_the_edge_period_survives_missed_and_spurious_events():
     assert progress.edge_period(events, p) == pytest.approx(p / share, abs=0.003)
 
 
+def test_a_wrong_period_holds_the_switch_back_by_at_most_the_cap():
+    cap = 0.05
+    for belt in (0.01, 0.05, 0.3, 1.0):
+        for share in (0.85, 0.9, 1.0):
+            corrected = progress.slip_corrected_travel(belt, progress.capped_share(share, belt, cap))
+            assert belt - cap - 1e-12 <= corrected <= belt + 1e-12
+            assert corrected >= belt * share - 1e-12  # the cap only ever takes less off
+
+
 def test_no_period_no_correction():
     assert progress.edge_period([0.01, 0.02], 0.2) is None  # too few events
     assert progress.progress_share(None, 0.2) == 1.0

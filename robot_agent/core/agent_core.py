@@ -245,6 +245,15 @@ class AgentCore:
             driven = self.tracks.left != 0.0 or self.tracks.right != 0.0
             self.progress.update(est.distance_m, est.pitch_rad, est.accel_g, driven)
 
+    def _corrected_share(self, f: fsm.FsmState, course: fsm.Course) -> float:
+        """The share of belt travel eq. (14)'s guard counts (1 outside normal climbing-up), its
+        correction capped at CORRECTION_CAP_OF_LEAD of the switch lead (progress.capped_share)."""
+        a = course.plan.ascend
+        if f.phase not in SLIP_CORRECTED_PHASES or a is None:
+            return 1.0
+        return progress.capped_share(self.progress.share, self.progress.travel_m,
+                                     progress.CORRECTION_CAP_OF_LEAD * a.switch_lead)
+
     def _stair_check(self, st: commands.AgentState, est: Estimate, t: float) -> commands.AgentState:
         """The online stair check (docs/estimation.md, "Progress on the flight"): a steady pitch on the
         nosings that differs from the entered θs by more than e_p for the debounce pauses the climb."""
@@ -355,7 +364,7 @@ class AgentCore:
         st = self._stair_check(st, est, t)
         if st.fsm is not f:
             return st
-        share = self.progress.share if f.phase in SLIP_CORRECTED_PHASES else 1.0
+        share = self._corrected_share(f, st.course)
         snap = fsm.snapshot(f, st.course, t, est.pitch_rad, est.roll_rad, est.flipper_front_rad,
                             est.flipper_rear_rad, est.distance_m, share)
         new, tr = fsm.climb_step(f, st.course, snap, est.distance_m, share)
@@ -540,7 +549,7 @@ class AgentCore:
         phase = f.climb_phase if f.phase in (Phase.PAUSED, Phase.SAFE_HOLD) else f.phase
         travel = (self.estimate.distance_m - f.climb_travel0_m) * (1.0 if plan.speed >= 0 else -1.0)
         if phase is Phase.NORMAL_CLIMBING_UP and plan.ascend is not None:
-            travel *= self.progress.share  # slip-corrected, as eq. (14)'s guard counts it
+            travel *= self._corrected_share(f, course)  # slip-corrected, as eq. (14)'s guard counts it
             first = plan.ascend.cog_over_edge_travel + plan.ascend.normal_entry_offset - (n - 1) * plan.pitch
             return max(0, min(n, sum(1 for k in range(n) if travel >= first + k * plan.pitch)))
         if phase is Phase.PITCH_DOWN_ASCEND:

@@ -51,6 +51,8 @@ MAX_SLIP_SHARE = 0.15
 EDGE_PERIOD_STEP_M = 0.001
 EDGE_PERIOD_SIGMA_M = 0.004
 EDGE_PERIOD_MIN_SCORE = 3.0
+# The slip correction may hold eq. (14)'s switch back by at most this share of its lead h/sin θs.
+CORRECTION_CAP_OF_LEAD = 0.5
 # A new share is taken only when two estimates in a row agree within this.
 SHARE_AGREEMENT = 0.02
 # Only events this strong enter the period (the weakest contacts ring irregularly).
@@ -131,6 +133,16 @@ def progress_share(period_m: float | None, pitch_m: float) -> float:
 def slip_corrected_travel(belt_travel_m: float, share: float) -> float:
     """Travel over the flight (m): the belt travel times the share that was progress."""
     return belt_travel_m * share
+
+
+def capped_share(share: float, belt_travel_m: float, cap_m: float) -> float:
+    """The share with its correction bounded: belt × share is never less than belt − cap (m).
+    The agent's cap is half eq. (14)'s switch lead h/sin θs (CORRECTION_CAP_OF_LEAD): a wrong
+    period can hold the switch back by at most that, so the centre of gravity is still half the
+    lead short of the top edge when pitch-down ascend begins."""
+    if belt_travel_m <= cap_m:
+        return share  # belt × share ≥ 0 ≥ belt − cap already
+    return max(share, 1.0 - cap_m / belt_travel_m)
 
 
 def slip_travel_limit(pitch_m: float) -> float:
