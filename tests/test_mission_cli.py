@@ -125,3 +125,8 @@ def test_the_simulated_flight_can_differ_from_the_entered_one():
     assert "simulated flight: θs 30.0°, p 210 mm, nosing μ 1.2" in mission_cli.format_result(cfg, r)
     plain = parser.parse_args(["--stairs", "paper-30-200", "--direction", "ascend"])
     assert mission_cli.config_from_args(plain).sim_stairs is None
+
+
+def test_slip_detection_is_lockstep_only(capsys):
+    assert main(["mission", "--stairs", "paper-30-200", "--direction", "ascend", "--live", "--slip-detection"]) == 2
+    assert "--slip-detection runs in lockstep only" in capsys.readouterr().err

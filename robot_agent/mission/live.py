@@ -190,6 +190,10 @@ def drive(client: StairpilotClient, cfg: MissionConfig, *, truth: TruthWatch | N
     return _result(cfg, judge, run, t, truth, truth0, failures())
 
 
+# the agent's own detections among its pause events (the lockstep runner reads them off the core)
+DETECTION_KINDS = ("slipping", "stairs_mismatch")
+
+
 def _result(cfg: MissionConfig, judge: MissionJudge, run: _Run, wall_s: float, truth: TruthWatch | None,
             truth0: Any, found: list[FailureSeen]) -> MissionResult:
     nan = float("nan")
@@ -211,6 +215,9 @@ def _result(cfg: MissionConfig, judge: MissionJudge, run: _Run, wall_s: float, t
         clearance_mm=round(clearance_past_last_edge(cfg.robot, cfg.stairs, cfg.direction, last) * 1000.0, 1)
         if last is not None else nan,
         acks=run.acks, events=run.events,
+        detections=[{"t_s": round(ev.stamp_s, 3), "kind": ev.code, "phase": ev.phase.value, "text": ev.text}
+                    for ev in run.events if ev.kind is EventKind.PAUSE and ev.text.startswith("paused")
+                    and ev.code in DETECTION_KINDS],
     )
 
 
