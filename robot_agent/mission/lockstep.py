@@ -52,7 +52,7 @@ from shared.stair_geometry import edge
 
 RESULT_KEYS = (
     "outcome", "reason", "failures", "phases", "duration_s", "peak_accel_g", "max_free_fall_mm",
-    "max_abs_roll_deg", "max_abs_heading_error_deg", "final_pitch_deg", "realtime_factor",
+    "max_abs_roll_deg", "max_abs_heading_error_deg", "final_pitch_deg", "realtime_factor", "detections",
 )
 # Added after RESULT_KEYS when the mission has faults or an after-hold recovery.
 FAULT_KEYS = ("injected", "holds", "pauses", "after_hold")
@@ -255,6 +255,12 @@ class MissionConfig:
     # with robot_agent.laws.plan.plan_physics_only, whose refusals are not enforced, to see
     # what the physics does on stairs the plan refuses.
     plan_checks: bool = True
+    # A stairs_mismatch pause (the agent's stair check) ends the mission like a hold (outcome
+    # "aborted", its words the reason). False: it goes on, for a script that corrects the
+    # stairs and resumes.
+    end_at_mismatch: bool = True
+    # The agent's slipping condition (AgentCore(slip_detection=...)): off by default, experimental.
+    slip_detection: bool = False
 
 
 @dataclass
@@ -270,6 +276,8 @@ class MissionResult:
     max_abs_heading_error_deg: float
     final_pitch_deg: float
     realtime_factor: float
+    # the agent's own slip and stair-mismatch detections: [{t_s, kind, phase, text}]
+    detections: list[dict[str, Any]] = field(default_factory=list)
     hold_t_s: float | None = None  # when the safe hold latched, if it did
     cpu_realtime_factor: float = 0.0  # simulated s per s of this process's CPU (what one core can do)
     clearance_mm: float = float("nan")  # truth at the end: how far the whole outline is past the last edge
@@ -331,6 +339,7 @@ def run_mission(cfg: MissionConfig, *, tap: Tap | None = None) -> MissionResult:
     script = cfg.script if cfg.script is not None else default_script(cfg.stairs, cfg.direction)
     op = ScriptedOperator(script, cfg.faults, OPERATOR_ID, ROBOT_ID, cfg.after_hold, cfg.recover_after_s)
     core = AgentCore(robot, robot_id=ROBOT_ID, shock_mitigation=cfg.shock_mitigation, stamps_on_agent_clock=True,
+                     slip_detection=cfg.slip_detection,
                      planner=plan if cfg.plan_checks else plan_physics_only)
 
     phases: list[dict[str, Any]] = [{"phase": core.phase.value, "t_s": 0.0}]
@@ -378,9 +387,14 @@ def run_mission(cfg: MissionConfig, *, tap: Tap | None = None) -> MissionResult:
                 climbing_phase = core.state.fsm.climb_phase if phase is Phase.PAUSED and \
                     core.state.fsm.climb_phase is not None else phase
             held, completed = phase is Phase.SAFE_HOLD, phase is Phase.COMPLETED
-            if held or completed:  # else observe has nothing to note: the hold text only when held
+            # a stairs_mismatch pause (the agent's stair check) ends the mission like a hold
+            mismatch = phase is Phase.PAUSED and cfg.end_at_mismatch and cfg.after_hold is None \
+                and core.state.fsm.paused_by is m.PauseReason.STAIRS_MISMATCH
+            if held or completed or mismatch:  # else observe has nothing to note: the text only then
                 sup = core.state.supervisor
-                judge.observe(t, held=held, hold_text=f"safe hold: {sup.reason.value} ({sup.detail})",
+                judge.observe(t, held=held or mismatch,
+                              hold_text=f"paused: stairs_mismatch ({core.detections[-1]['text']})" if mismatch
+                              else f"safe hold: {sup.reason.value} ({sup.detail})",
                               completed=completed)
         if sim.failure_count and judge.outcome not in ("failed", "refused"):  # copied once there is one
             judge.failures(t, [_seen(f) for f in sim.failures()])
@@ -440,6 +454,7 @@ def run_mission(cfg: MissionConfig, *, tap: Tap | None = None) -> MissionResult:
         max_abs_heading_error_deg=round(math.degrees(max_heading), 2),
         final_pitch_deg=round(math.degrees(truth.pitch_rad), 2),
         realtime_factor=round(t / wall, 1) if wall > 0 else 0.0,
+        detections=list(core.detections),
         cpu_realtime_factor=round(t / cpu, 1) if cpu > 0 else 0.0,
         hold_t_s=judge.hold_t_s,
         clearance_mm=round(clearance_past_last_edge(robot, built, cfg.direction, truth) * 1000.0, 1),
