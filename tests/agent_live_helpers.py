@@ -15,7 +15,7 @@ from typing import Any
 
 import zenoh
 
-from live_stall import LiveStall, scheduling_holds, stall_explains
+from live_stall import SCHEDULING_HOLDS, LiveStall, scheduling_holds, stall_explains
 from shared import keys
 from shared import messages as m
 from shared.client import HeartbeatPacer, StairpilotClient
@@ -149,6 +149,10 @@ def start_live(start_child: Callable[..., ChildProcess], open_session: Callable[
     first = latest(live.telemetry).stamp_s
     settled = wait_until(lambda: latest(live.telemetry).stamp_s - first >= LEVEL_WINDOW_S + 0.1, 10.0)
     assert settled, "the agent's telemetry stopped"
+    t = latest(live.telemetry)
+    if t.phase is m.Phase.SAFE_HOLD and t.hold_reason.value in SCHEDULING_HOLDS:
+        raise LiveStall(f"the agent held {t.hold_reason.value} while starting, before the test began "
+                        "(frames or ticks late on a busy machine)")
     return live
 
 

@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pyarrow as pa
 import pytest
+from live_stall import rerun_on_stall, scheduling_holds, stall_explains
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -192,6 +193,7 @@ def texts(batches: list[pa.RecordBatch]) -> list[str]:
 
 @pytest.mark.live
 @pytest.mark.slow
+@rerun_on_stall
 def test_agent_rerun_save_records_pitch_and_phase_changes(child_processes, zenoh_sessions, zenoh_port, tmp_path):
     from agent_live_helpers import Operator, latest, start_live
 
@@ -199,10 +201,11 @@ def test_agent_rerun_save_records_pitch_and_phase_changes(child_processes, zenoh
     live = start_live(child_processes, zenoh_sessions, zenoh_port, "rr", agent_args=("--rerun", f"save={rrd}"))
     op = Operator(live.session, "rr", "op")
     try:
-        assert op.send("take_control").accepted
-        assert op.send("set_stairs", STAIRS.incline, STAIRS.pitch, STAIRS.steps).accepted
-        assert op.send("arm", Direction.ASCEND).accepted
-        assert op.send("start").accepted
+        with stall_explains(lambda: scheduling_holds(e for _t, e in live.events.items)):
+            for args in (("take_control",), ("set_stairs", STAIRS.incline, STAIRS.pitch, STAIRS.steps),
+                         ("arm", Direction.ASCEND), ("start",)):
+                result = op.send(*args)
+                assert result.accepted, f"{args[0]}: {result.text}"
         op.idle(2.0)
         assert op.send("abort").accepted
         assert op.idle(1.0, lambda: latest(live.telemetry).phase is Phase.SAFE_HOLD)

@@ -44,6 +44,16 @@ def latch_after_is_the_timeout(wd: LoopWatchdog) -> bool:
     return wd.latch_after_s == wd.timeout_s
 
 
+def test_a_loop_that_has_not_ticked_yet_is_not_watched():
+    # the agent starting up slowly (0.6 s before its first tick, e.g. a rerun file opening) is no
+    # stall: nothing has been commanded yet; the watchdog arms with the first tick
+    wd = LoopWatchdog()
+    verdicts = run_checks(wd, lambda k: 0 if k < 30 else (k - 29) * 4, 60)
+    assert not any(v.trip or v.latch for v in verdicts) and wd.trips == 0
+    stuck = run_checks(wd, lambda k: 4, 30, start=60)  # after its first ticks it is watched again
+    assert any(v.trip for v in stuck) and any(v.latch for v in stuck)
+
+
 def test_latching_never_comes_before_the_trip():
     wd = LoopWatchdog(latch_after_s=0.0)  # a profile with pauses off (grace 0): latch at the trip
     verdicts = run_checks(wd, lambda k: min(k, 5), 20)

@@ -96,6 +96,12 @@ def _quantiles(values: list[float]) -> dict[str, float]:
 
 
 ARM_RETRY_S = 3.0  # how long a trial retries an arm refused for the level calibration (its window is 2 s)
+
+
+def _passing_refusal(text: str) -> bool:
+    """An arm refused for what passes by itself: the level calibration's window still filling, or an
+    automatic pause (a short sensor gap on a busy machine: docs/safety.md) not yet gone on."""
+    return "level calibration" in text or "(paused: " in text
 IMU_LSB_MPS2 = 0.0006  # one count of a ±2 g, 16-bit accelerometer (MPU-9250 class)
 
 
@@ -394,11 +400,11 @@ def bench_latency(args: argparse.Namespace) -> dict[str, Any]:
             pings.run(PINGS_PER_TRIAL)
             beat()
             results = [client.reset()] if i else []
-            # the level calibration needs LEVEL_WINDOW_S of still frames after the last trial's drive:
-            # arm again until it does (bounded), as an operator at the console would
+            # the level calibration needs LEVEL_WINDOW_S of still frames after the last trial's drive, and an
+            # automatic pause goes on by itself: arm again until then (bounded), as an operator would
             armed = client.arm(Direction.ASCEND)
             deadline = time.monotonic() + ARM_RETRY_S
-            while not armed.accepted and "level calibration" in armed.describe() and time.monotonic() < deadline:
+            while not armed.accepted and _passing_refusal(armed.describe()) and time.monotonic() < deadline:
                 _wait(lambda: False, 0.1, beat)
                 armed = client.arm(Direction.ASCEND)
             results += [armed, client.start()]

@@ -77,6 +77,8 @@ class LoopWatchdog:
     def check(self, now_s: float, ticks: int) -> Verdict:
         """One check at ``now_s`` (s) with the loop's tick count ``ticks``."""
         prev, self._last_check_s = self._last_check_s, now_s
+        if ticks == 0:  # not armed before the loop's first tick: nothing sent yet to stop, and
+            return QUIET  # a slow start (imports, a rerun sink opening) is no stall of a running loop
         if ticks != self._ticks:  # the loop ticked since the last check: all is well
             self._ticks, self._since_s, self._watched_s = ticks, now_s, 0.0
             return QUIET
