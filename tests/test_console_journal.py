@@ -85,3 +85,10 @@ def test_every_event_kind_has_a_category_so_no_event_can_stop_the_console():
     from shared.messages import EventKind
 
     assert set(EVENT_CATEGORIES) == set(EventKind)  # a new kind (e.g. pause) must be placed, not crash the log
+
+
+def test_every_event_kind_has_a_colour_in_the_event_log():
+    from console.widgets.event_log import KIND_STYLES
+
+    assert set(KIND_STYLES) == set(EventKind)  # a pause event crashed the demo's console with a KeyError
+    assert KIND_STYLES[EventKind.PAUSE] != KIND_STYLES[EventKind.HOLD]  # a pause is not shown as a hold

@@ -19,6 +19,7 @@ KIND_STYLES = {
     EventKind.PHASE: "cyan",
     EventKind.REFUSAL: "yellow",
     EventKind.HOLD: "bold red",
+    EventKind.PAUSE: "bold yellow",  # amber: stopped for now, goes on by itself (a hold is red)
     EventKind.RESET: "green",
     EventKind.CONTROL: "magenta",
     EventKind.INFO: "",
