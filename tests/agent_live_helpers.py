@@ -211,7 +211,7 @@ def latest(rec: Recorder) -> Any:
     return rec.items[-1][1] if rec.items else None
 
 
-def wait_until(predicate: Callable[[], bool], timeout_s: float) -> bool:
+def wait_until(predicate: Callable[[], bool], timeout_s: float = 5.0) -> bool:
     deadline = time.monotonic() + timeout_s
     while not predicate():
         if time.monotonic() > deadline:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 
 import msgspec
 import pytest
@@ -28,6 +27,7 @@ from shared.client import StairpilotClient
 from shared.messages import HoldReason, RefusalCode, WireError
 from shared.profiles import load_robot
 from shared.wire import encode
+from agent_live_helpers import wait_until
 
 ROBOT = load_robot("kenaf")
 DT = 1.0 / ROBOT.supervisor.control_rate
@@ -195,26 +195,17 @@ def node_and_peer(zenoh_pair):
     node.close()
 
 
-def wait_for(predicate, timeout_s: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.002)
-    return True
-
-
 def test_a_nonfinite_frame_over_zenoh_holds_at_the_tick_that_takes_it(node_and_peer):
     node, peer = node_and_peer
     pub = peer.declare_publisher(keys.sensors("inproc"))
     t = 50.0
     pub.put(encode(frame(1, 1.0)))
-    assert wait_for(lambda: len(node._sensors._items) == 1)
+    assert wait_until(lambda: len(node._sensors._items) == 1)
     node.step(t)
     assert node.core.state.supervisor.reason is HoldReason.NONE and node.counts.sensor_frames == 1
     pub.put(raw(frame(2, 1.005, ax=math.nan)))  # what a broken driver sends: msgpack with a NaN
     pub.put(b"\x00\x01garbage")
-    assert wait_for(lambda: len(node._sensors._items) == 2)
+    assert wait_until(lambda: len(node._sensors._items) == 2)
     node.step(t + DT)  # the very next tick
     assert node.core.state.supervisor.reason is HoldReason.SENSOR_NONFINITE
     assert (node.counts.sensor_frames, node.counts.sensor_nonfinite, node.counts.sensor_dropped) == (2, 1, 1)
@@ -230,9 +221,9 @@ def test_an_abort_query_wakes_the_loop_before_the_next_tick(node_and_peer):
     loop = threading.Thread(target=node.run, args=(stop,), daemon=True)
     loop.start()
     try:
-        assert wait_for(lambda: node.planner.ready, 60.0)  # the set_stairs planner's worker has started
+        assert wait_until(lambda: node.planner.ready, 60.0)  # the set_stairs planner's worker has started
         with StairpilotClient(peer, "inproc", "op") as client:
-            assert wait_for(lambda: client.abort().accepted)
+            assert wait_until(lambda: client.abort().accepted)
             before = node.urgent_steps
             result = client.abort()
         assert result.accepted and result.ack.command == "abort"

@@ -17,6 +17,7 @@ from shared.client import StairpilotClient
 from shared.messages import RefusalCode
 from shared.profiles import load_robot
 from shared.wire import decode, encode
+from agent_live_helpers import wait_until
 
 ROBOT = load_robot("kenaf")
 RID = "replay"
@@ -113,15 +114,6 @@ def running(zenoh_pair):
     node.close()
 
 
-def wait_for(predicate, timeout_s: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.002)
-    return True
-
-
 def test_a_replayed_command_is_refused_replayed_and_changes_nothing(running):
     node, client, session = running
     taken = client.take_control()
@@ -142,14 +134,14 @@ def test_a_replayed_heartbeat_does_not_refresh_the_holders_beat(running):
     node, client, session = running
     assert client.take_control().accepted
     captured = encode(client.beat())
-    assert wait_for(lambda: node.counts.heartbeats >= 1)
+    assert wait_until(lambda: node.counts.heartbeats >= 1)
     seen = node.core.state.authority.heartbeat_t_s
     pub = session.declare_publisher(keys.operator_heartbeat(RID, "op"))
     for _ in range(5):
         pub.put(captured)
         time.sleep(0.02)
-    assert wait_for(lambda: node.replays.refused[Stream.HEARTBEAT] == 5)
+    assert wait_until(lambda: node.replays.refused[Stream.HEARTBEAT] == 5)
     assert node.core.state.authority.heartbeat_t_s == seen  # no replay refreshed it
     client.beat()  # a genuine, newer beat does
-    assert wait_for(lambda: node.core.state.authority.heartbeat_t_s != seen)
+    assert wait_until(lambda: node.core.state.authority.heartbeat_t_s != seen)
     pub.undeclare()

@@ -25,6 +25,7 @@ from shared import messages as m
 from shared.messages import HoldReason, RefusalCode
 from shared.profiles import load_robot
 from shared.wire import encode
+from agent_live_helpers import wait_until
 
 ROBOT = load_robot("kenaf")
 RATE = ROBOT.imu.rate
@@ -145,15 +146,6 @@ def node_and_peer(zenoh_pair):
     node.close()
 
 
-def wait_for(predicate, timeout_s: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.002)
-    return True
-
-
 @pytest.mark.live
 @rerun_on_stall
 def test_a_future_stamped_frame_holds_and_the_flippers_stay_at_the_trusted_measurement(node_and_peer):
@@ -164,7 +156,7 @@ def test_a_future_stamped_frame_holds_and_the_flippers_stay_at_the_trusted_measu
     def send(f: m.SensorFrame) -> None:
         n = node.counts.sensor_frames + node.counts.sensor_untrusted
         pub.put(encode(f))
-        assert wait_for(lambda: len(node._sensors._items) >= 1)
+        assert wait_until(lambda: len(node._sensors._items) >= 1)
         node.step(time.monotonic())
         assert node.counts.sensor_frames + node.counts.sensor_untrusted == n + 1
 
